@@ -1,0 +1,1 @@
+"""Independent implementations of the platoon closed loop in third-party DDE solvers."""

@@ -1,0 +1,176 @@
+"""Wall-time benchmarks of :func:`platoonlab.simulate`, against jitcdde at matched accuracy.
+
+Run: ``python benchmarks/bench_simulate.py [--quick]`` (or through ``benchmarks/run_all.py``).
+
+Figures (each a dict with ``benchmark, value, unit`` and optional ``baseline, ratio, note``):
+
+* ``simulate/paper-varying``: the seed's §5.2 scenario, 60 s, default accuracy.
+* ``simulate/constant-n{N}``: the seed's platoon, constant τ = 0.085 s, 60 s, N = 4, 32, 256
+  followers; platoonlab at its default tolerance vs jitcdde at the loosest tolerance of a
+  scan whose max position error against a fine platoonlab reference (rtol = atol = 1e-13)
+  is not larger than platoonlab's. Complete graph for N = 4; bidirectional-leader for 32 and
+  256 (the complete graph is *unstable* at τ = 0.085 s for N ≥ 16: H has eigenvalue N + 1).
+* ``simulate/bidir-1000``: bidirectional-leader, 1000 followers, 100 s, the seed's
+  vanishing delay τ(t) = 0.085|sin t|, output_step = 0.1 s.
+
+Timing: best of ``repeats`` warm calls (``time.perf_counter``); numba's first call (cache load
+or JIT compile) and jitcdde's C compilation are measured and reported separately. Ratios are
+platoonlab time / jitcdde time measured in the same run (< 1: platoonlab faster).
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import platoonlab  # noqa: E402
+
+SEED_PATTERN = (4.5, 9.0, 13.5, 28.0)
+"""Seed's initial offsets (m) of followers 1..4 ahead of their slots (x = 50, 30, 10, 0 m
+against slots 45.5, 21, −3.5, −28 m); repeated cyclically for larger platoons."""
+OUTPUT_STEP = 0.1
+JITCDDE_TOLS = (1e-6, 3e-7, 1e-7, 3e-8, 1e-8, 3e-9, 1e-9, 3e-10, 1e-10)
+
+
+def seed_platoon(n: int, topology: str = "complete", delay: float | None = 0.085,
+                 duration: float = 60.0) -> platoonlab.Scenario:
+    """The seed's platoon scaled to ``n`` followers (at rest, ahead of their slots by the seed's
+    pattern); constant ``delay`` (s) or, with ``delay=None``, the seed's τ(t) = 0.085|sin t|."""
+    base = platoonlab.load_scenario("paper-varying")
+    changes: dict[str, Any] = {
+        "followers.count": n,
+        "followers.positions": [70.0 - 24.5 * i + SEED_PATTERN[(i - 1) % 4]
+                                for i in range(1, n + 1)],
+        "followers.speeds": [0.0] * n,
+        "followers.accelerations": [0.0] * n,
+        "topology.kind": topology,
+    }
+    if delay is not None:
+        changes.update({"delay.kind": "constant", "delay.value": delay})
+    return base.replace(**changes, duration=duration)
+
+
+def best_of(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
+    """Best wall time (s) of ``repeats`` calls, and the last result."""
+    best = float("inf")
+    out = None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def _first_call(fn: Callable[[], Any]) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def _max_err(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.nanmax(np.abs(a - b))) if a.shape == b.shape else float("inf")
+
+
+def bench_paper_varying(repeats: int) -> list[dict[str, Any]]:
+    sc = platoonlab.load_scenario("paper-varying")
+    first = _first_call(lambda: platoonlab.simulate(sc, output_step=OUTPUT_STEP))
+    t, r = best_of(lambda: platoonlab.simulate(sc, output_step=OUTPUT_STEP), repeats)
+    return [
+        {"benchmark": "simulate/paper-varying", "value": t, "unit": "s",
+         "note": f"60 s, rtol=atol=1e-9, {r.stats.n_steps} steps, {r.stats.n_rejected} rejected, "
+                 f"{r.stats.n_iterations} overlap iterations; target < 0.05 s; "
+                 f"first call in process {first:.2f} s (numba cache load/JIT)"},
+    ]
+
+
+def bench_matched(n: int, topology: str, repeats: int, cache_dir: str,
+                  tols: tuple[float, ...] = JITCDDE_TOLS) -> list[dict[str, Any]]:
+    """platoonlab (default tolerance) vs jitcdde (matched error) on the constant-delay platoon."""
+    from baselines import jitcdde_platoon as jp
+
+    sc = seed_platoon(n, topology)
+    fine = platoonlab.simulate(sc.replace(**{"solver.rtol": 1e-13, "solver.atol": 1e-13}),
+                               output_step=OUTPUT_STEP)
+    if fine.status != "ok":
+        raise RuntimeError(f"n={n} {topology}: reference {fine.status}")
+    t_out = fine.time
+    platoonlab.simulate(sc, output_step=OUTPUT_STEP)  # warm
+    t_pl, r_pl = best_of(lambda: platoonlab.simulate(sc, output_step=OUTPUT_STEP), repeats)
+    err_pl = _max_err(r_pl.position, fine.position)
+
+    built = jp.build(sc, cache_dir=cache_dir, force=True)
+    chosen = None
+    scan = []
+    for tol in tols:  # loosest tolerance whose error is not larger than platoonlab's
+        jr = jp.integrate(built, t_out, rtol=tol, atol=tol, shift_ratio=1e-6)
+        err = _max_err(jr.position, fine.position) if jr.status == "ok" else float("inf")
+        scan.append((tol, err))
+        if err <= err_pl:
+            chosen = (tol, err, jr.n_steps)
+            break
+    if chosen is None:
+        tol, err = min(scan, key=lambda p: p[1])
+        chosen = (tol, err, -1)
+    tol_j, err_j, steps_j = chosen
+    t_j, _ = best_of(lambda: jp.integrate(built, t_out, rtol=tol_j, atol=tol_j,
+                                          shift_ratio=1e-6), repeats)
+    label = f"simulate/constant-n{n}"
+    return [{
+        "benchmark": label, "value": t_pl, "unit": "s", "baseline": t_j, "ratio": t_pl / t_j,
+        "platoonlab_error_m": err_pl, "jitcdde_error_m": err_j, "jitcdde_tol": tol_j,
+        "jitcdde_compile_s": built.compile_seconds, "jitcdde_steps": steps_j,
+        "platoonlab_steps": r_pl.stats.n_steps, "topology": topology,
+        "note": f"{topology}, τ=0.085 s, 60 s; platoonlab rtol=atol=1e-9 (err {err_pl:.1e} m) vs "
+                f"jitcdde rtol=atol={tol_j:.0e} (err {err_j:.1e} m, {steps_j} steps); "
+                f"jitcdde compile {built.compile_seconds:.1f} s (excluded)",
+    }]
+
+
+def bench_bidir_1000(repeats: int, n: int = 1000) -> list[dict[str, Any]]:
+    sc = seed_platoon(n, "bidirectional-leader", delay=None, duration=100.0)
+    first = _first_call(lambda: platoonlab.simulate(sc, output_step=OUTPUT_STEP))
+    t, r = best_of(lambda: platoonlab.simulate(sc, output_step=OUTPUT_STEP), repeats)
+    return [{
+        "benchmark": f"simulate/bidir-{n}", "value": t, "unit": "s",
+        "note": f"bidirectional-leader, {n} followers, 100 s, τ(t)=0.085|sin t|, status "
+                f"{r.status}, {r.stats.n_steps} steps, {r.stats.n_iterations} overlap "
+                f"iterations; target < 2 s; first call {first:.2f} s",
+    }]
+
+
+def run(quick: bool = False) -> list[dict[str, Any]]:
+    """All simulate benchmarks; ``quick``: fewer repeats, no 256-follower case."""
+    repeats = 3 if quick else 7
+    out = bench_paper_varying(repeats)
+    try:
+        import jitcdde  # noqa: F401
+    except ImportError:
+        out.append({"benchmark": "simulate/constant-*", "value": float("nan"), "unit": "s",
+                    "note": "jitcdde not installed: matched-accuracy comparison skipped"})
+    else:
+        with tempfile.TemporaryDirectory(prefix="platoonlab-jitcdde-bench-") as cache:
+            cases = [(4, "complete"), (32, "bidirectional-leader")]
+            if not quick:
+                cases.append((256, "bidirectional-leader"))
+            for n, topo in cases:
+                out += bench_matched(n, topo, repeats if n < 256 else 5, cache)
+    out += bench_bidir_1000(5 if not quick else 2)
+    return out
+
+
+def _print(rows: list[dict[str, Any]]) -> None:
+    for r in rows:
+        extra = f"  jitcdde {r['baseline']:.4f} s  ratio {r['ratio']:.2f}" if "baseline" in r else ""
+        print(f"{r['benchmark']:28s} {r['value']:.4f} {r['unit']}{extra}\n    {r.get('note', '')}")
+
+
+if __name__ == "__main__":
+    _print(run(quick="--quick" in sys.argv[1:]))

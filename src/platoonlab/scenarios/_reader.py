@@ -1,0 +1,173 @@
+"""Strict reading of nested mappings (parsed TOML) with errors that name file, key and reason."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+from platoonlab.errors import ScenarioError
+
+
+class Reader:
+    """Reads typed values from one table of a scenario, remembering which keys were used.
+
+    Parameters
+    ----------
+    source : str
+        File name (or ``"<scenario>"``) for messages.
+    data : Mapping
+        The table.
+    prefix : str
+        Dotted path of the table (``""`` at the top).
+    """
+
+    def __init__(self, source: str, data: Any, prefix: str = "") -> None:
+        if not isinstance(data, Mapping):
+            raise ScenarioError(source, prefix or "<top>", "must be a table")
+        self.source = source
+        self.data = data
+        self.prefix = prefix
+        self.used: set[str] = set()
+
+    def key(self, name: str) -> str:
+        """Dotted path of ``name``."""
+        return f"{self.prefix}.{name}" if self.prefix else name
+
+    def error(self, name: str, reason: str) -> ScenarioError:
+        """A :class:`ScenarioError` for key ``name``."""
+        return ScenarioError(self.source, self.key(name), reason)
+
+    def has(self, name: str) -> bool:
+        """Whether ``name`` is present."""
+        return name in self.data
+
+    def raw(self, name: str, default: Any = None) -> Any:
+        """The value as parsed, marked used."""
+        self.used.add(name)
+        return self.data.get(name, default)
+
+    def number(self, name: str, default: float | None = None, *, minimum: float | None = None,
+               positive: bool = False, maximum: float | None = None,
+               below: float | None = None) -> float:
+        """A finite float (ints accepted) with optional bounds."""
+        if name not in self.data:
+            if default is None:
+                raise self.error(name, "is required")
+            return float(default)
+        value = self.raw(name)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.error(name, f"must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.error(name, f"must be finite, got {value}")
+        if positive and value <= 0:
+            raise self.error(name, f"must be > 0, got {value}")
+        if minimum is not None and value < minimum:
+            raise self.error(name, f"must be >= {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            raise self.error(name, f"must be <= {maximum}, got {value}")
+        if below is not None and value >= below:
+            raise self.error(name, f"must be < {below}, got {value}")
+        return value
+
+    def optional_number(self, name: str, **bounds: Any) -> float | None:
+        """A number, or ``None`` if absent."""
+        if name not in self.data:
+            return None
+        return self.number(name, **bounds)
+
+    def integer(self, name: str, default: int | None = None, *, minimum: int | None = None) -> int:
+        """An integer."""
+        if name not in self.data:
+            if default is None:
+                raise self.error(name, "is required")
+            return default
+        value = self.raw(name)
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            else:
+                raise self.error(name, f"must be an integer, got {value!r}")
+        if minimum is not None and value < minimum:
+            raise self.error(name, f"must be >= {minimum}, got {value}")
+        return int(value)
+
+    def boolean(self, name: str, default: bool) -> bool:
+        """A boolean."""
+        if name not in self.data:
+            return default
+        value = self.raw(name)
+        if not isinstance(value, bool):
+            raise self.error(name, f"must be true or false, got {value!r}")
+        return value
+
+    def string(self, name: str, default: str | None = None,
+               choices: Iterable[str] | None = None) -> str:
+        """A string, optionally one of ``choices``."""
+        if name not in self.data:
+            if default is None:
+                raise self.error(name, "is required")
+            return default
+        value = self.raw(name)
+        if not isinstance(value, str):
+            raise self.error(name, f"must be a string, got {value!r}")
+        if choices is not None:
+            options = tuple(choices)
+            if value not in options:
+                raise self.error(name, f"must be one of {', '.join(options)}; got {value!r}")
+        return value
+
+    def numbers(self, name: str, default: list[float] | None = None, *,
+                length: int | None = None, minimum: float | None = None) -> tuple[float, ...]:
+        """A list of finite numbers."""
+        if name not in self.data:
+            if default is None:
+                raise self.error(name, "is required")
+            return tuple(default)
+        value = self.raw(name)
+        if not isinstance(value, list):
+            raise self.error(name, f"must be a list of numbers, got {value!r}")
+        out = []
+        for idx, item in enumerate(value):
+            if isinstance(item, bool) or not isinstance(item, int | float):
+                raise self.error(name, f"entry {idx} must be a number, got {item!r}")
+            item = float(item)
+            if not math.isfinite(item):
+                raise self.error(name, f"entry {idx} must be finite, got {item}")
+            if minimum is not None and item < minimum:
+                raise self.error(name, f"entry {idx} must be >= {minimum}, got {item}")
+            out.append(item)
+        if length is not None and len(out) != length:
+            raise self.error(name, f"must have {length} entries, got {len(out)}")
+        return tuple(out)
+
+    def matrix(self, name: str) -> tuple[tuple[float, ...], ...]:
+        """A list of equal-length lists of finite numbers."""
+        value = self.raw(name)
+        if value is None:
+            raise self.error(name, "is required")
+        if not isinstance(value, list) or not all(isinstance(r, list) for r in value):
+            raise self.error(name, "must be a list of rows (lists of numbers)")
+        rows = []
+        for r, row in enumerate(value):
+            sub = Reader(self.source, {"row": row}, self.key(f"{name}[{r}]"))
+            rows.append(sub.numbers("row"))
+        if len({len(r) for r in rows}) > 1:
+            raise self.error(name, "rows must have equal length")
+        return tuple(rows)
+
+    def table(self, name: str, required: bool = False) -> Reader:
+        """A sub-table reader (an empty one if absent and not required)."""
+        if name not in self.data:
+            if required:
+                raise self.error(name, "table is required")
+            self.used.add(name)
+            return Reader(self.source, {}, self.key(name))
+        return Reader(self.source, self.raw(name), self.key(name))
+
+    def finish(self) -> None:
+        """Raise on the first key that was never read (unknown key)."""
+        for name in self.data:
+            if name not in self.used:
+                raise self.error(name, "unknown key")

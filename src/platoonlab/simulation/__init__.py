@@ -1,0 +1,27 @@
+"""Simulation of the closed-loop nonlinear platoon: integrators, results, metrics."""
+
+from platoonlab.simulation._problem import Problem, compile_problem, slot_offsets
+from platoonlab.simulation._reference import DDESolver, ReferenceRK4
+from platoonlab.simulation._result import (
+    CSV_COLUMNS,
+    CollisionEvent,
+    Metrics,
+    SimulationResult,
+    SolverStats,
+)
+from platoonlab.simulation._simulate import output_times, simulate
+
+__all__ = [
+    "CSV_COLUMNS",
+    "CollisionEvent",
+    "DDESolver",
+    "Metrics",
+    "Problem",
+    "ReferenceRK4",
+    "SimulationResult",
+    "SolverStats",
+    "compile_problem",
+    "output_times",
+    "simulate",
+    "slot_offsets",
+]

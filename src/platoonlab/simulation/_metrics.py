@@ -1,0 +1,150 @@
+"""From raw integrator output to a :class:`SimulationResult`: derived signals, events, metrics.
+
+Shared by every integrator, so they all report in the same way.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from platoonlab.simulation._problem import Problem
+from platoonlab.simulation._result import (
+    CollisionEvent,
+    Metrics,
+    SimulationResult,
+    SolverStats,
+)
+from platoonlab.vehicles._model import _resistance
+
+FloatArray = npt.NDArray[np.float64]
+
+GROWTH_RATE_THRESHOLD = 0.01
+"""Envelope growth (1/s) above which a run that did not blow up still counts as diverged."""
+GROWTH_FLOOR = 1e-7
+"""Position errors (m) below this are round-off, not a growing oscillation."""
+
+
+def divergence_thresholds(problem: Problem) -> tuple[float, float]:
+    """Blow-up thresholds on |position error| (m) and |speed error| (m/s)."""
+    y0 = problem.y0
+    n = problem.n_vehicles
+    pos_err = np.abs(y0[1:n] + problem.offsets[1:] - y0[0])
+    spd_err = np.abs(y0[n + 1:2 * n] - y0[n])
+    return (max(1e3, 100.0 * float(pos_err.max(initial=0.0))),
+            max(500.0, 100.0 * float(spd_err.max(initial=0.0))))
+
+
+def _collisions(time: FloatArray, gap: FloatArray) -> tuple[CollisionEvent, ...]:
+    events = []
+    for col in range(gap.shape[1]):
+        g = gap[:, col]
+        neg = g < 0
+        if not neg.any():
+            continue
+        starts = np.flatnonzero(neg & ~np.concatenate([[False], neg[:-1]]))
+        for s in starts:
+            end = s
+            while end + 1 < g.size and neg[end + 1]:
+                end += 1
+            if s == 0:
+                t_hit = float(time[0])
+            else:
+                g0, g1 = g[s - 1], g[s]
+                t_hit = float(time[s - 1] + (time[s] - time[s - 1]) * g0 / (g0 - g1))
+            events.append(CollisionEvent(col, col + 1, t_hit, float(g[s:end + 1].min())))
+    return tuple(sorted(events, key=lambda e: e.time))
+
+
+def _growth_rate(time: FloatArray, position_error: FloatArray) -> float:
+    """Least-squares slope of log(max |error|) over 6 windows of the second half (1/s)."""
+    if time.size < 24 or position_error.size == 0:
+        return float("nan")
+    half = time.size // 2
+    env = np.abs(position_error[half:]).max(axis=1)
+    t = time[half:]
+    windows = np.array_split(np.arange(env.size), 6)
+    peaks = np.array([env[w].max() for w in windows])
+    centers = np.array([t[w].mean() for w in windows])
+    peaks = np.maximum(peaks, 1e-300)
+    slope = np.polyfit(centers, np.log(peaks), 1)[0]
+    return float(slope)
+
+
+def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,  # noqa: N803
+             ALPHA: FloatArray, kernel_status: int, t_stop: float,  # noqa: N803
+             stats: SolverStats) -> SimulationResult:
+    """Build the result: signals, collisions, status and metrics."""
+    sc = problem.scenario
+    n = problem.n_vehicles
+    pos, spd, xi = Y[:, :n], Y[:, n:2 * n], Y[:, 2 * n:]
+    acc = np.column_stack([xi[:, j] - _resistance(problem.vehicles[j], spd[:, j])
+                           for j in range(n)])
+    lengths = np.array([p.length for p in problem.vehicles])
+    gap = pos[:, :-1] - pos[:, 1:] - lengths[None, :-1]
+    spacing_error = gap - sc.spacing_gap
+    position_error = pos[:, 1:] + problem.offsets[None, 1:] - pos[:, :1]
+
+    collisions = _collisions(time, gap)
+    status = "ok"
+    diverged_time: float | None = None
+    reason = ""
+    if kernel_status != 0:
+        status = "diverged"
+        diverged_time = float(t_stop)
+        reason = {1: "spacing or speed error beyond the blow-up threshold",
+                  2: "step size underflow", 3: "maximum number of steps reached"}.get(
+                      kernel_status, "integrator failure")
+    growth = _growth_rate(time, position_error)
+    if status == "ok" and math.isfinite(growth) and growth > GROWTH_RATE_THRESHOLD:
+        last = float(np.abs(position_error[-max(1, time.size // 12):]).max())
+        if last > GROWTH_FLOOR:
+            status = "diverged"
+            diverged_time = float(time[-1])
+            reason = f"error envelope growing at {growth:.3g} 1/s at the end of the run"
+    if status == "ok" and collisions:
+        status = "collision"
+    if sc.stop_on_collision and collisions:
+        cut = int(np.searchsorted(time, collisions[0].time, side="right")) + 1
+        time, pos, spd, acc = time[:cut], pos[:cut], spd[:cut], acc[:cut]
+        U, ALPHA, xi = U[:cut], ALPHA[:cut], xi[:cut]  # noqa: N806
+        gap, spacing_error, position_error = gap[:cut], spacing_error[:cut], position_error[:cut]
+        collisions = collisions[:1]
+
+    metrics = _metrics(time, gap, spacing_error, acc, U, sc.settling_tolerance, growth)
+    return SimulationResult(
+        scenario=sc, time=time, position=pos, speed=spd, acceleration=acc, command=U,
+        throttle=ALPHA, engine_force=xi, gap=gap, spacing_error=spacing_error,
+        position_error=position_error, status=status,  # type: ignore[arg-type]
+        collisions=collisions, diverged_time=diverged_time, divergence_reason=reason,
+        metrics=metrics, stats=stats,
+    )
+
+
+def _metrics(time: FloatArray, gap: FloatArray, spacing_error: FloatArray, acc: FloatArray,
+             command: FloatArray, tol: float, growth: float) -> Metrics:
+    abs_err = np.abs(spacing_error)
+    worst = abs_err.max(axis=1)
+    k_min = np.unravel_index(int(np.argmin(gap)), gap.shape)
+    above = np.flatnonzero(worst > tol)
+    if above.size == 0:
+        settling: float | None = float(time[0])
+    elif above[-1] == time.size - 1:
+        settling = None
+    else:
+        settling = float(time[above[-1] + 1])
+    u = command[:, 1:]
+    effort = float(np.trapezoid((u ** 2).sum(axis=1), time)) if time.size > 1 else 0.0
+    return Metrics(
+        final_max_abs_spacing_error=float(worst[-1]),
+        max_abs_spacing_error=float(worst.max()),
+        min_gap=float(gap[k_min]),
+        min_gap_pair=(int(k_min[1]), int(k_min[1]) + 1),
+        min_gap_time=float(time[k_min[0]]),
+        settling_time=settling,
+        max_abs_acceleration=float(np.abs(acc[:, 1:]).max()),
+        control_effort=effort,
+        growth_rate=growth,
+    )

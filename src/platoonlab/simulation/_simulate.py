@@ -1,0 +1,87 @@
+"""The entry point :func:`simulate`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from platoonlab.scenarios import Scenario
+from platoonlab.simulation._metrics import divergence_thresholds, finalize
+from platoonlab.simulation._problem import Problem, compile_problem
+from platoonlab.simulation._result import SimulationResult, SolverStats
+
+MAX_STEPS = 5_000_000
+
+
+def output_times(duration: float, step: float) -> np.ndarray:
+    """Sample times 0, step, 2·step, …, duration (s); the last one is ``duration``."""
+    count = int(np.floor(duration / step + 1e-9))
+    t = np.arange(count + 1) * step
+    if duration - t[-1] > 1e-9 * max(1.0, duration):
+        t = np.append(t, duration)
+    else:
+        t[-1] = duration
+    return t
+
+
+def _run_dopri5(problem: Problem, t_out: np.ndarray) -> SimulationResult:
+    from platoonlab.simulation._kernel import integrate
+
+    sc = problem.scenario
+    s = sc.solver
+    div_pos, div_speed = divergence_thresholds(problem)
+    Y, U, A, filled, status, t_stop, n_steps, n_rej, n_iter = integrate(  # noqa: N806
+        problem.kernel, sc.duration, s.rtol, s.atol, s.initial_step, s.max_step,
+        problem.breakpoints, t_out, div_pos, div_speed, MAX_STEPS)
+    stats = SolverStats("dopri5", int(n_steps), int(n_rej), int(n_iter),
+                        int(problem.breakpoints.size), s.rtol, s.atol)
+    return finalize(problem, t_out[:filled], Y[:filled], U[:filled], A[:filled], int(status),
+                    float(t_stop), stats)
+
+
+def _run_reference(problem: Problem, t_out: np.ndarray) -> SimulationResult:
+    from platoonlab.simulation._reference import ReferenceRK4
+
+    solver = ReferenceRK4(problem)
+    return solver.run(t_out)
+
+
+def simulate(scenario: Scenario, *, method: str | None = None, history: Any = None,
+             output_step: float | None = None) -> SimulationResult:
+    """Simulate a platoon scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        From :func:`platoonlab.load_scenario` (or built in Python).
+    method : {"dopri5", "reference"}, optional
+        Overrides ``scenario.solver.method``. ``"dopri5"``: compiled adaptive Dormand–Prince
+        5(4) DDE integrator (order 5). ``"reference"``: slow, readable fixed-step RK4 with cubic
+        Hermite history (order 4), for cross-checking.
+    history : callable, optional
+        ``history(theta) -> (positions, speeds, engine_forces)`` for θ < 0, arrays over the
+        leader and followers. Default: constant initial history (the leader held at its
+        initial position, or extrapolated at its speed if ``[history] leader =
+        "extrapolate"``).
+    output_step : float, optional
+        Sample spacing of the result, s (default ``scenario.solver.output_step``).
+
+    Returns
+    -------
+    SimulationResult
+        Arrays of shape (time, vehicle), vehicle 0 the leader; status, events and metrics.
+
+    References
+    ----------
+    .. [1] P. Yang, Y. Tang, M. Yan, X. Zhu, "Consensus based control algorithm for nonlinear
+       vehicle platoons in the presence of time delay", Int. J. Control Autom. Syst. 17 (2019).
+    """
+    problem = compile_problem(scenario, history=history)
+    t_out = output_times(scenario.duration, output_step or scenario.solver.output_step)
+    chosen = method or scenario.solver.method
+    if chosen == "dopri5":
+        return _run_dopri5(problem, t_out)
+    if chosen == "reference":
+        return _run_reference(problem, t_out)
+    raise ValueError(f"simulate: unknown method {chosen!r} (dopri5 or reference)")

@@ -1,0 +1,59 @@
+"""Delay-stability analysis of platoons: exact margins, LMI certificates, string stability.
+
+References
+----------
+Yang, Tang, Yan, Zhu, "Consensus based control algorithm for nonlinear vehicle platoons in
+the presence of time delay", IJCAS 17 (2019). Breda, Maset, Vermiglio, SIAM J. Sci. Comput.
+27 (2005). Chen, Gu, Nett, Systems & Control Letters 26 (1995). Seuret & Gouaisbaut,
+Automatica 49 (2013) and Systems & Control Letters 81 (2015). Park, Ko, Jeong, Automatica 47
+(2011).
+"""
+
+from platoonlab.stability._certificate import Coverage, PlatoonCertificate, certify_platoon
+from platoonlab.stability._lmi import CRITERIA, LmiResult, MaxDelayResult
+from platoonlab.stability._margin import (
+    DelayMargin,
+    closed_form_eigenvalues,
+    factorised_delay_margin,
+    h_eigenvalues,
+    mode_delay_margins,
+)
+from platoonlab.stability._matrices import mode_matrices, platoon_matrices
+from platoonlab.stability._spectral import CharacteristicRoots, rightmost_roots
+from platoonlab.stability._string import (
+    StringInstabilityWarning,
+    StringStability,
+    string_gain,
+    string_stability,
+)
+from platoonlab.stability._system import DelaySystem
+from platoonlab.stability._theorem1 import Theorem1Result, theorem1_bound, theorem1_tau
+from platoonlab.stability._theorem2 import Theorem2Result, theorem2_platoon
+
+__all__ = [
+    "CRITERIA",
+    "CharacteristicRoots",
+    "Coverage",
+    "DelayMargin",
+    "DelaySystem",
+    "LmiResult",
+    "MaxDelayResult",
+    "PlatoonCertificate",
+    "StringInstabilityWarning",
+    "StringStability",
+    "Theorem1Result",
+    "Theorem2Result",
+    "certify_platoon",
+    "closed_form_eigenvalues",
+    "factorised_delay_margin",
+    "h_eigenvalues",
+    "mode_delay_margins",
+    "mode_matrices",
+    "platoon_matrices",
+    "rightmost_roots",
+    "string_gain",
+    "string_stability",
+    "theorem1_bound",
+    "theorem1_tau",
+    "theorem2_platoon",
+]

@@ -1,0 +1,475 @@
+"""LMI delay criteria, strict-feasibility checking and bisection for the largest delay.
+
+Strict LMIs ``M(X) < 0, X > 0`` are homogeneous in the variables, so we normalise the
+symmetric variables by ``sum_X trace(X)/dim(X) = (number of symmetric variables)`` (mean
+eigenvalue 1) and maximise a margin ``t``: ``M(X) + t I <= 0``, ``X - t I >= 0``. The
+normalisation excludes ``X = 0``, so the optimal ``t`` is negative when no strict solution
+exists. A point is called **feasible** only if ``t > threshold`` (default ``1e-9``;
+dimensionless because of the normalisation) *and* the matrices rebuilt in NumPy from the
+solver's variables pass an eigenvalue check (``max eig M < 0``, ``min eig X > 0``). It is
+**infeasible** if the solver returns an optimal ``t <= -threshold`` (then no strict solution
+exists), and **inconclusive** otherwise (solver failure or exception, ``|t| <= threshold``, an
+inaccurate solve, or a failed NumPy check). The numbers are kept in :class:`LmiResult`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import cvxpy as cp
+import numpy as np
+import numpy.typing as npt
+
+from platoonlab.errors import PlatoonlabInputError
+
+FloatArray = npt.NDArray[np.float64]
+Status = Literal["feasible", "infeasible", "inconclusive"]
+
+__all__ = [
+    "CRITERIA",
+    "LmiResult",
+    "MaxDelayResult",
+    "bisect_max_delay",
+    "check_solver",
+    "lmi_feasibility",
+]
+
+CRITERIA: tuple[str, ...] = ("theorem2", "jensen", "wirtinger", "bessel-legendre")
+DEFAULT_THRESHOLD = 1e-9
+
+
+@dataclass(frozen=True)
+class LmiResult:
+    """Outcome of one strict-LMI feasibility test.
+
+    Attributes
+    ----------
+    status : {"feasible", "infeasible", "inconclusive"}
+    margin : float
+        Optimal margin ``t`` (nan if the solver gave none).
+    max_eig : float
+        Largest eigenvalue of the rebuilt negative-definite LMI matrices (must be < 0).
+    min_var_eig : float
+        Smallest eigenvalue of the rebuilt positive-definite matrices (must be > 0).
+    solver : str
+    solver_status : str
+        cvxpy status string, or ``"error: ..."`` if the solver raised.
+    tau : float
+        Delay (s) tested.
+    h : float
+        Bound on the delay derivative (dimensionless) tested.
+    criterion : str
+    threshold : float
+        Margin threshold used.
+    solve_time : float
+        Wall time (s).
+    message : str
+    """
+
+    status: Status
+    margin: float
+    max_eig: float
+    min_var_eig: float
+    solver: str
+    solver_status: str
+    tau: float
+    h: float
+    criterion: str
+    threshold: float = DEFAULT_THRESHOLD
+    solve_time: float = 0.0
+    message: str = ""
+
+    @property
+    def feasible(self) -> bool:
+        """``status == "feasible"``."""
+        return self.status == "feasible"
+
+
+@dataclass(frozen=True)
+class MaxDelayResult:
+    """Largest delay for which an LMI criterion is (verified) feasible.
+
+    Attributes
+    ----------
+    tau : float
+        Largest feasible delay found (s); 0.0 if none.
+    criterion : str
+    h : float
+        Bound on the delay derivative.
+    status : str
+        ``"ok"``, ``"infeasible"`` (no feasible delay down to ``tau_min``), ``"unbounded"``
+        (feasible up to ``tau_max``) or ``"inconclusive"`` (no feasible point and some
+        inconclusive ones).
+    n_bisection : int
+        Number of LMI solves.
+    last_feasible : LmiResult or None
+        The feasibility result at ``tau``.
+    solver : str
+    order : int or None
+        Bessel-Legendre order.
+    tau_upper : float
+        Smallest delay found not feasible (s), ``inf`` if none.
+    n_inconclusive : int
+    note : str
+    """
+
+    tau: float
+    criterion: str
+    h: float
+    status: str
+    n_bisection: int
+    last_feasible: LmiResult | None
+    solver: str
+    order: int | None = None
+    tau_upper: float = math.inf
+    n_inconclusive: int = 0
+    note: str = ""
+
+
+def check_solver(solver: str) -> str:
+    """Upper-case solver name; raise if it is not installed."""
+    name = str(solver).upper()
+    if name not in cp.installed_solvers():
+        raise PlatoonlabInputError(
+            f"stability: LMI solver {solver!r} is not installed "
+            f"(installed: {', '.join(cp.installed_solvers())})"
+        )
+    return name
+
+
+@dataclass
+class LmiProgram:
+    """A margin-maximisation program for one criterion, reusable through cvxpy Parameters.
+
+    ``builder(values, bmat)`` returns ``(negatives, positives)``: lists of matrices that must be
+    negative / positive definite; it works with cvxpy expressions (``values`` holding cvxpy
+    Variables and Parameters) and with NumPy arrays (the independent re-check).
+    """
+
+    builder: Callable[[dict[str, Any], Callable[..., Any]], tuple[list[Any], list[Any]]]
+    shapes: dict[str, tuple[tuple[int, int], bool]]  # name -> (shape, symmetric)
+    params: dict[str, cp.Parameter] = field(default_factory=dict)
+    criterion: str = ""
+    _problem: cp.Problem | None = None
+    _vars: dict[str, cp.Variable] = field(default_factory=dict)
+    _t: cp.Variable | None = None
+
+    def _n_sym(self) -> int:
+        return sum(1 for _shape, sym in self.shapes.values() if sym)
+
+    def _build(self) -> None:
+        self._vars = {
+            name: cp.Variable(shape, symmetric=sym) if sym else cp.Variable(shape)
+            for name, (shape, sym) in self.shapes.items()
+        }
+        t = cp.Variable()
+        values: dict[str, Any] = {**self._vars, **self.params}
+        negs, poss = self.builder(values, cp.bmat)
+        cons = []
+        for M in negs:
+            k = M.shape[0]
+            cons.append((M + M.T) / 2 + t * np.eye(k) << 0)
+        for M in poss:
+            k = M.shape[0]
+            cons.append((M + M.T) / 2 - t * np.eye(k) >> 0)
+        # Homogeneous normalisation: the mean eigenvalue of the symmetric variables is 1 (so
+        # the trivial point X = 0, t = 0 is excluded and t < 0 certifies infeasibility).
+        cons.append(sum(cp.trace(self._vars[name]) / shape[0]
+                        for name, (shape, sym) in self.shapes.items() if sym) == self._n_sym())
+        self._t = t
+        self._problem = cp.Problem(cp.Maximize(t), cons)
+
+    def solve(self, solver: str, tau: float, h: float, numeric: dict[str, float],
+              threshold: float = DEFAULT_THRESHOLD) -> LmiResult:
+        """Solve with the current parameter values; ``numeric`` are their float values."""
+        if self._problem is None:
+            self._build()
+        assert self._problem is not None and self._t is not None
+        t0 = time.perf_counter()
+        try:
+            self._problem.solve(solver=solver)
+            sstatus = str(self._problem.status)
+        except Exception as exc:  # any solver failure becomes "inconclusive"
+            return LmiResult("inconclusive", math.nan, math.nan, math.nan, solver,
+                             f"error: {type(exc).__name__}: {exc}"[:300], tau, h,
+                             self.criterion, threshold, time.perf_counter() - t0,
+                             "solver raised an exception")
+        elapsed = time.perf_counter() - t0
+        tval = self._t.value
+        if sstatus not in ("optimal", "optimal_inaccurate") or tval is None:
+            return LmiResult("inconclusive", math.nan, math.nan, math.nan, solver, sstatus,
+                             tau, h, self.criterion, threshold, elapsed,
+                             "solver returned no solution")
+        tnum = float(tval)
+        vals: dict[str, Any] = {name: np.asarray(v.value, dtype=float)
+                                for name, v in self._vars.items()}
+        vals.update(numeric)
+        negs, poss = self.builder(vals, np.block)
+        max_eig = max(float(np.max(np.linalg.eigvalsh((M + M.T) / 2))) for M in negs)
+        min_eig = min(float(np.min(np.linalg.eigvalsh((M + M.T) / 2))) for M in poss)
+        if sstatus == "optimal" and tnum <= -threshold:
+            status: Status = "infeasible"
+            msg = "optimal margin t <= -threshold: no strict solution"
+        elif tnum > threshold and max_eig < 0.0 and min_eig > 0.0:
+            status = "feasible"
+            msg = "margin above threshold and NumPy eigenvalue check passed"
+        else:
+            status = "inconclusive"
+            if abs(tnum) <= threshold:
+                msg = "margin within threshold of zero"
+            elif tnum > threshold:
+                msg = "NumPy eigenvalue check failed"
+            else:
+                msg = f"solver status {sstatus}"
+        return LmiResult(status, tnum, max_eig, min_eig, solver, sstatus, tau, h,
+                         self.criterion, threshold, elapsed, msg)
+
+
+# --------------------------------------------------------------------------- criteria
+
+
+def _sel(k: int, n: int, m: int) -> FloatArray:
+    """Selector of block ``k`` (0-based) out of ``m`` blocks of size ``n``."""
+    E = np.zeros((n, n * m))
+    E[:, k * n:(k + 1) * n] = np.eye(n)
+    return E
+
+
+def theorem2_program(A0: FloatArray, A1: FloatArray) -> LmiProgram:
+    """Seed Theorem 2 (eq. 36) with the symmetric part of ``Lambda_12``.
+
+    Parameters ``tau`` and ``omh = 1 - h``. ``Lambda_12`` is replaced by
+    ``(Lambda_12 + Lambda_21^T)/2 = (1-h) E - tau (C0+C1)^T R C1`` in both off-diagonal
+    positions (the quadratic form of eq. 39), and block (4,1) by ``tau C1^T G`` (the transpose of
+    block (1,4)), which makes ``Lambda`` symmetric.
+    """
+    n = A0.shape[0]
+    C1 = np.asarray(A1, dtype=float)
+    Ac = np.asarray(A0 + A1, dtype=float)
+    tau = cp.Parameter(nonneg=True, name="tau")
+    omh = cp.Parameter(name="omh")
+    Z = np.zeros((n, n))
+
+    def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
+        G, R, E, ta, om = v["G"], v["R"], v["E"], v["tau"], v["omh"]
+        L11 = Ac.T @ G + G @ Ac + E + ta * (Ac.T @ R @ Ac) - om * E
+        L12 = om * E - ta * (Ac.T @ R @ C1)
+        L22 = ta * (C1.T @ R @ C1) - om * E
+        L14 = ta * (G @ C1)
+        M = bmat([[L11, L12, G, L14],
+                  [L12.T, L22, Z, Z],
+                  [G, Z, -R, Z],
+                  [L14.T, Z, Z, -ta * R]])
+        return [M], [G, R, E]
+
+    shapes = {k: ((n, n), True) for k in ("G", "R", "E")}
+    return LmiProgram(builder, shapes, {"tau": tau, "omh": omh}, "theorem2")
+
+
+def bessel_legendre_program(A0: FloatArray, A1: FloatArray, order: int) -> LmiProgram:
+    """Bessel-Legendre LMI of order ``N`` for a constant delay (Seuret & Gouaisbaut 2015).
+
+    ``N = 0`` is the Jensen-based condition and ``N = 1`` the Wirtinger-based condition of
+    Seuret & Gouaisbaut, Automatica 49 (2013), Theorem 5. With
+    ``xi = [x(t); x(t-tau); Omega_0/tau; ...; Omega_{N-1}/tau]``, ``Omega_k = int_{t-tau}^t
+    l_k((s-t+tau)/tau) x(s) ds`` (shifted Legendre polynomials), the LKF
+    ``V = xi0^T P xi0 + int S + tau int int xdot^T R xdot``, ``xi0 = [x; Omega_0..Omega_{N-1}]``
+    gives ``He(G^T P F) + e1^T S e1 - e2^T S e2 + tau^2 es^T R es
+    - sum_{k=0}^{N} (2k+1) Oh_k^T R Oh_k < 0`` with ``P, S, R > 0``,
+    ``Oh_k = e1 - (-1)^k e2 - sum_{i<k} (2i+1)(1 - (-1)^{k+i}) e_{3+i}``.
+    """
+    n = A0.shape[0]
+    N = int(order)
+    if N < 0:
+        raise PlatoonlabInputError("stability: Bessel-Legendre order must be >= 0")
+    m = N + 2
+    e = [_sel(k, n, m) for k in range(m)]
+    es = A0 @ e[0] + A1 @ e[1]
+    Oh = []
+    for k in range(N + 1):
+        row = e[0] - (-1) ** k * e[1]
+        for i in range(k):
+            row = row - (2 * i + 1) * (1 - (-1) ** (k + i)) * e[2 + i]
+        Oh.append(row)
+    Fm = np.vstack([es, *Oh[:N]])
+    tau = cp.Parameter(nonneg=True, name="tau")
+    tau2 = cp.Parameter(nonneg=True, name="tau2")
+
+    def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
+        P, S, R, ta, ta2 = v["P"], v["S"], v["R"], v["tau"], v["tau2"]
+        # G = [e1; tau e3; ...]; split so that tau multiplies only the variable part.
+        G0 = np.vstack([e[0], *(np.zeros((n, n * m)) for _ in range(N))])
+        G1 = np.vstack([np.zeros((n, n * m)), *e[2:]])
+        He = G0.T @ P @ Fm + ta * (G1.T @ P @ Fm)
+        Phi = He + He.T + e[0].T @ S @ e[0] - e[1].T @ S @ e[1] + ta2 * (es.T @ R @ es)
+        for k in range(N + 1):
+            Phi = Phi - (2 * k + 1) * (Oh[k].T @ R @ Oh[k])
+        return [Phi], [P, S, R]
+
+    shapes = {"P": (((N + 1) * n, (N + 1) * n), True), "S": ((n, n), True),
+              "R": ((n, n), True)}
+    return LmiProgram(builder, shapes, {"tau": tau, "tau2": tau2},
+                      "bessel-legendre" if N >= 2 else ("jensen", "wirtinger")[N])
+
+
+def jensen_tv_program(A0: FloatArray, A1: FloatArray) -> LmiProgram:
+    """Time-varying delay ``0 <= tau(t) <= tau_M``, ``tau' <= h < 1``: Jensen + RCC.
+
+    LKF ``x^T P x + int_{t-tau(t)}^t x^T Q x + int_{t-tau_M}^t x^T S x
+    + tau_M int_{-tau_M}^0 int_{t+theta}^t xdot^T R xdot``; Jensen's inequality on
+    ``[t-tau(t), t]`` and ``[t-tau_M, t-tau(t)]`` combined by the reciprocally convex lemma of
+    Park, Ko, Jeong, Automatica 47 (2011) 235-238 (matrix ``X`` with ``[[R, X],[X^T, R]] > 0``).
+    """
+    n = A0.shape[0]
+    e1, e2, e3 = (_sel(k, n, 3) for k in range(3))
+    es = A0 @ e1 + A1 @ e2
+    V = np.vstack([e1 - e2, e2 - e3])
+    tau2 = cp.Parameter(nonneg=True, name="tau2")
+    omh = cp.Parameter(name="omh")
+
+    def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
+        P, Q, S, R, X, ta2, om = v["P"], v["Q"], v["S"], v["R"], v["X"], v["tau2"], v["omh"]
+        RX = bmat([[R, X], [X.T, R]])
+        He = e1.T @ P @ es
+        Phi = (He + He.T + e1.T @ (Q + S) @ e1 - om * (e2.T @ Q @ e2) - e3.T @ S @ e3
+               + ta2 * (es.T @ R @ es) - V.T @ RX @ V)
+        return [Phi], [P, Q, S, R, RX]
+
+    shapes = {"P": ((n, n), True), "Q": ((n, n), True), "S": ((n, n), True),
+              "R": ((n, n), True), "X": ((n, n), False)}
+    return LmiProgram(builder, shapes, {"tau2": tau2, "omh": omh}, "jensen")
+
+
+def wirtinger_tv_program(A0: FloatArray, A1: FloatArray) -> LmiProgram:
+    """Time-varying delay: Wirtinger inequality on both sub-intervals + reciprocal convexity.
+
+    Same LKF as :func:`jensen_tv_program`; ``xi = [x, x(t-tau(t)), x(t-tau_M), nu1, nu2]``
+    with ``nu1, nu2`` the averages of ``x`` over the two sub-intervals. The Wirtinger bound
+    (Seuret & Gouaisbaut 2013, Lemma 3) gives ``R~ = diag(R, 3R)`` on
+    ``[x - x_d; x + x_d - 2 nu1]`` and ``[x_d - x_M; x_d + x_M - 2 nu2]``, combined by the
+    lemma of Park, Ko, Jeong (2011) with ``[[R~, X],[X^T, R~]] > 0``.
+    """
+    n = A0.shape[0]
+    e1, e2, e3, e4, e5 = (_sel(k, n, 5) for k in range(5))
+    es = A0 @ e1 + A1 @ e2
+    V = np.vstack([e1 - e2, e1 + e2 - 2 * e4, e2 - e3, e2 + e3 - 2 * e5])
+    tau2 = cp.Parameter(nonneg=True, name="tau2")
+    omh = cp.Parameter(name="omh")
+    Z = np.zeros((n, n))
+
+    def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
+        P, Q, S, R, X, ta2, om = v["P"], v["Q"], v["S"], v["R"], v["X"], v["tau2"], v["omh"]
+        Rt = bmat([[R, Z], [Z, 3 * R]])
+        RX = bmat([[Rt, X], [X.T, Rt]])
+        He = e1.T @ P @ es
+        Phi = (He + He.T + e1.T @ (Q + S) @ e1 - om * (e2.T @ Q @ e2) - e3.T @ S @ e3
+               + ta2 * (es.T @ R @ es) - V.T @ RX @ V)
+        return [Phi], [P, Q, S, R, RX]
+
+    shapes = {"P": ((n, n), True), "Q": ((n, n), True), "S": ((n, n), True),
+              "R": ((n, n), True), "X": ((2 * n, 2 * n), False)}
+    return LmiProgram(builder, shapes, {"tau2": tau2, "omh": omh}, "wirtinger")
+
+
+def make_program(A0: FloatArray, A1: FloatArray, criterion: str, h: float,
+                 order: int | None) -> tuple[LmiProgram, Callable[[float], dict[str, float]]]:
+    """The program for ``criterion`` and a map ``tau -> parameter values``."""
+    h = float(h)
+    if not (0.0 <= h < 1.0):
+        raise PlatoonlabInputError(f"stability: delay-rate bound h must be in [0, 1), got {h}")
+    if criterion == "theorem2":
+        prog = theorem2_program(A0, A1)
+        return prog, lambda tau: {"tau": tau, "omh": 1.0 - h}
+    if criterion in ("jensen", "wirtinger", "bessel-legendre"):
+        if h == 0.0:
+            N = {"jensen": 0, "wirtinger": 1}.get(criterion, order if order is not None else 2)
+            prog = bessel_legendre_program(A0, A1, int(N))
+            return prog, lambda tau: {"tau": tau, "tau2": tau * tau}
+        if criterion == "bessel-legendre":
+            raise PlatoonlabInputError(
+                "stability: the Bessel-Legendre criterion is implemented for constant delays "
+                "(h = 0) only")
+        prog = (jensen_tv_program if criterion == "jensen" else wirtinger_tv_program)(A0, A1)
+        return prog, lambda tau: {"tau2": tau * tau, "omh": 1.0 - h}
+    raise PlatoonlabInputError(
+        f"stability: unknown criterion {criterion!r}; expected one of {', '.join(CRITERIA)}")
+
+
+def lmi_feasibility(prog: LmiProgram, values: dict[str, float], solver: str, tau: float,
+                    h: float, threshold: float = DEFAULT_THRESHOLD) -> LmiResult:
+    """Set the parameters to ``values`` and run the strict-feasibility test."""
+    for name, val in values.items():
+        prog.params[name].value = val
+    return prog.solve(solver, tau, h, values, threshold)
+
+
+def bisect_max_delay(
+    test: Callable[[float], LmiResult],
+    criterion: str,
+    h: float,
+    solver: str,
+    tau_start: float = 0.1,
+    rtol: float = 1e-4,
+    tau_min: float = 1e-9,
+    tau_max: float = 1e4,
+    order: int | None = None,
+    known_feasible: Sequence[float] = (),
+) -> MaxDelayResult:
+    """Largest ``tau`` with ``test(tau).feasible`` by bracketing then bisection.
+
+    Inconclusive points are treated as not feasible (conservative). The bracket grows or
+    shrinks by factors of 4 from ``tau_start``; bisection (geometric while the bracket spans
+    more than a factor of two) stops when ``hi - lo <= rtol * lo``.
+    """
+    n_solves = 0
+    n_inc = 0
+    best: LmiResult | None = None
+
+    def run(tau: float) -> LmiResult:
+        nonlocal n_solves, n_inc
+        n_solves += 1
+        r = test(tau)
+        if r.status == "inconclusive":
+            n_inc += 1
+        return r
+
+    lo, hi = 0.0, math.inf
+    tau = float(tau_start)
+    r = run(tau)
+    if r.feasible:
+        lo, best = tau, r
+        while hi == math.inf:
+            tau *= 4.0
+            if tau > tau_max:
+                return MaxDelayResult(lo, criterion, h, "unbounded", n_solves, best, solver, order,
+                                      math.inf, n_inc, f"feasible up to {lo:g} s")
+            r = run(tau)
+            if r.feasible:
+                lo, best = tau, r
+            else:
+                hi = tau
+    else:
+        hi = tau
+        while lo == 0.0:
+            tau /= 4.0
+            if tau < tau_min:
+                status = "inconclusive" if n_inc else "infeasible"
+                return MaxDelayResult(0.0, criterion, h, status, n_solves, None, solver, order,
+                                      hi, n_inc, f"no feasible delay >= {tau_min:g} s")
+            r = run(tau)
+            if r.feasible:
+                lo, best = tau, r
+            else:
+                hi = tau
+    while hi - lo > rtol * lo:
+        mid = math.sqrt(lo * hi) if hi > 2 * lo else 0.5 * (lo + hi)
+        r = run(mid)
+        if r.feasible:
+            lo, best = mid, r
+        else:
+            hi = mid
+    return MaxDelayResult(lo, criterion, h, "ok", n_solves, best, solver, order, hi, n_inc)

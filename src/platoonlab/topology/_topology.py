@@ -1,0 +1,257 @@
+"""Communication topology of a platoon (seed §2.1 and eq. 14).
+
+Vehicles are numbered 0 (the leader) and 1..n (followers, from the leader backwards).
+Follower ``i`` listens to follower ``j`` with weight ``adjacency[i-1, j-1] = k_ij >= 0`` and to
+the leader with pinning gain ``pinning[i-1] = p_i >= 0``. The Laplacian is
+``L = D - K`` (``D`` the in-degrees among followers) and the matrix that governs the closed loop
+is ``H = L + P`` with ``P = diag(p)`` (the seed's ``I_n`` is ``P`` with every pin equal to 1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from platoonlab.errors import TopologyError
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class Topology:
+    """A weighted, directed communication graph with pins to the leader.
+
+    Parameters
+    ----------
+    adjacency : array_like, shape (n, n)
+        ``adjacency[i, j] = k_{i+1, j+1}``: the weight with which follower ``i+1`` uses the
+        state of follower ``j+1`` (dimensionless, >= 0, zero diagonal).
+    pinning : array_like, shape (n,)
+        Pinning gain of each follower to the leader (dimensionless, >= 0).
+    kind : str
+        Name of the builder that made it (for reports).
+
+    Raises
+    ------
+    TopologyError
+        If a weight is negative or not finite, the diagonal is not zero, or a follower has no
+        directed path from the leader (the error names the followers).
+    """
+
+    adjacency: FloatArray
+    pinning: FloatArray
+    kind: str = "matrix"
+
+    def __post_init__(self) -> None:
+        adjacency = np.array(self.adjacency, dtype=float, copy=True)
+        pinning = np.array(self.pinning, dtype=float, copy=True).reshape(-1)
+        n = pinning.size
+        if n == 0:
+            raise TopologyError("topology: a platoon needs at least one follower")
+        if adjacency.shape != (n, n):
+            raise TopologyError(
+                f"topology: adjacency has shape {adjacency.shape}, expected ({n}, {n}) "
+                f"for {n} pinning gains"
+            )
+        if not (np.all(np.isfinite(adjacency)) and np.all(np.isfinite(pinning))):
+            raise TopologyError("topology: weights must be finite numbers")
+        if np.any(adjacency < 0) or np.any(pinning < 0):
+            raise TopologyError("topology: weights must be non-negative")
+        if np.any(np.diag(adjacency) != 0):
+            raise TopologyError("topology: adjacency must have a zero diagonal (no self-loops)")
+        adjacency.setflags(write=False)
+        pinning.setflags(write=False)
+        object.__setattr__(self, "adjacency", adjacency)
+        object.__setattr__(self, "pinning", pinning)
+        unreachable = self.unreachable_followers()
+        if unreachable:
+            names = ", ".join(str(i) for i in unreachable)
+            raise TopologyError(
+                f"topology: follower(s) {names} have no directed path from the leader "
+                "(no pinning gain on any vehicle that can reach them)"
+            )
+
+    @property
+    def n_followers(self) -> int:
+        """Number of followers ``n``."""
+        return int(self.pinning.size)
+
+    @property
+    def in_degree(self) -> FloatArray:
+        """In-degrees among followers, ``d_i = sum_j k_ij`` (matrix ``D`` of §2.1)."""
+        return np.asarray(self.adjacency.sum(axis=1))
+
+    @property
+    def laplacian(self) -> FloatArray:
+        """Laplacian ``L = D - K`` of the follower graph."""
+        return np.diag(self.in_degree) - self.adjacency
+
+    @property
+    def H(self) -> FloatArray:  # noqa: N802 - the seed's symbol
+        """``H = L + P`` (seed eq. 16, with ``P = I_n`` there)."""
+        return self.laplacian + np.diag(self.pinning)
+
+    @property
+    def is_symmetric(self) -> bool:
+        """Whether ``H`` is symmetric (undirected follower graph)."""
+        return bool(np.array_equal(self.adjacency, self.adjacency.T))
+
+    def full_weights(self) -> FloatArray:
+        """Weights over all vehicles, shape (n, n+1): column 0 the pins, then the adjacency."""
+        return np.hstack([self.pinning[:, None], self.adjacency])
+
+    def neighbours(self, follower: int) -> list[int]:
+        """Vehicles (0 = leader) whose state follower ``follower`` (1-based) receives."""
+        row = self.full_weights()[follower - 1]
+        return [int(j) for j in np.flatnonzero(row)]
+
+    def unreachable_followers(self) -> list[int]:
+        """Followers (1-based) with no directed path from the leader."""
+        n = self.n_followers
+        reached = self.pinning > 0
+        frontier = list(np.flatnonzero(reached))
+        while frontier:
+            j = frontier.pop()
+            # followers i that listen to j: adjacency[i, j] > 0
+            for i in np.flatnonzero(self.adjacency[:, j] > 0):
+                if not reached[i]:
+                    reached[i] = True
+                    frontier.append(int(i))
+        return [int(i) + 1 for i in range(n) if not reached[i]]
+
+    def to_networkx(self) -> Any:
+        """The graph as a :class:`networkx.DiGraph` with node 0 the leader.
+
+        An edge ``j -> i`` with attribute ``weight`` means follower ``i`` receives from ``j``.
+        """
+        import networkx as nx
+
+        graph = nx.DiGraph()
+        graph.add_nodes_from(range(self.n_followers + 1))
+        weights = self.full_weights()
+        for i, j in zip(*np.nonzero(weights), strict=True):
+            graph.add_edge(int(j), int(i) + 1, weight=float(weights[i, j]))
+        return graph
+
+
+def _check_n(n: int) -> int:
+    if int(n) != n or n < 1:
+        raise TopologyError(f"topology: number of followers must be a positive integer, got {n}")
+    return int(n)
+
+
+def complete(n: int, weight: float = 1.0, pin: float = 1.0) -> Topology:
+    """Every follower hears every other follower and the leader (the seed's eq. 42)."""
+    n = _check_n(n)
+    adjacency = weight * (np.ones((n, n)) - np.eye(n))
+    return Topology(adjacency, np.full(n, pin), kind="complete")
+
+
+def predecessor(n: int, weight: float = 1.0) -> Topology:
+    """Predecessor following (PF): follower ``i`` hears only vehicle ``i-1``."""
+    n = _check_n(n)
+    adjacency = weight * np.eye(n, k=-1)
+    pinning = np.zeros(n)
+    pinning[0] = weight
+    return Topology(adjacency, pinning, kind="predecessor")
+
+
+def predecessor_leader(n: int, weight: float = 1.0, pin: float = 1.0) -> Topology:
+    """Predecessor-leader following (PLF): vehicle ``i-1`` and the leader."""
+    n = _check_n(n)
+    adjacency = weight * np.eye(n, k=-1)
+    return Topology(adjacency, np.full(n, pin), kind="predecessor-leader")
+
+
+def bidirectional(n: int, weight: float = 1.0) -> Topology:
+    """Bidirectional (BD): vehicles ``i-1`` and ``i+1``; only follower 1 hears the leader."""
+    n = _check_n(n)
+    adjacency = weight * (np.eye(n, k=-1) + np.eye(n, k=1))
+    pinning = np.zeros(n)
+    pinning[0] = weight
+    return Topology(adjacency, pinning, kind="bidirectional")
+
+
+def bidirectional_leader(n: int, weight: float = 1.0, pin: float = 1.0) -> Topology:
+    """Bidirectional-leader (BDL): vehicles ``i-1``, ``i+1`` and the leader."""
+    n = _check_n(n)
+    adjacency = weight * (np.eye(n, k=-1) + np.eye(n, k=1))
+    return Topology(adjacency, np.full(n, pin), kind="bidirectional-leader")
+
+
+def two_predecessor(n: int, weight: float = 1.0) -> Topology:
+    """Two-predecessor following (TPF): vehicles ``i-1`` and ``i-2`` (the leader counts)."""
+    n = _check_n(n)
+    adjacency = weight * (np.eye(n, k=-1) + np.eye(n, k=-2))
+    pinning = np.zeros(n)
+    pinning[0] = weight
+    if n >= 2:
+        pinning[1] = weight
+    return Topology(adjacency, pinning, kind="two-predecessor")
+
+
+def from_matrix(adjacency: Sequence[Sequence[float]] | FloatArray,
+                pinning: Sequence[float] | FloatArray) -> Topology:
+    """An explicit weighted adjacency among followers and pinning gains."""
+    return Topology(np.asarray(adjacency, dtype=float), np.asarray(pinning, dtype=float),
+                    kind="matrix")
+
+
+def from_networkx(graph: Any, leader: Any = 0, weight: str = "weight") -> Topology:
+    """Build from a :class:`networkx.DiGraph` (or Graph): an edge ``j -> i`` means ``i`` hears ``j``.
+
+    Parameters
+    ----------
+    graph : networkx.Graph or networkx.DiGraph
+        Nodes are the leader and the followers; undirected edges count in both directions.
+    leader : hashable
+        The leader's node. The other nodes are followers ordered by ``sorted(nodes)``.
+    weight : str
+        Edge attribute holding the weight (1 when absent).
+    """
+    if leader not in graph:
+        raise TopologyError(f"topology: leader node {leader!r} is not in the graph")
+    followers = sorted(node for node in graph.nodes if node != leader)
+    index = {node: k for k, node in enumerate(followers)}
+    n = len(followers)
+    adjacency = np.zeros((n, n))
+    pinning = np.zeros(n)
+    directed = graph.is_directed()
+    for u, v, data in graph.edges(data=True):
+        w = float(data.get(weight, 1.0))
+        pairs = [(u, v)] if directed else [(u, v), (v, u)]
+        for src, dst in pairs:
+            if dst == leader:
+                continue
+            if src == leader:
+                pinning[index[dst]] = w
+            else:
+                adjacency[index[dst], index[src]] = w
+    return Topology(adjacency, pinning, kind="networkx")
+
+
+_BUILDERS: dict[str, Callable[[int], Topology]] = {
+    "complete": complete,
+    "predecessor": predecessor,
+    "predecessor-leader": predecessor_leader,
+    "bidirectional": bidirectional,
+    "bidirectional-leader": bidirectional_leader,
+    "two-predecessor": two_predecessor,
+}
+
+TOPOLOGY_KINDS: tuple[str, ...] = (*_BUILDERS, "matrix")
+
+
+def build(kind: str, n: int) -> Topology:
+    """Build a named topology (one of :data:`TOPOLOGY_KINDS` except ``"matrix"``) for ``n`` followers."""
+    try:
+        builder = _BUILDERS[kind]
+    except KeyError:
+        raise TopologyError(
+            f"topology: unknown kind {kind!r}; expected one of {', '.join(TOPOLOGY_KINDS)}"
+        ) from None
+    return builder(n)
