@@ -92,7 +92,8 @@ def bench_paper_varying(repeats: int) -> list[dict[str, Any]]:
 
 
 def bench_matched(n: int, topology: str, repeats: int, cache_dir: str,
-                  tols: tuple[float, ...] = JITCDDE_TOLS) -> list[dict[str, Any]]:
+                  tols: tuple[float, ...] = JITCDDE_TOLS,
+                  baseline_repeats: int | None = None) -> list[dict[str, Any]]:
     """platoonlab (default tolerance) vs jitcdde (matched error) on the constant-delay platoon."""
     from baselines import jitcdde_platoon as jp
 
@@ -121,7 +122,7 @@ def bench_matched(n: int, topology: str, repeats: int, cache_dir: str,
         chosen = (tol, err, -1)
     tol_j, err_j, steps_j = chosen
     t_j, _ = best_of(lambda: jp.integrate(built, t_out, rtol=tol_j, atol=tol_j,
-                                          shift_ratio=1e-6), repeats)
+                                          shift_ratio=1e-6), baseline_repeats or repeats)
     label = f"simulate/constant-n{n}"
     return [{
         "benchmark": label, "value": t_pl, "unit": "s", "baseline": t_j, "ratio": t_pl / t_j,
@@ -157,11 +158,16 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
                     "note": "jitcdde not installed: matched-accuracy comparison skipped"})
     else:
         with tempfile.TemporaryDirectory(prefix="platoonlab-jitcdde-bench-") as cache:
-            cases = [(4, "complete"), (32, "bidirectional-leader")]
+            out += bench_matched(4, "complete", repeats, cache)
+            out += bench_matched(32, "bidirectional-leader", repeats, cache,
+                                 baseline_repeats=2 if quick else 5)
             if not quick:
-                cases.append((256, "bidirectional-leader"))
-            for n, topo in cases:
-                out += bench_matched(n, topo, repeats if n < 256 else 5, cache)
+                # jitcdde costs ~6 ms per step at n = 256 (see RESULTS.md): start the scan at
+                # the tolerance matched for n = 32 (same error behaviour), one timed repeat.
+                tol32 = out[-1]["jitcdde_tol"]
+                tols = tuple(t for t in JITCDDE_TOLS if t <= tol32)
+                out += bench_matched(256, "bidirectional-leader", 5, cache, tols=tols,
+                                     baseline_repeats=1)
     out += bench_bidir_1000(5 if not quick else 2)
     return out
 

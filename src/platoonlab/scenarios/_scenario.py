@@ -338,7 +338,7 @@ def _read_delay(r: Reader, duration: float) -> DelaySpec:
     states = r.string("states", "all", choices=("all", "received"))
     params: dict[str, Any] = {}
     if kind == "constant":
-        params["value"] = r.number("value", minimum=0.0)
+        params["value"] = r.number("value", 0.0, minimum=0.0)
     elif kind == "sine":
         params["amplitude"] = r.number("amplitude", minimum=0.0)
         params["omega"] = r.number("omega", 1.0, positive=True)

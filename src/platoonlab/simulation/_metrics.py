@@ -5,8 +5,6 @@ Shared by every integrator, so they all report in the same way.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import numpy.typing as npt
 
@@ -25,6 +23,8 @@ GROWTH_RATE_THRESHOLD = 0.01
 """Envelope growth (1/s) above which a run that did not blow up still counts as diverged."""
 GROWTH_FLOOR = 1e-7
 """Position errors (m) below this are round-off, not a growing oscillation."""
+GROWTH_MIN_DURATION = 20.0
+"""Runs shorter than this (s) are classified by blow-up only: a transient can grow for seconds."""
 
 
 def divergence_thresholds(problem: Problem) -> tuple[float, float]:
@@ -58,12 +58,17 @@ def _collisions(time: FloatArray, gap: FloatArray) -> tuple[CollisionEvent, ...]
     return tuple(sorted(events, key=lambda e: e.time))
 
 
-def _growth_rate(time: FloatArray, position_error: FloatArray) -> float:
-    """Least-squares slope of log(max |error|) over 6 windows of the second half (1/s)."""
-    if time.size < 24 or position_error.size == 0:
+def _envelope(position_error: FloatArray, speed_error: FloatArray) -> FloatArray:
+    """max_i |position error| (m) + max_i |speed error| (m/s × 1 s): the size of the error."""
+    return np.abs(position_error).max(axis=1) + np.abs(speed_error).max(axis=1)
+
+
+def _growth_rate(time: FloatArray, envelope: FloatArray) -> float:
+    """Least-squares slope of log(envelope peaks) over 6 windows of the second half (1/s)."""
+    if time.size < 24 or envelope.size == 0:
         return float("nan")
     half = time.size // 2
-    env = np.abs(position_error[half:]).max(axis=1)
+    env = envelope[half:]
     t = time[half:]
     windows = np.array_split(np.arange(env.size), 6)
     peaks = np.array([env[w].max() for w in windows])
@@ -97,10 +102,14 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,  
         reason = {1: "spacing or speed error beyond the blow-up threshold",
                   2: "step size underflow", 3: "maximum number of steps reached"}.get(
                       kernel_status, "integrator failure")
-    growth = _growth_rate(time, position_error)
-    if status == "ok" and math.isfinite(growth) and growth > GROWTH_RATE_THRESHOLD:
-        last = float(np.abs(position_error[-max(1, time.size // 12):]).max())
-        if last > GROWTH_FLOOR:
+    envelope = _envelope(position_error, spd[:, 1:] - spd[:, :1])
+    growth = _growth_rate(time, envelope)
+    long_enough = time.size > 0 and time[-1] - time[0] >= GROWTH_MIN_DURATION
+    if status == "ok" and long_enough and growth > GROWTH_RATE_THRESHOLD:
+        # growing, and larger than anything in the first half: not a decaying transient
+        last = float(envelope[-max(1, time.size // 12):].max())
+        first_half = float(envelope[: time.size // 2].max())
+        if last > GROWTH_FLOOR and last >= first_half:
             status = "diverged"
             diverged_time = float(time[-1])
             reason = f"error envelope growing at {growth:.3g} 1/s at the end of the run"

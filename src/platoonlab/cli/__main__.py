@@ -1,0 +1,5 @@
+"""``python -m platoonlab.cli``."""
+
+from platoonlab.cli import run
+
+run()

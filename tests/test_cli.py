@@ -1,0 +1,106 @@
+"""The command line: outputs, exit codes, and one clear line for every bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from platoonlab.cli import main
+
+GOOD = """
+name = "t"
+duration = 2.0
+[followers]
+positions = [50.0, 30.0]
+[delay]
+kind = "constant"
+value = 0.05
+"""
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    return p
+
+
+def test_simulate_writes_outputs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "out"
+    assert main(["simulate", str(_write(tmp_path, GOOD)), "--out", str(out), "--plot"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "ok"
+    assert summary["scenario"]["delay"] == {"kind": "constant", "states": "all", "value": 0.05}
+    assert {"final_max_abs_spacing_error", "min_gap", "settling_time"} <= set(summary["metrics"])
+    header = (out / "trajectories.csv").read_text().splitlines()[0]
+    assert header == "time,vehicle,position,speed,acceleration,command,throttle,gap"
+    for name in ("positions", "gaps", "speeds", "accelerations"):
+        assert (out / f"{name}.png").stat().st_size > 10_000
+
+
+def test_builtin_scenarios_listed(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["scenarios"]) == 0
+    text = capsys.readouterr().out
+    assert "paper-constant" in text and "paper-varying" in text
+
+
+def test_diverged_run_exits_1(tmp_path: Path) -> None:
+    text = GOOD.replace("value = 0.05", "value = 0.6").replace("duration = 2.0", "duration = 60.0")
+    assert main(["simulate", str(_write(tmp_path, text)), "--out", str(tmp_path / "o")]) == 1
+
+
+def test_collision_exits_1(tmp_path: Path) -> None:
+    text = GOOD.replace("[50.0, 30.0]", "[50.0, 47.0]")
+    out = tmp_path / "o"
+    assert main(["simulate", str(_write(tmp_path, text)), "--out", str(out)]) == 1
+    assert json.loads((out / "summary.json").read_text())["status"] == "collision"
+
+
+BAD = {
+    "unknown key": ("[delay]\nkind = \"constant\"\nvalue = 0.1\nvalu = 2",
+                    "delay.valu: unknown key"),
+    "negative delay": ("[delay]\nkind = \"constant\"\nvalue = -0.1", "delay.value: must be >= 0"),
+    "unreachable": ("[topology]\nkind = \"matrix\"\nadjacency = [[0, 0], [0, 0]]\n"
+                    "pinning = [1, 0]", "follower(s) 2 have no directed path"),
+    "zero mass": ("[vehicle]\nmass = 0.0", "vehicle.mass: must be > 0"),
+    "nan": ("[vehicle]\nmass = nan", "vehicle.mass: must be finite"),
+    "missing delay parameter": ("[delay]\nkind = \"sawtooth\"\namplitude = 0.1", "delay.period: is required"),
+    "unknown delay kind": ("[delay]\nkind = \"gamma\"", "delay.kind: must be one of"),
+    "wrong type": ("[spacing]\ngap = \"far\"", "spacing.gap: must be a number"),
+    "length mismatch": ("[followers]\npositions = [1.0]\nspeeds = [0.0, 0.0]",
+                        "followers.speeds: must have 1 entries"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_input_one_line_exit_2(case: str, tmp_path: Path,
+                                   capsys: pytest.CaptureFixture[str]) -> None:
+    body, expected = BAD[case]
+    base = 'name = "bad"\nduration = 1.0\n'
+    if "[followers]" not in body:
+        base += "[followers]\npositions = [50.0, 30.0]\n"
+    path = _write(tmp_path, base + body + "\n")
+    out = tmp_path / "out"
+    assert main(["simulate", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert str(path) in err and expected in err
+    assert not out.exists()  # nothing written
+
+
+def test_not_toml_and_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _write(tmp_path, "this is = = not toml")
+    assert main(["simulate", str(path)]) == 2
+    assert "not valid TOML" in capsys.readouterr().err
+    assert main(["simulate", str(tmp_path / "nope.toml")]) == 2
+
+
+def test_no_traceback_in_a_real_process(tmp_path: Path) -> None:
+    path = _write(tmp_path, GOOD.replace("value = 0.05", "value = -1"))
+    proc = subprocess.run([sys.executable, "-m", "platoonlab.cli", "simulate", str(path)],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
