@@ -16,7 +16,7 @@ $(STAMP): requirements.lock pyproject.toml
 env: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/platoonlab simulate paper-varying --plot --out results
+	$(BIN)/platoonlab reproduce --out results
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 --timeout=900 tests

@@ -63,7 +63,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_certify(args: argparse.Namespace) -> int:
-    from platoonlab.stability import certify_scenario
+    from platoonlab.stability._scenario_certificate import certify_scenario
 
     scenario = platoonlab.load_scenario(args.scenario)
     cert = certify_scenario(scenario, solver=args.solver)

@@ -1,0 +1,247 @@
+r"""Drive the seed's nonlinear vehicles with a desired-acceleration baseline controller.
+
+A baseline (:mod:`platoonlab.controllers._baselines`) outputs a desired acceleration
+:math:`a_{des,i}`. The throttle is the static inversion of the nominal model,
+
+.. math::
+
+    \alpha_i = \hat m\,\big(a_{des,i} + \widehat{\mathrm{res}}(v_i)\big),
+
+so with nominal = true parameters eq. (8) becomes
+:math:`\mu\dot\xi = -\xi + a_{des} + \mathrm{res}(v)`: the engine force follows
+:math:`a_{des} + \mathrm{res}(v)` through a first-order lag of time constant μ(v), and the
+acceleration :math:`a = \xi - \mathrm{res}(v)` is a first-order lag of :math:`a_{des}` up to the
+small term :math:`-\mathrm{res}'(v)\,a`. The engine lag thus plays the role of the actuator
+lag these controllers were designed for (Plexe's default lag is 0.5 s; the seed's μ is 0.1 s).
+
+The leader is driven exactly as in :class:`~platoonlab.simulation.ReferenceRK4` (its jerk
+profile through eq. 10). Communication delay: everything a follower *receives* is read from
+the history at :math:`t - \tau(t)`; its own measurements (radar gap and relative speed, own
+speed and acceleration, own controller state) are current — whatever ``[delay] states`` says.
+
+The integrator is :class:`~platoonlab.simulation.ReferenceRK4` (fixed-step RK4, cubic Hermite
+history, landing on breakpoints) with the right-hand side replaced; for Ploeg's controller the
+state vector is extended by the followers' controller states :math:`u_i`.
+
+Output: the returned :class:`~platoonlab.simulation.SimulationResult` is built by the shared
+``finalize``. Its ``command`` holds, for followers, the **desired acceleration** a_des (m/s²),
+not a jerk; column 0 is the leader's jerk as usual.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from platoonlab.controllers._baselines import BaselineController, Signals
+from platoonlab.scenarios import Scenario
+from platoonlab.simulation._metrics import divergence_thresholds, finalize
+from platoonlab.simulation._problem import Problem, compile_problem
+from platoonlab.simulation._reference import ReferenceRK4
+from platoonlab.simulation._result import SimulationResult, SolverStats
+from platoonlab.simulation._simulate import output_times
+from platoonlab.vehicles._model import GRAVITY, stack
+
+FloatArray = npt.NDArray[np.float64]
+
+__all__ = ["BaselineSolver", "simulate_baseline"]
+
+
+class _Params:
+    """Vectorised vehicle parameters (true or nominal) for the fast right-hand side."""
+
+    def __init__(self, vehicles: tuple) -> None:  # type: ignore[type-arg]
+        s = stack(vehicles)
+        self.mass = s["mass"]
+        self.k = s["aero"] / s["mass"]
+        self.const = GRAVITY * s["sin_grade"] + s["mech"] / s["mass"]
+        self.wind = s["wind"]
+        self.mu_funcs = [p.engine_time_constant for p in vehicles]
+        self.mu_const = (np.array([f.values[0] for f in self.mu_funcs])
+                         if all(len(f.values) == 1 for f in self.mu_funcs) else None)
+
+    def resistance(self, v: FloatArray) -> FloatArray:
+        rel = v + self.wind
+        return self.const + self.k * rel * np.abs(rel)
+
+    def mu(self, v: FloatArray) -> FloatArray:
+        if self.mu_const is not None:
+            return self.mu_const
+        return np.array([float(f(v[j])) for j, f in enumerate(self.mu_funcs)])
+
+
+class BaselineSolver(ReferenceRK4):
+    """:class:`ReferenceRK4` with the right-hand side of a desired-acceleration baseline.
+
+    Parameters
+    ----------
+    problem : Problem
+        The compiled scenario (vehicles, offsets, delay, leader profile, breakpoints).
+    controller : BaselineController
+    step : float
+        Fixed step, s.
+    """
+
+    name = "baseline-rk4"
+
+    def __init__(self, problem: Problem, controller: BaselineController,
+                 step: float | None = None) -> None:
+        super().__init__(problem, step)
+        self.controller = controller
+        n = self.n
+        self.n_ctrl = n - 1 if controller.has_state else 0
+        self.true = _Params(problem.vehicles)
+        self.nom = _Params(problem.nominal)
+        self.lengths = np.array([p.length for p in problem.vehicles])
+        self.spacing_gap = float(problem.scenario.spacing_gap)
+        y0 = problem.y0
+        # Ploeg's u_i starts at the follower's initial acceleration (0 from rest or cruise)
+        self.ctrl0 = np.array(y0[2 * n + 1:3 * n] - self.true.resistance(y0[n:2 * n])[1:]) \
+            if self.n_ctrl else np.zeros(0)
+        self.y = np.concatenate([y0, self.ctrl0])
+
+    # the stored history must carry the controller states too
+    def initial_history(self, theta: float) -> FloatArray:
+        base = super().initial_history(theta)
+        return np.concatenate([base[:3 * self.n], self.ctrl0])
+
+    def state_at(self, theta: float) -> FloatArray:
+        if not self.steps and self.current is None and theta > 0.0:
+            return self.y.copy()
+        return super().state_at(theta)
+
+    def signals(self, y: FloatArray) -> Signals:
+        """Positions, speeds, accelerations and controller states of a state vector."""
+        n = self.n
+        v = y[n:2 * n]
+        acc = y[2 * n:3 * n] - self.true.resistance(v)
+        ctrl = np.empty(n)
+        ctrl[0] = acc[0]
+        ctrl[1:] = y[3 * n:] if self.n_ctrl else 0.0
+        return Signals(y[:n], v, acc, ctrl)
+
+    def commands(self, t: float, y: FloatArray, left: bool = False) -> tuple[FloatArray, ...]:
+        """Accelerations (m/s²), commands (leader jerk, followers' a_des) and throttles (N)."""
+        full, _ = self._evaluate(t, y, left)
+        return full
+
+    def _evaluate(self, t: float, y: FloatArray, left: bool
+                  ) -> tuple[tuple[FloatArray, FloatArray, FloatArray], FloatArray]:
+        p = self.problem
+        n = self.n
+        tau = self.delay.left_limit(t) if left else float(self.delay.value(t))
+        own = self.signals(y)
+        rx = self.signals(self.state_at(t - tau)) if tau > 0.0 else own
+        c = self.controller
+        a_des = c.desired_acceleration(own, rx, self.lengths, self.spacing_gap, tau)
+        k = p.kernel
+        jerk0 = float(k.ljv[np.searchsorted(k.ljt, t, side="right") - 1]) \
+            if k.ljt.size and t >= k.ljt[0] else 0.0
+        v = own.speed
+        alpha = np.empty(n)
+        res_nom = self.nom.resistance(v)
+        # leader: eq. (10) under its nominal model, as in ReferenceRK4 (throttle_for_jerk)
+        a0 = own.acceleration[0]
+        mu0 = float(self.nom.mu(v)[0])
+        m0 = self.nom.mass[0]
+        alpha[0] = (m0 * mu0 * jerk0 + m0 * (a0 + res_nom[0])
+                    + 2.0 * self.nom.k[0] * m0 * mu0 * abs(v[0] + self.nom.wind[0]) * a0)
+        alpha[1:] = self.nom.mass[1:] * (a_des + res_nom[1:])
+        cmd = np.concatenate([[jerk0], a_des])
+        dctrl = (c.state_rate(own, rx, self.lengths, self.spacing_gap)
+                 if self.n_ctrl else np.zeros(0))
+        return (own.acceleration, cmd, alpha), dctrl
+
+    def rhs(self, t: float, y: FloatArray, left: bool = False) -> FloatArray:
+        """dy/dt: eq. (8) driven by the inverted desired acceleration, plus controller states."""
+        n = self.n
+        (acc, _cmd, alpha), dctrl = self._evaluate(t, y, left)
+        v = y[n:2 * n]
+        mu = self.true.mu(v)
+        dxi = -y[2 * n:3 * n] / mu + alpha / (self.true.mass * mu)
+        return np.concatenate([v, acc, dxi, dctrl])
+
+    def run(self, t_out: FloatArray) -> SimulationResult:
+        """As :meth:`DDESolver.run`, passing only the vehicle states (3n columns) on."""
+        p = self.problem
+        t_end = p.scenario.duration
+        bps = [b for b in p.breakpoints if b < t_end] + [t_end]
+        div_pos, div_speed = divergence_thresholds(p)
+        n = self.n
+        rows_y, rows_u, rows_a = [], [], []
+        status = 0
+        out_idx = 0
+
+        def sample(t: float, left: bool) -> None:
+            y = self.state_at(t) if t > 0 else np.concatenate([p.y0, self.ctrl0])
+            _acc, u, alpha = self.commands(t, y, left)
+            rows_y.append(y[:3 * n])
+            rows_u.append(u)
+            rows_a.append(alpha)
+
+        while out_idx < t_out.size and t_out[out_idx] <= 0.0:
+            sample(0.0, False)
+            out_idx += 1
+        for target in bps:
+            while self.t < target - 1e-12 * max(1.0, target):
+                self.step(target)
+                while out_idx < t_out.size and t_out[out_idx] <= self.t * (1 + 1e-14) + 1e-14:
+                    sample(float(t_out[out_idx]), t_out[out_idx] == target)
+                    out_idx += 1
+                y = self.y
+                errs = np.abs(y[1:n] + p.offsets[1:] - y[0])
+                if (not np.all(np.isfinite(y)) or errs.max() > div_pos
+                        or np.abs(y[n + 1:2 * n] - y[n]).max() > div_speed):
+                    status = 1
+                    break
+            if status:
+                break
+        stats = SolverStats(self.name, self.n_steps, 0, 0, len(p.breakpoints), 0.0, 0.0)
+        return finalize(p, t_out[:out_idx], np.array(rows_y), np.array(rows_u),
+                        np.array(rows_a), status, self.t, stats)
+
+
+def simulate_baseline(scenario: Scenario, controller: BaselineController, step: float = 1e-3,
+                      *, output_step: float | None = None) -> SimulationResult:
+    """Simulate ``scenario``'s vehicles, delay and leader under a baseline controller.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Vehicles, initial states, leader profile, spacing gap R and delay τ(t) are used; the
+        scenario's own controller, topology and ``[delay] states`` are ignored (each baseline
+        defines its information flow; received data are delayed, own measurements are not).
+    controller : BaselineController
+        :class:`~platoonlab.controllers._baselines.PathCACC`, ``PloegCACC`` or
+        ``PlexeConsensus``.
+    step : float
+        Fixed RK4 step, s (default 1 ms).
+    output_step : float, optional
+        Sample spacing, s (default ``scenario.solver.output_step``).
+
+    Returns
+    -------
+    SimulationResult
+        As :func:`~platoonlab.simulation.simulate`, except that ``command[:, 1:]`` is the
+        desired acceleration a_des (m/s²) and ``spacing_error`` is measured against the
+        scenario's constant gap R (for time-headway laws see :func:`baseline_spacing_error`).
+    """
+    problem = compile_problem(scenario)
+    t_out = output_times(scenario.duration, output_step or scenario.solver.output_step)
+    return BaselineSolver(problem, controller, step).run(t_out)
+
+
+def baseline_spacing_error(result: SimulationResult, controller: BaselineController
+                           ) -> FloatArray:
+    """Gap minus the controller's *own* desired gap (m), shape (time, follower).
+
+    For PATH CACC this equals ``result.spacing_error``; for Ploeg the desired gap is r + h v_i
+    and for Plexe's consensus R + h v_0 (at the current speeds).
+    """
+    lengths = np.array([p.length for p in (result.scenario.vehicle,
+                                           *result.scenario.followers.vehicles)])
+    R = float(result.scenario.spacing_gap)  # noqa: N806
+    want = np.array([controller.desired_gap(result.speed[k, 1:], float(result.speed[k, 0]),
+                                            R, lengths)
+                     for k in range(result.time.size)])
+    return result.gap - want

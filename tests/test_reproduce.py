@@ -1,0 +1,42 @@
+"""`platoonlab reproduce` end to end (quick mode: 20 s runs)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from platoonlab.cli import main
+
+
+@pytest.mark.slow
+def test_reproduce_end_to_end(tmp_path: Path) -> None:
+    from platoonlab.reproduce import reproduce
+
+    out = tmp_path / "results"
+    rep = reproduce(out, quick=True, progress=False)
+    assert rep.html_path is not None and rep.html_path.stat().st_size > 100_000  # figures inline
+    md = (out / "report.md").read_text()
+    assert "the seed says / we get" in md.lower()
+    for k in range(2, 16):
+        assert (out / f"fig{k:02d}.png").stat().st_size > 10_000, f"fig{k:02d}.png"
+    # every row is computed: a value, and an agreement flag that is a bool or n/a
+    assert rep.n_rows >= 20
+    for row in rep.rows:
+        assert row.we_get and row.we_get != "—", row
+        assert row.agrees in (True, False, None)
+    claims = {r.claim for r in rep.rows}
+    assert "Theorem 1 bound (r = 2)" in claims
+    assert "Theorem 2's LMI feasible at τ* = h = 0.085" in claims
+    assert len(rep.discrepancies) >= 6
+    # the exact-margin runs: converge below, diverge above, for both seed cases
+    beyond = [r for r in rep.rows if r.claim.endswith("stability changes at the exact margin")]
+    assert len(beyond) == 2 and all(r.agrees for r in beyond)
+    assert not list(out.glob("*.part"))
+
+
+def test_reproduce_cli_bad_output_dir(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(OSError):
+        main(["reproduce", "--quick", "--no-progress", "--out", str(blocker / "sub")])
