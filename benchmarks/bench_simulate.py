@@ -31,7 +31,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import platoonlab  # noqa: E402
+import platoonlab
 
 SEED_PATTERN = (4.5, 9.0, 13.5, 28.0)
 """Seed's initial offsets (m) of followers 1..4 ahead of their slots (x = 50, 30, 10, 0 m

@@ -104,3 +104,13 @@ def test_no_traceback_in_a_real_process(tmp_path: Path) -> None:
                           capture_output=True, text=True, check=False)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_certify_json_contract(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["certify", "paper-constant", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in ("delay_free_stable", "exact_margin", "critical_frequency", "theorem1_tau",
+                "theorem2_tau", "string_stable", "solver"):
+        assert key in data
+    assert data["delay_free_stable"] is True and data["solver"] == "CLARABEL"
+    assert 0 < data["theorem1_tau"] < data["theorem2_tau"] < data["exact_margin"]

@@ -24,10 +24,10 @@ import pytest
 pytest.importorskip("jitcdde")
 pytest.importorskip("symengine")
 
-import platoonlab  # noqa: E402
+import platoonlab
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from baselines import jitcdde_platoon as jp  # noqa: E402
+from baselines import jitcdde_platoon as jp
 
 POSITION_TOL = 1e-6  # m
 SPEED_TOL = 1e-6  # m/s

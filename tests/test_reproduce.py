@@ -38,5 +38,7 @@ def test_reproduce_end_to_end(tmp_path: Path) -> None:
 def test_reproduce_cli_bad_output_dir(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    with pytest.raises(OSError):
-        main(["reproduce", "--quick", "--no-progress", "--out", str(blocker / "sub")])
+    code = main(["reproduce", "--quick", "--no-progress", "--out", str(blocker / "sub")])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot write" in err[0]

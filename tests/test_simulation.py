@@ -41,7 +41,8 @@ def test_result_contract(paper_varying: platoonlab.Scenario) -> None:
     # the seed's claims: v -> 20 m/s, a -> 0, no collision. The slowest mode (eigenvalue 1 of
     # H: s³ + 1.5 s² + s + 1, roots −0.091 ± 0.867j) decays like exp(−0.091 t): ×15 in 30 s.
     k30 = int(np.searchsorted(r.time, 30.0))
-    for signal, ref in ((r.speed - 20.0, r.speed[k30] - 20.0), (r.acceleration, r.acceleration[k30])):
+    pairs = ((r.speed - 20.0, r.speed[k30] - 20.0), (r.acceleration, r.acceleration[k30]))
+    for signal, ref in pairs:
         assert np.abs(signal[-1]).max() < 0.1
         assert np.abs(signal[-1]).max() < np.abs(ref).max() / 10
     assert r.status == "ok" and not r.collisions

@@ -67,7 +67,6 @@ def test_mismatch_breaks_exact_cancellation() -> None:
     xi = a + (CAR.mechanical_drag / CAR.mass + GRAVITY * math.sin(CAR.grade)
               + CAR.aero_coefficient / CAR.mass * (v - 4.0) ** 2)
     alpha = throttle_for_jerk(nominal, v, a, u)
-    mu = CAR.engine_time_constant(v)
     adot = engine_rate(CAR, v, xi, alpha) - 2 * CAR.aero_coefficient / CAR.mass * abs(v - 4) * a
     assert abs(adot - u) > 0.05
 

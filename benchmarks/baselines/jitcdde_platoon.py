@@ -328,7 +328,7 @@ def integrate(built: Built, t_out: np.ndarray, *, rtol: float = 1e-9, atol: floa
     dde.set_integration_parameters(atol=atol, rtol=rtol, first_step=first_step,
                                    min_step=min_step, max_step=max_step)
     dde.adjust_diff(shift_ratio=shift_ratio)
-    D = dde.DDE  # noqa: N806
+    D = dde.DDE
     t_end = float(t_out[-1])
     bps = [k * m.tau for k in range(1, n_breakpoints + 1)] if m.tau is not None else []
     bps = [b for b in bps if b < t_end] + [t_end]

@@ -6,11 +6,10 @@ import math
 import warnings
 
 import cvxpy as cp
-import numpy as np
 import pytest
-from conftest import STABLE_GAINS
 
 import platoonlab.topology as T
+from conftest import STABLE_GAINS
 from platoonlab.errors import PlatoonlabInputError
 from platoonlab.stability import (
     DelaySystem,
@@ -118,9 +117,10 @@ def test_seed_theorem2_claim_not_feasible():
      (T.bidirectional(3), STABLE_GAINS), (T.complete(6), (1.0, 1.0, 4.0))],
 )
 def test_modal_matches_full_theorem2(top, gains):
-    modal = theorem2_platoon(top, *gains, h=0.085, method="modal", rtol=1e-3)
+    kx, kv, ka = gains
+    modal = theorem2_platoon(top, kx, kv, ka, h=0.085, method="modal", rtol=1e-3)
     assert modal.status == "ok" and modal.n_verified == modal.n_modes
-    A0, A1 = platoon_matrices(top.H, *gains)
+    A0, A1 = platoon_matrices(top.H, kx, kv, ka)
     sysd = DelaySystem(A0, A1)
     assert sysd.lmi("theorem2", 0.97 * modal.tau, h=0.085).status == "feasible"
     assert sysd.lmi("theorem2", 1.03 * modal.tau_upper, h=0.085).status != "feasible"

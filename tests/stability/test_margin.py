@@ -7,9 +7,9 @@ import time
 
 import numpy as np
 import pytest
-from conftest import STABLE_GAINS
 
 import platoonlab.topology as T
+from conftest import STABLE_GAINS
 from platoonlab.errors import PlatoonlabInputError
 from platoonlab.stability import (
     DelaySystem,

@@ -35,7 +35,8 @@ def test_pf_asymptotically_stable_but_string_unstable():
     kx, kv, ka, tau = 1.0, 1.0, 2.0, 0.05
     # asymptotic stability from characteristic roots: H is triangular with eigenvalue 1, so
     # the roots are those of the single mode (3x3 delay system)
-    roots = DelaySystem(*mode_matrices(1.0, kx, kv, ka)).rightmost_roots(tau)
+    C0m, C1m = mode_matrices(1.0, kx, kv, ka)
+    roots = DelaySystem(np.real(C0m), np.real(C1m)).rightmost_roots(tau)
     assert roots.stable
     with pytest.warns(StringInstabilityWarning):
         ss = string_stability(top, tau, kx, kv, ka)
@@ -56,14 +57,14 @@ def test_plf_string_stable_matches_chain():
     # chain driven by a disturbance on follower 1's input (the leader alone moves every PLF
     # follower identically): E_i / E_{i-1} = Gamma for i >= 3
     n = top.n_followers
-    r = []
+    ratios: list[float] = []
     for w in grid:
         s = 1j * w
         q = ka * s**2 + kv * s + kx
         X = np.linalg.solve(s**3 * np.eye(n) + q * np.exp(-s * tau) * top.H, np.eye(n)[0])
         E = np.diff(np.concatenate([[0.0], X]))
-        r.append(abs(E[-1] / E[1]) ** (1 / (n - 2)))
-    r = np.array(r)
+        ratios.append(abs(E[-1] / E[1]) ** (1 / (n - 2)))
+    r = np.array(ratios)
     assert r == pytest.approx(string_gain("predecessor-leader", grid, tau, kx, kv, ka),
                               rel=1e-8)
     assert r.max() <= ss.peak_gain + 1e-9

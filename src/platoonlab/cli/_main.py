@@ -63,7 +63,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_certify(args: argparse.Namespace) -> int:
-    from platoonlab.stability._scenario_certificate import certify_scenario
+    from platoonlab.stability import certify_scenario
 
     scenario = platoonlab.load_scenario(args.scenario)
     cert = certify_scenario(scenario, solver=args.solver)
@@ -122,6 +122,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return func(args)
     except PlatoonlabInputError as exc:
         print(f"platoonlab: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as exc:
+        where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"platoonlab: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("platoonlab: interrupted; finished files are kept, none is half-written",

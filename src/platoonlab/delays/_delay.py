@@ -276,7 +276,7 @@ class TableDelay(Delay):
         return code, np.zeros(2), np.asarray(self.times), np.asarray(self.values)
 
 
-def RandomDelay(low: float, high: float, interval: float, duration: float,  # noqa: N802
+def RandomDelay(low: float, high: float, interval: float, duration: float,
                 seed: int = 0) -> TableDelay:
     """Piecewise-constant random delay: a new value, uniform in [low, high] s, every ``interval`` s.
 
@@ -291,7 +291,8 @@ def RandomDelay(low: float, high: float, interval: float, duration: float,  # no
     count = int(math.ceil(max(duration, interval) / interval)) + 1
     rng = np.random.default_rng(seed)
     times = np.arange(count) * interval
-    return TableDelay(times, rng.uniform(low, high, size=count), interpolation="step")
+    values = np.asarray(rng.uniform(low, high, size=count), dtype=np.float64)
+    return TableDelay(times.astype(np.float64), values, interpolation="step")
 
 
 DELAY_KINDS: tuple[str, ...] = ("constant", "sine", "sawtooth", "random", "table")

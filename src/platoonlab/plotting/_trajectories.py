@@ -8,11 +8,11 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from platoonlab._io import atomic_path  # noqa: E402
-from platoonlab.simulation import SimulationResult  # noqa: E402
+from platoonlab._io import atomic_path
+from platoonlab.simulation import SimulationResult
 
 # signal name -> (attribute, y label, per-follower?)
 SIGNALS: dict[str, tuple[str, str, bool]] = {

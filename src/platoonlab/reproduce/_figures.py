@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +20,8 @@ _SEED_STATEMENTS = {
     "speed": "the followers' speed converges to the leader's 20 m/s (Figs. 4/8)",
     "acceleration": "all accelerations converge asymptotically to zero (Figs. 5/9)",
 }
+BASELINE_STEP = 5e-3
+"""Fixed RK4 step of the baseline runs (s); 1 ms runs agree to the digits reported."""
 _NAMES = {"position": "Positions", "gap": "Inter-vehicle gaps", "speed": "Velocities",
           "acceleration": "Accelerations"}
 
@@ -108,8 +109,9 @@ def conservatism(sc51: Scenario, sc52: Scenario, c51: Any, c52: Any,
         c = sc.controller
         # H is symmetric: the LMIs decouple over its distinct eigenvalues (modal reduction)
         modes = np.unique(np.round(np.linalg.eigvalsh(sc.build_topology().H), 9))
-        systems = [DelaySystem(*mode_matrices(lam, c.position_gain, c.speed_gain,
-                                              c.acceleration_gain)) for lam in modes]
+        systems = [DelaySystem(*mode_matrices(float(lam), c.position_gain,  # type: ignore[arg-type]
+                                              c.speed_gain, c.acceleration_gain))
+                   for lam in modes]
         bounds: list[tuple[str, float | None]] = [("Theorem 1 (r = 2)", cert.theorem1_tau)]
         for crit in ("theorem2", "jensen", "wirtinger"):
             tau = min(s.max_delay(crit, h=0.0).tau for s in systems)
@@ -131,11 +133,9 @@ def baseline_section(sc: Scenario, out_dir: Path, figures: list[Any],
     """§5.3: documented baselines under the seed's delay 0.085|sin t|."""
     from platoonlab.reproduce._run import ClaimRow, _fmt
 
-    try:
-        from platoonlab.simulation._baseline_sim import simulate_baseline
-        from platoonlab.controllers._baselines import BASELINES
-    except ImportError as exc:  # pragma: no cover - reported, not hidden
-        return [f"baselines unavailable: {exc}"]
+    from platoonlab.controllers import BASELINES
+    from platoonlab.simulation import simulate_baseline
+
     lines = ["The seed's reference [27] (a robust exponential H∞ controller) cannot be "
              "reconstructed from public sources: its gains and design LMIs are not given in "
              "the seed. We compare instead, under the same delay τ(t) = 0.085|sin t| and the "
@@ -149,7 +149,7 @@ def baseline_section(sc: Scenario, out_dir: Path, figures: list[Any],
         "acceleration": "[27]: frequent acceleration and deceleration (Fig. 13)",
     }
     for k, controller in enumerate(BASELINES):
-        r = simulate_baseline(sc, controller)
+        r = simulate_baseline(sc, controller, step=BASELINE_STEP)
         if k == 0:
             entries = seed_figures(r, out_dir, first=10,
                                    case=f"{controller.name} baseline (not [27]), τ = 0.085|sin t|",
@@ -158,11 +158,12 @@ def baseline_section(sc: Scenario, out_dir: Path, figures: list[Any],
         lines.append(f"- **{controller.name}** ({controller.reference}): status `{r.status}`, "
                      f"min gap {_fmt(r.metrics.min_gap, 'm')}, final max |gap − R| "
                      f"{_fmt(r.metrics.final_max_abs_spacing_error, 'm')}, peak |a| "
-                     f"{_fmt(r.metrics.max_abs_acceleration, 'm/s²')}.")
+                     f"{_fmt(r.metrics.max_abs_acceleration, 'm/s²')} (errors measured against "
+                     "R = 20 m; Ploeg and Plexe use their own spacing policies, see "
+                     "docs/baselines.md).")
         rows.append(ClaimRow("§5.3", f"baseline {controller.name} under τ = 0.085|sin t|",
                              "[27] fails to form the platoon",
                              f"{r.status}; final max |gap − R| "
                              f"{_fmt(r.metrics.final_max_abs_spacing_error, 'm')}",
                              None, "a different controller from [27]: no agreement is claimed"))
-    _ = math
     return lines

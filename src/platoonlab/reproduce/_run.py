@@ -145,7 +145,7 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True) -> Repr
     from tqdm import tqdm
 
     from platoonlab.reproduce._report import write_reports
-    from platoonlab.stability._scenario_certificate import certify_scenario
+    from platoonlab.stability import certify_scenario
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -21,7 +21,7 @@ from platoonlab.delays import (
     SineDelay,
     TableDelay,
 )
-from platoonlab.errors import PlatoonlabInputError, ScenarioError
+from platoonlab.errors import PlatoonlabInputError
 from platoonlab.scenarios._reader import Reader
 from platoonlab.topology import TOPOLOGY_KINDS, Topology, build, from_matrix
 from platoonlab.vehicles import EngineTimeConstant, VehicleParameters
@@ -33,7 +33,7 @@ _VEHICLE_KEYS = ("mass", "frontal_area", "drag_coefficient", "air_density", "mec
 def _read_vehicle(r: Reader, base: VehicleParameters) -> VehicleParameters:
     """Vehicle parameters from table ``r`` on top of ``base`` (each key optional)."""
     values: dict[str, Any] = {}
-    bounds = {"mass": {"positive": True}, "length": {"positive": True},
+    bounds: dict[str, dict[str, Any]] = {"mass": {"positive": True}, "length": {"positive": True},
               "frontal_area": {"minimum": 0.0}, "drag_coefficient": {"minimum": 0.0},
               "air_density": {"minimum": 0.0}, "mechanical_drag": {"minimum": 0.0},
               "grade": {"minimum": -0.5, "maximum": 0.5}, "wind_speed": {}}

@@ -240,7 +240,7 @@ def baseline_spacing_error(result: SimulationResult, controller: BaselineControl
     """
     lengths = np.array([p.length for p in (result.scenario.vehicle,
                                            *result.scenario.followers.vehicles)])
-    R = float(result.scenario.spacing_gap)  # noqa: N806
+    R = float(result.scenario.spacing_gap)
     want = np.array([controller.desired_gap(result.speed[k, 1:], float(result.speed[k, 0]),
                                             R, lengths)
                      for k in range(result.time.size)])

@@ -78,8 +78,8 @@ def _growth_rate(time: FloatArray, envelope: FloatArray) -> float:
     return float(slope)
 
 
-def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,  # noqa: N803
-             ALPHA: FloatArray, kernel_status: int, t_stop: float,  # noqa: N803
+def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
+             ALPHA: FloatArray, kernel_status: int, t_stop: float,
              stats: SolverStats) -> SimulationResult:
     """Build the result: signals, collisions, status and metrics."""
     sc = problem.scenario
@@ -118,7 +118,7 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,  
     if sc.stop_on_collision and collisions:
         cut = int(np.searchsorted(time, collisions[0].time, side="right")) + 1
         time, pos, spd, acc = time[:cut], pos[:cut], spd[:cut], acc[:cut]
-        U, ALPHA, xi = U[:cut], ALPHA[:cut], xi[:cut]  # noqa: N806
+        U, ALPHA, xi = U[:cut], ALPHA[:cut], xi[:cut]
         gap, spacing_error, position_error = gap[:cut], spacing_error[:cut], position_error[:cut]
         collisions = collisions[:1]
 

@@ -171,7 +171,7 @@ class DDESolver:
         bps = [b for b in p.breakpoints if b < t_end] + [t_end]
         div_pos, div_speed = divergence_thresholds(p)
         n = self.n
-        Y, U, A = [], [], []  # noqa: N806
+        Y, U, A = [], [], []
         status = 0
         out_idx = 0
 

@@ -31,7 +31,7 @@ def _run_dopri5(problem: Problem, t_out: np.ndarray) -> SimulationResult:
     sc = problem.scenario
     s = sc.solver
     div_pos, div_speed = divergence_thresholds(problem)
-    Y, U, A, filled, status, t_stop, n_steps, n_rej, n_iter = integrate(  # noqa: N806
+    Y, U, A, filled, status, t_stop, n_steps, n_rej, n_iter = integrate(
         problem.kernel, sc.duration, s.rtol, s.atol, s.initial_step, s.max_step,
         problem.breakpoints, t_out, div_pos, div_speed, MAX_STEPS)
     stats = SolverStats("dopri5", int(n_steps), int(n_rej), int(n_iter),

@@ -10,6 +10,7 @@ Automatica 49 (2013) and Systems & Control Letters 81 (2015). Park, Ko, Jeong, A
 """
 
 from platoonlab.stability._certificate import Coverage, PlatoonCertificate, certify_platoon
+from platoonlab.stability._scenario_certificate import certify_scenario, delay_bounds
 from platoonlab.stability._lmi import CRITERIA, LmiResult, MaxDelayResult
 from platoonlab.stability._margin import (
     DelayMargin,
@@ -44,7 +45,9 @@ __all__ = [
     "Theorem1Result",
     "Theorem2Result",
     "certify_platoon",
+    "certify_scenario",
     "closed_form_eigenvalues",
+    "delay_bounds",
     "factorised_delay_margin",
     "h_eigenvalues",
     "mode_delay_margins",

@@ -274,7 +274,7 @@ def mode_delay_margins(
 
 
 def factorised_delay_margin(
-    H: npt.ArrayLike, kx: float = 1.0, kv: float = 1.0, ka: float = 1.5
+    H: Any, kx: float = 1.0, kv: float = 1.0, ka: float = 1.5
 ) -> DelayMargin:
     """Exact constant-delay margin of the platoon with all states delayed (seed eq. 17).
 

@@ -169,9 +169,10 @@ def theorem2_platoon(
     -----
     Modal algorithm: the per-mode largest delay ``tau*(lambda)`` is computed by bisection on
     ``n_coarse`` eigenvalues spread over the spectrum (including both ends); the candidate
-    ``tau_c = min`` is then verified (strict feasibility + NumPy check) on **every** distinct
-    mode. Modes that fail are bisected below ``tau_c`` and the smallest result becomes the new
-    candidate, verified again on all modes, until every mode passes. The final ``tau`` is thus
+    ``tau_c = (1 - rtol) min`` is then verified (strict feasibility + NumPy check) on **every**
+    distinct mode. The (at most three) worst failing modes are bisected below ``tau_c``, the
+    smallest result (backed off by ``rtol``) becomes the new candidate, and all modes are
+    verified again, until every mode passes. The final ``tau`` is thus
     verified feasible on every distinct mode, which by the decomposition above certifies the
     full 12n x 12n LMI.
     """
@@ -243,22 +244,26 @@ def _modal(lam: FloatArray, kx: float, kv: float, ka: float, h: float, solver: s
         status = "inconclusive" if "inconclusive" in statuses else "infeasible"
         return Theorem2Result(0.0, h, status, "modal", m, best_lam, 0, n_solves, math.nan, solver,
                               tau_upper, "no feasible delay on the coarse modes")
-    for _ in range(10):
+    # back off by the bisection tolerance: neighbouring modes have nearly the same tau*
+    best_tau *= 1.0 - rtol
+    for _ in range(20):
         worst = math.inf
-        failing: list[int] = []
+        failing: list[tuple[float, int]] = []
         for i in range(m):
             r0 = test_mode(float(lam[i]))(best_tau)
             if r0.feasible:
                 worst = min(worst, r0.margin)
             else:
-                failing.append(i)
+                failing.append((r0.margin if math.isfinite(r0.margin) else -math.inf, i))
         if not failing:
             return Theorem2Result(best_tau, h, "ok", "modal", m, best_lam, m, n_solves, worst,
                                   solver, tau_upper, f"verified on all {m} distinct modes")
-        for i in failing:
+        # bisect the (at most three) modes that fail worst, then verify everything again
+        for _t, i in sorted(failing)[:3]:
             r = bisect(float(lam[i]), 0.999 * best_tau)
-            if r.tau < best_tau:
-                best_tau, best_lam, tau_upper = r.tau, float(lam[i]), min(r.tau_upper, best_tau)
+            cand = r.tau * (1.0 - rtol)
+            if cand < best_tau:
+                best_tau, best_lam, tau_upper = cand, float(lam[i]), min(r.tau_upper, best_tau)
         if best_tau <= 0:
             break
     return Theorem2Result(0.0, h, "inconclusive", "modal", m, best_lam, 0, n_solves, math.nan,

@@ -91,7 +91,7 @@ class Topology:
         return np.diag(self.in_degree) - self.adjacency
 
     @property
-    def H(self) -> FloatArray:  # noqa: N802 - the seed's symbol
+    def H(self) -> FloatArray:
         """``H = L + P`` (seed eq. 16, with ``P = I_n`` there)."""
         return self.laplacian + np.diag(self.pinning)
 
@@ -113,7 +113,7 @@ class Topology:
         """Followers (1-based) with no directed path from the leader."""
         n = self.n_followers
         reached = self.pinning > 0
-        frontier = list(np.flatnonzero(reached))
+        frontier: list[int] = [int(i) for i in np.flatnonzero(reached)]
         while frontier:
             j = frontier.pop()
             # followers i that listen to j: adjacency[i, j] > 0
