@@ -147,7 +147,7 @@ def model_from_scenario(sc: Any) -> PlatoonModel:
 
 def _column_uniform(weights: np.ndarray) -> np.ndarray | None:
     """``c`` with W_ij = c_j for all followers i ≠ j and W_ii = 0, or None."""
-    nf, n = weights.shape
+    _nf, n = weights.shape
     c = np.zeros(n)
     for j in range(n):
         col = [weights[i - 1, j] for i in range(1, n) if i != j]

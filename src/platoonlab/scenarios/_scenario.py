@@ -252,6 +252,13 @@ class Scenario:
                     data[table] = {"kind": new_kind, **kept}
             for key, value in dotted.items():
                 set_dotted(data, key, value)
+            # a new platoon size discards per-follower lists that were not given anew
+            if "followers.count" in dotted or "followers.positions" in dotted:
+                for name in ("speeds", "accelerations", "vehicle"):
+                    if f"followers.{name}" not in dotted:
+                        data["followers"].pop(name, None)
+                if "followers.positions" not in dotted:
+                    data["followers"].pop("positions", None)
             scenario = from_mapping(data, source=self.source)
         return scenario
 

@@ -93,7 +93,7 @@ def step_table(t, times, values):
     return values[k]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def engine_constant(v, row, mu_sp, mu_val, mu_len):
     """μ(v) of vehicle ``row`` by linear interpolation in its table (held beyond the ends)."""
     m = mu_len[row]
@@ -108,7 +108,7 @@ def engine_constant(v, row, mu_sp, mu_val, mu_len):
     return mu_val[row, k] + w * (mu_val[row, k + 1] - mu_val[row, k])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def resistance(v, row, mass, aero, mech, sing, wind):
     """g sinθ + d_m/m + (k_a/m)(v+w)|v+w|, m/s² (eq. 8)."""
     rel = v + wind[row]
