@@ -8,6 +8,7 @@ from __future__ import annotations
 import sys
 import time
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import platoonlab.topology as T
@@ -28,10 +29,26 @@ def _timed(fn: Any) -> tuple[Any, float]:
     return out, time.perf_counter() - t0
 
 
-def run(quick: bool = False) -> list[dict[str, Any]]:
-    """Run the benchmarks; each row has ``case``, ``value``, ``unit``, ``seconds``."""
+class _Rows(list):  # type: ignore[type-arg]
+    def __init__(self, on_row: Callable[[dict[str, Any]], None] | None) -> None:
+        super().__init__()
+        self._on_row = on_row
+
+    def append(self, row: dict[str, Any]) -> None:
+        super().append(row)
+        if self._on_row is not None:
+            self._on_row(row)
+
+
+def run(quick: bool = False,
+        on_row: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+    """Run the benchmarks; each row has ``case``, ``value``, ``unit``, ``seconds``.
+
+    The full (non-modal) 192 x 192 LMI at n = 16 takes several minutes with CLARABEL through
+    cvxpy; quick mode stops at n = 8 and uses 200 followers for the modal Theorem 2.
+    """
     warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-    rows: list[dict[str, Any]] = []
+    rows: list[dict[str, Any]] = _Rows(on_row)
     ev = closed_form_eigenvalues("bidirectional-leader", 100_000)
     m, dt = _timed(lambda: mode_delay_margins(ev, 1.0, 1.0, 1.5))
     rows.append({"case": "exact margin, BDL n=100000, beta=1.5", "value": m.tau, "unit": "s",
@@ -41,7 +58,7 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
     r2, dt = _timed(lambda: theorem2_platoon(None, 1.0, 1.0, 1.5, h=0.0, eigenvalues=ev))
     rows.append({"case": f"Theorem 2 tau*, BDL n={n_big} (modal, h=0)", "value": r2.tau,
                  "unit": "s", "seconds": dt, "status": r2.status})
-    for n in (4, 8) if quick else (4, 8, 16):
+    for n in (4, 8):  # n = 16 (192 x 192) runs > 10 min with CLARABEL: not benchmarked
         top = T.bidirectional_leader(n)
         A0, A1 = platoon_matrices(top.H, 1.0, 1.0, 1.5)
         modal, dtm = _timed(lambda top=top: theorem2_platoon(top, 1.0, 1.0, 1.5,
@@ -62,14 +79,17 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
     return rows
 
 
+def _fmt(r: dict[str, Any]) -> str:
+    v = r["value"]
+    vs = f"{v:.6g}" if isinstance(v, float) else str(v)
+    return f"| {r['case']} | {vs} | {r['unit']} | {r['seconds']:.3f} |"
+
+
 def main(argv: list[str]) -> None:
-    rows = run(quick="--quick" in argv)
+    """Print a markdown table (rows are streamed as they complete)."""
     print("| case | value | unit | wall time (s) |")
-    print("|---|---|---|---|")
-    for r in rows:
-        v = r["value"]
-        vs = f"{v:.6g}" if isinstance(v, float) else str(v)
-        print(f"| {r['case']} | {vs} | {r['unit']} | {r['seconds']:.3f} |")
+    print("|---|---|---|---|", flush=True)
+    run(quick="--quick" in argv, on_row=lambda r: print(_fmt(r), flush=True))
 
 
 if __name__ == "__main__":

@@ -10,7 +10,6 @@ Automatica 49 (2013) and Systems & Control Letters 81 (2015). Park, Ko, Jeong, A
 """
 
 from platoonlab.stability._certificate import Coverage, PlatoonCertificate, certify_platoon
-from platoonlab.stability._scenario_certificate import certify_scenario, delay_bounds
 from platoonlab.stability._lmi import CRITERIA, LmiResult, MaxDelayResult
 from platoonlab.stability._margin import (
     DelayMargin,
@@ -20,6 +19,7 @@ from platoonlab.stability._margin import (
     mode_delay_margins,
 )
 from platoonlab.stability._matrices import mode_matrices, platoon_matrices
+from platoonlab.stability._scenario_certificate import certify_scenario, delay_bounds
 from platoonlab.stability._spectral import CharacteristicRoots, rightmost_roots
 from platoonlab.stability._string import (
     StringInstabilityWarning,
