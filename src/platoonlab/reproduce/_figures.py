@@ -131,9 +131,8 @@ def conservatism(sc51: Scenario, sc52: Scenario, c51: Any, c52: Any,
 def baseline_section(sc: Scenario, out_dir: Path, figures: list[Any],
                      rows: list[Any]) -> list[str]:
     """§5.3: documented baselines under the seed's delay 0.085|sin t|."""
-    from platoonlab.reproduce._run import ClaimRow, _fmt
-
     from platoonlab.controllers import BASELINES
+    from platoonlab.reproduce._run import ClaimRow, _fmt
     from platoonlab.simulation import simulate_baseline
 
     lines = ["The seed's reference [27] (a robust exponential H∞ controller) cannot be "

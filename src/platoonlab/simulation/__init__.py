@@ -19,8 +19,6 @@ from platoonlab.simulation._simulate import output_times, simulate
 __all__ = [
     "CSV_COLUMNS",
     "BaselineSolver",
-    "baseline_spacing_error",
-    "simulate_baseline",
     "CollisionEvent",
     "DDESolver",
     "Metrics",
@@ -28,8 +26,10 @@ __all__ = [
     "ReferenceRK4",
     "SimulationResult",
     "SolverStats",
+    "baseline_spacing_error",
     "compile_problem",
     "output_times",
     "simulate",
+    "simulate_baseline",
     "slot_offsets",
 ]

@@ -35,10 +35,9 @@ import numpy.typing as npt
 
 from platoonlab.controllers._baselines import BaselineController, Signals
 from platoonlab.scenarios import Scenario
-from platoonlab.simulation._metrics import divergence_thresholds, finalize
 from platoonlab.simulation._problem import Problem, compile_problem
 from platoonlab.simulation._reference import ReferenceRK4
-from platoonlab.simulation._result import SimulationResult, SolverStats
+from platoonlab.simulation._result import SimulationResult
 from platoonlab.simulation._simulate import output_times
 from platoonlab.vehicles._model import GRAVITY, stack
 
@@ -98,17 +97,15 @@ class BaselineSolver(ReferenceRK4):
         # Ploeg's u_i starts at the follower's initial acceleration (0 from rest or cruise)
         self.ctrl0 = np.array(y0[2 * n + 1:3 * n] - self.true.resistance(y0[n:2 * n])[1:]) \
             if self.n_ctrl else np.zeros(0)
-        self.y = np.concatenate([y0, self.ctrl0])
+        self.y = self.initial_state()
 
     # the stored history must carry the controller states too
     def initial_history(self, theta: float) -> FloatArray:
         base = super().initial_history(theta)
         return np.concatenate([base[:3 * self.n], self.ctrl0])
 
-    def state_at(self, theta: float) -> FloatArray:
-        if not self.steps and self.current is None and theta > 0.0:
-            return self.y.copy()
-        return super().state_at(theta)
+    def initial_state(self) -> FloatArray:
+        return np.concatenate([self.problem.y0, self.ctrl0])
 
     def signals(self, y: FloatArray) -> Signals:
         """Positions, speeds, accelerations and controller states of a state vector."""
@@ -160,45 +157,6 @@ class BaselineSolver(ReferenceRK4):
         mu = self.true.mu(v)
         dxi = -y[2 * n:3 * n] / mu + alpha / (self.true.mass * mu)
         return np.concatenate([v, acc, dxi, dctrl])
-
-    def run(self, t_out: FloatArray) -> SimulationResult:
-        """As :meth:`DDESolver.run`, passing only the vehicle states (3n columns) on."""
-        p = self.problem
-        t_end = p.scenario.duration
-        bps = [b for b in p.breakpoints if b < t_end] + [t_end]
-        div_pos, div_speed = divergence_thresholds(p)
-        n = self.n
-        rows_y, rows_u, rows_a = [], [], []
-        status = 0
-        out_idx = 0
-
-        def sample(t: float, left: bool) -> None:
-            y = self.state_at(t) if t > 0 else np.concatenate([p.y0, self.ctrl0])
-            _acc, u, alpha = self.commands(t, y, left)
-            rows_y.append(y[:3 * n])
-            rows_u.append(u)
-            rows_a.append(alpha)
-
-        while out_idx < t_out.size and t_out[out_idx] <= 0.0:
-            sample(0.0, False)
-            out_idx += 1
-        for target in bps:
-            while self.t < target - 1e-12 * max(1.0, target):
-                self.step(target)
-                while out_idx < t_out.size and t_out[out_idx] <= self.t * (1 + 1e-14) + 1e-14:
-                    sample(float(t_out[out_idx]), t_out[out_idx] == target)
-                    out_idx += 1
-                y = self.y
-                errs = np.abs(y[1:n] + p.offsets[1:] - y[0])
-                if (not np.all(np.isfinite(y)) or errs.max() > div_pos
-                        or np.abs(y[n + 1:2 * n] - y[n]).max() > div_speed):
-                    status = 1
-                    break
-            if status:
-                break
-        stats = SolverStats(self.name, self.n_steps, 0, 0, len(p.breakpoints), 0.0, 0.0)
-        return finalize(p, t_out[:out_idx], np.array(rows_y), np.array(rows_u),
-                        np.array(rows_a), status, self.t, stats)
 
 
 def simulate_baseline(scenario: Scenario, controller: BaselineController, step: float = 1e-3,

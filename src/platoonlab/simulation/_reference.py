@@ -76,6 +76,10 @@ class DDESolver:
         self.delay = problem.delay
 
     # --- history ---------------------------------------------------------------------------
+    def initial_state(self) -> FloatArray:
+        """The integrated state at t = 0 (subclasses may append controller states)."""
+        return self.problem.y0.copy()
+
     def initial_history(self, theta: float) -> FloatArray:
         """y(θ) for θ ≤ 0: the initial state, the leader held or extrapolated at its speed."""
         y = self.problem.y0.copy()
@@ -99,7 +103,7 @@ class DDESolver:
             return self.current(theta)
         if self.steps:  # extrapolate the last step (predictor)
             return self.steps[-1](theta)
-        return self.problem.y0.copy()
+        return self.initial_state()
 
     # --- the model, as printed in the seed ---------------------------------------------------
     def commands(self, t: float, y: FloatArray, left: bool = False) -> tuple[FloatArray, ...]:
@@ -176,9 +180,9 @@ class DDESolver:
         out_idx = 0
 
         def sample(t: float, left: bool) -> None:
-            y = self.state_at(t) if t > 0 else p.y0
+            y = self.state_at(t) if t > 0 else self.initial_state()
             _acc, u, alpha = self.commands(t, y, left)
-            Y.append(y)
+            Y.append(y[:3 * n])  # the vehicle states; controller states are internal
             U.append(u)
             A.append(alpha)
 
