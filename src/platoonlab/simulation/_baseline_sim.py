@@ -39,6 +39,7 @@ from platoonlab.simulation._problem import Problem, compile_problem
 from platoonlab.simulation._reference import ReferenceRK4
 from platoonlab.simulation._result import SimulationResult
 from platoonlab.simulation._simulate import output_times
+from platoonlab.vehicles import throttle_for_jerk
 from platoonlab.vehicles._model import GRAVITY, stack
 
 FloatArray = npt.NDArray[np.float64]
@@ -131,18 +132,12 @@ class BaselineSolver(ReferenceRK4):
         rx = self.signals(self.state_at(t - tau)) if tau > 0.0 else own
         c = self.controller
         a_des = c.desired_acceleration(own, rx, self.lengths, self.spacing_gap, tau)
-        k = p.kernel
-        jerk0 = float(k.ljv[np.searchsorted(k.ljt, t, side="right") - 1]) \
-            if k.ljt.size and t >= k.ljt[0] else 0.0
+        jerk0 = self.leader_jerk(t)
         v = own.speed
         alpha = np.empty(n)
         res_nom = self.nom.resistance(v)
-        # leader: eq. (10) under its nominal model, as in ReferenceRK4 (throttle_for_jerk)
-        a0 = own.acceleration[0]
-        mu0 = float(self.nom.mu(v)[0])
-        m0 = self.nom.mass[0]
-        alpha[0] = (m0 * mu0 * jerk0 + m0 * (a0 + res_nom[0])
-                    + 2.0 * self.nom.k[0] * m0 * mu0 * abs(v[0] + self.nom.wind[0]) * a0)
+        # leader: eq. (10) under its nominal model, as in ReferenceRK4
+        alpha[0] = float(throttle_for_jerk(p.nominal[0], v[0], own.acceleration[0], jerk0))
         alpha[1:] = self.nom.mass[1:] * (a_des + res_nom[1:])
         cmd = np.concatenate([[jerk0], a_des])
         dctrl = (c.state_rate(own, rx, self.lengths, self.spacing_gap)

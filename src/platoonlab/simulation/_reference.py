@@ -106,6 +106,13 @@ class DDESolver:
         return self.initial_state()
 
     # --- the model, as printed in the seed ---------------------------------------------------
+    def leader_jerk(self, t: float) -> float:
+        """The leader's commanded jerk at ``t`` (m/s³): its piecewise-constant profile."""
+        k = self.problem.kernel
+        if k.ljt.size == 0 or t < k.ljt[0]:
+            return 0.0
+        return float(k.ljv[np.searchsorted(k.ljt, t, side="right") - 1])
+
     def commands(self, t: float, y: FloatArray, left: bool = False) -> tuple[FloatArray, ...]:
         """Accelerations a (m/s²), commands u (eq. 13, m/s³) and throttles α (eq. 10, N)."""
         p = self.problem
@@ -119,9 +126,7 @@ class DDESolver:
                             for j in range(n)])
         c = sc.controller
         u = np.zeros(n)
-        k = p.kernel
-        u[0] = float(k.ljv[np.searchsorted(k.ljt, t, side="right") - 1]) \
-            if k.ljt.size and t >= k.ljt[0] else 0.0
+        u[0] = self.leader_jerk(t)
         own_delayed = sc.delay.states == "all"
         weights = p.topology.full_weights()
         for i in range(1, n):

@@ -66,8 +66,8 @@ class Metrics:
     control_effort : float
         ∫ Σ_i u_i² dt over followers, m²/s⁵.
     growth_rate : float
-        Exponential rate of the position-error envelope over the second half of the run, 1/s
-        (negative: converging).
+        Exponential rate of the error envelope (max |position error| in m plus max |speed
+        error| in m/s) over the second half of the run, 1/s (negative: converging).
     """
 
     final_max_abs_spacing_error: float
