@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -66,7 +67,7 @@ def plot_signal(result: SimulationResult, signal: str, ax: Any = None,
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small", loc="best", ncol=2 if len(cols) > 6 else 1)
     if title:
-        ax.set_title(title, fontsize="medium")
+        ax.set_title(textwrap.fill(title, 70), fontsize="medium")
     return ax
 
 

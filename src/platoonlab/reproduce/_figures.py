@@ -91,7 +91,7 @@ def margin_runs(cases: list[tuple[str, Scenario, Any]], out_dir: Path, figures: 
             f"{_fmt(below.metrics.growth_rate, '1/s', 3)}; 1.1×: {above.status}"
             + (f" at {_fmt(above.diverged_time, 's')}" if above.diverged_time else ""),
             agrees, "simulation of the nonlinear platoon vs the characteristic roots"))
-        lines.append(f"{label}: exact constant-delay margin {margin:.6g} s (critical frequency "
+        lines.append(f"- {label}: exact constant-delay margin {margin:.6g} s (critical frequency "
                      f"{cert.critical_frequency:.5g} rad/s). At 0.9× the run ends "
                      f"`{below.status}`; at 1.1× it ends `{above.status}`.")
     return lines
@@ -103,7 +103,7 @@ def conservatism(sc51: Scenario, sc52: Scenario, c51: Any, c52: Any,
     from platoonlab.reproduce._run import ClaimRow, _fmt
     from platoonlab.stability import DelaySystem, mode_matrices
 
-    lines = ["| case | criterion | bound (s) | exact margin (s) | bound / margin |",
+    lines = ["", "| case | criterion | bound (s) | exact margin (s) | bound / margin |",
              "|---|---|---|---|---|"]
     for label, sc, cert in (("β = 4", sc51, c51), ("β = 1.5", sc52, c52)):
         c = sc.controller
@@ -133,14 +133,14 @@ def baseline_section(sc: Scenario, out_dir: Path, figures: list[Any],
     """§5.3: documented baselines under the seed's delay 0.085|sin t|."""
     from platoonlab.controllers import BASELINES
     from platoonlab.reproduce._run import ClaimRow, _fmt
-    from platoonlab.simulation import simulate_baseline
+    from platoonlab.simulation import baseline_spacing_error, simulate_baseline
 
     lines = ["The seed's reference [27] (a robust exponential H∞ controller) cannot be "
              "reconstructed from public sources: its gains and design LMIs are not given in "
              "the seed. We compare instead, under the same delay τ(t) = 0.085|sin t| and the "
              "same nonlinear vehicles, with documented baselines implemented as their authors "
              "specify, with their published gains. Figs. 10–13 show the first of them; these "
-             "are **not** [27]."]
+             "are **not** [27].", ""]
     statements = {
         "position": "[27] cannot form the platoon; positions overlap (Fig. 10)",
         "gap": "[27]: the gaps fluctuate drastically (Fig. 11)",
@@ -154,15 +154,14 @@ def baseline_section(sc: Scenario, out_dir: Path, figures: list[Any],
                                    case=f"{controller.name} baseline (not [27]), τ = 0.085|sin t|",
                                    statements=statements)
             figures.extend(entries)
+        own = np.abs(baseline_spacing_error(r, controller))
         lines.append(f"- **{controller.name}** ({controller.reference}): status `{r.status}`, "
-                     f"min gap {_fmt(r.metrics.min_gap, 'm')}, final max |gap − R| "
-                     f"{_fmt(r.metrics.final_max_abs_spacing_error, 'm')}, peak |a| "
-                     f"{_fmt(r.metrics.max_abs_acceleration, 'm/s²')} (errors measured against "
-                     "R = 20 m; Ploeg and Plexe use their own spacing policies, see "
-                     "docs/baselines.md).")
+                     f"min gap {_fmt(r.metrics.min_gap, 'm')}, final max |gap − desired gap| "
+                     f"{_fmt(float(own[-1].max()), 'm')} (its own spacing policy), peak |a| "
+                     f"{_fmt(r.metrics.max_abs_acceleration, 'm/s²')}.")
         rows.append(ClaimRow("§5.3", f"baseline {controller.name} under τ = 0.085|sin t|",
                              "[27] fails to form the platoon",
-                             f"{r.status}; final max |gap − R| "
-                             f"{_fmt(r.metrics.final_max_abs_spacing_error, 'm')}",
+                             f"{r.status}; final max |gap − desired gap| "
+                             f"{_fmt(float(own[-1].max()), 'm')}",
                              None, "a different controller from [27]: no agreement is claimed"))
     return lines
