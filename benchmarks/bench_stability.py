@@ -35,6 +35,12 @@ class _Rows(list):  # type: ignore[type-arg]
         self._on_row = on_row
 
     def append(self, row: dict[str, Any]) -> None:
+        # the common benchmark row (see run_all.py): value = wall time; the computed
+        # result goes into the note
+        result = row["value"]
+        text = f"{result:.6g}" if isinstance(result, float) else str(result)
+        row = {**row, "benchmark": f"stability/{row['case']}", "value": row["seconds"],
+               "unit": "s", "note": f"result {text} {row['unit']}".strip()}
         super().append(row)
         if self._on_row is not None:
             self._on_row(row)
@@ -42,7 +48,7 @@ class _Rows(list):  # type: ignore[type-arg]
 
 def run(quick: bool = False,
         on_row: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
-    """Run the benchmarks; each row has ``case``, ``value``, ``unit``, ``seconds``.
+    """Run the benchmarks; rows have ``benchmark``, ``value`` (wall time, s), ``unit``, ``note``.
 
     The full (non-modal) 192 x 192 LMI at n = 16 takes several minutes with CLARABEL through
     cvxpy; quick mode stops at n = 8 and uses 200 followers for the modal Theorem 2.
@@ -80,15 +86,13 @@ def run(quick: bool = False,
 
 
 def _fmt(r: dict[str, Any]) -> str:
-    v = r["value"]
-    vs = f"{v:.6g}" if isinstance(v, float) else str(v)
-    return f"| {r['case']} | {vs} | {r['unit']} | {r['seconds']:.3f} |"
+    return f"| {r['case']} | {r['note']} | {r['seconds']:.3f} |"
 
 
 def main(argv: list[str]) -> None:
     """Print a markdown table (rows are streamed as they complete)."""
-    print("| case | value | unit | wall time (s) |")
-    print("|---|---|---|---|", flush=True)
+    print("| case | result | wall time (s) |")
+    print("|---|---|---|", flush=True)
     run(quick="--quick" in argv, on_row=lambda r: print(_fmt(r), flush=True))
 
 
