@@ -84,6 +84,44 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from platoonlab import sweep
+
+    spec = sweep.load_sweep(args.sweep)
+    results, summary = sweep.run_with_summary(spec, args.out, scheduler=args.scheduler,
+                                              workers=args.workers, resume=args.resume,
+                                              progress=not args.no_progress)
+    print("\n".join(summary.lines()))
+    for path in _sweep_figures(spec, results, Path(args.out)):
+        print(f"figure: {path}")
+    return EXIT_OK
+
+
+def _sweep_figures(spec: object, results: object, out: Path) -> list[Path]:
+    """The stability map (and a heatmap) over the first two numeric grid keys."""
+    import pandas as pd
+
+    from platoonlab import plotting, sweep
+
+    assert isinstance(spec, sweep.SweepSpec) and isinstance(results, pd.DataFrame)
+    numeric = [k for k, values in spec.grid
+               if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+               and len(values) > 1]
+    if len(numeric) < 2 or results.empty:
+        return []
+    x, y = numeric[0], numeric[1]
+    curves = None
+    if (x, y) == ("controller.beta", "delay.value") and spec.base.delay.states == "all":
+        curves = sweep.margin_curve(spec.base, results[x].unique())
+        curves.to_csv(out / "margin_curve.csv", index=False)
+    ax = plotting.plot_stability_map(results, x, y, curves=curves,
+                                     title=f"{spec.base.name}: simulated stability map")
+    paths = [plotting.save_figure(ax.figure, out / "stability_map.png")]
+    ax = plotting.plot_heatmap(results, x, y, "final_max_abs_spacing_error", log=True)
+    paths.append(plotting.save_figure(ax.figure, out / "heatmap_final_spacing_error.png"))
+    return paths
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     parser = _Parser(prog="platoonlab", description=__doc__.splitlines()[0] if __doc__ else "")
@@ -105,6 +143,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--solver", default="CLARABEL", help="SDP solver: CLARABEL, SCS or MOSEK")
     p.set_defaults(func=_cmd_certify)
+
+    p = sub.add_parser("sweep", help="run a parameter sweep / Monte Carlo on dask")
+    p.add_argument("sweep", help="sweep TOML file")
+    p.add_argument("--out", default="results/sweep", help="output directory")
+    p.add_argument("--scheduler", default=None, help="address of a running dask scheduler")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes")
+    p.add_argument("--resume", action="store_true", help="run only the missing points")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
+
+    from platoonlab.sumo import add_sumo_parser
+
+    add_sumo_parser(sub)
 
     p = sub.add_parser("reproduce", help="reproduce the seed paper's experiments (report)")
     p.add_argument("--out", default="results", help="output directory (default: results)")

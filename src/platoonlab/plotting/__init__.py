@@ -1,10 +1,13 @@
 """Figures (matplotlib). Computation never imports this package; it uses only the public API."""
 
+from platoonlab.plotting._maps import plot_heatmap, plot_stability_map
 from platoonlab.plotting._trajectories import (
     SIGNALS,
     plot_result,
     plot_signal,
+    save_figure,
     save_signal_figures,
 )
 
-__all__ = ["SIGNALS", "plot_result", "plot_signal", "save_signal_figures"]
+__all__ = ["SIGNALS", "plot_heatmap", "plot_result", "plot_signal", "plot_stability_map",
+           "save_figure", "save_signal_figures"]

@@ -101,20 +101,16 @@ def conservatism(sc51: Scenario, sc52: Scenario, c51: Any, c52: Any,
                  rows: list[Any]) -> list[str]:
     """Certificate / exact margin for each criterion, at the seed's two gains."""
     from platoonlab.reproduce._run import ClaimRow, _fmt
-    from platoonlab.stability import DelaySystem, mode_matrices
+    from platoonlab.stability import modal_max_delay
 
     lines = ["", "| case | criterion | bound (s) | exact margin (s) | bound / margin |",
              "|---|---|---|---|---|"]
     for label, sc, cert in (("β = 4", sc51, c51), ("β = 1.5", sc52, c52)):
         c = sc.controller
-        # H is symmetric: the LMIs decouple over its distinct eigenvalues (modal reduction)
-        modes = np.unique(np.round(np.linalg.eigvalsh(sc.build_topology().H), 9))
-        systems = [DelaySystem(*mode_matrices(float(lam), c.position_gain,  # type: ignore[arg-type]
-                                              c.speed_gain, c.acceleration_gain))
-                   for lam in modes]
         bounds: list[tuple[str, float | None]] = [("Theorem 1 (r = 2)", cert.theorem1_tau)]
         for crit in ("theorem2", "jensen", "wirtinger"):
-            tau = min(s.max_delay(crit, h=0.0).tau for s in systems)
+            tau = modal_max_delay(sc.build_topology().H, c.position_gain, c.speed_gain,
+                                  c.acceleration_gain, crit)
             bounds.append((f"{crit} (h = 0, modal)", tau if tau > 0 else None))
         for name, value in bounds:
             ratio = (value / cert.exact_margin) if value else None

@@ -144,8 +144,8 @@ class DelaySpec:
         """A parameter of the delay form."""
         return dict(self.params)[name]
 
-    def build(self, duration: float) -> Delay:
-        """The :class:`~platoonlab.delays.Delay` object."""
+    def build(self, duration: float, seed: int = 0) -> Delay:
+        """The :class:`~platoonlab.delays.Delay` object (``seed``: default of random forms)."""
         p = dict(self.params)
         if self.kind == "constant":
             return ConstantDelay(p["value"])
@@ -154,7 +154,9 @@ class DelaySpec:
         if self.kind == "sawtooth":
             return SawtoothDelay(p["amplitude"], p["period"])
         if self.kind == "random":
-            return RandomDelay(p["low"], p["high"], p["interval"], duration, int(p["seed"]))
+            own = p["seed"]
+            return RandomDelay(p["low"], p["high"], p["interval"], duration,
+                               int(seed if own is None else own))
         return TableDelay(np.asarray(p["times"]), np.asarray(p["values"]), p["interpolation"])
 
 
@@ -200,6 +202,8 @@ class Scenario:
         Stop at the first collision instead of recording it and going on.
     settling_tolerance : float
         |spacing error| below which the platoon counts as settled, m.
+    seed : int
+        Default seed of every random element (a random delay without its own ``seed``).
     source : str
         File it came from (``"<builtin:name>"`` for built-ins).
     """
@@ -218,6 +222,7 @@ class Scenario:
     nominal: VehicleParameters | None = None
     stop_on_collision: bool = False
     settling_tolerance: float = 0.1
+    seed: int = 0
     source: str = "<scenario>"
 
     @property
@@ -231,7 +236,7 @@ class Scenario:
 
     def build_delay(self) -> Delay:
         """The delay τ(t)."""
-        return self.delay.build(self.duration)
+        return self.delay.build(self.duration, self.seed)
 
     def replace(self, **changes: Any) -> Scenario:
         """A validated copy with fields or dotted keys changed.
@@ -266,7 +271,8 @@ class Scenario:
         """The scenario as resolved (every default filled in), TOML-shaped."""
         delay: dict[str, Any] = {"kind": self.delay.kind, "states": self.delay.states}
         for name, value in self.delay.params:
-            delay[name] = list(value) if isinstance(value, tuple) else value
+            if value is not None:
+                delay[name] = list(value) if isinstance(value, tuple) else value
         topology: dict[str, Any] = {"kind": self.topology.kind}
         if self.topology.kind == "matrix":
             topology["adjacency"] = [list(r) for r in self.topology.adjacency or ()]
@@ -312,6 +318,7 @@ class Scenario:
             },
             "metrics": {"settling_tolerance": self.settling_tolerance},
             "stop_on_collision": self.stop_on_collision,
+            "seed": self.seed,
         }
         if self.nominal is not None:
             out["nominal"] = _vehicle_to_dict(self.nominal)
@@ -360,7 +367,8 @@ def _read_delay(r: Reader, duration: float) -> DelaySpec:
         params["low"] = r.number("low", 0.0, minimum=0.0)
         params["high"] = r.number("high", minimum=params["low"])
         params["interval"] = r.number("interval", positive=True)
-        params["seed"] = r.integer("seed", 0, minimum=0)
+        # absent: the scenario's top-level seed is used
+        params["seed"] = r.integer("seed", minimum=0) if r.has("seed") else None
     else:
         times = r.numbers("times")
         params["times"] = times
@@ -498,12 +506,13 @@ def from_mapping(data: Any, source: str = "<scenario>") -> Scenario:
         nominal = _read_vehicle(nr, vehicle)
         nr.finish()
     stop = top.boolean("stop_on_collision", False)
+    seed = top.integer("seed", 0, minimum=0)
     top.finish()
 
     return Scenario(
         name=name, duration=duration, vehicle=vehicle, leader=leader, followers=followers,
         spacing_gap=gap, topology=topology, controller=controller, delay=delay, solver=solver,
         leader_history=leader_history, nominal=nominal, stop_on_collision=stop,
-        settling_tolerance=settling, source=source,
+        settling_tolerance=settling, seed=seed, source=source,
     )
 

@@ -19,8 +19,9 @@ from platoonlab.vehicles._model import _resistance
 
 FloatArray = npt.NDArray[np.float64]
 
-GROWTH_RATE_THRESHOLD = 0.01
-"""Envelope growth (1/s) above which a run that did not blow up still counts as diverged."""
+GROWTH_RATE_THRESHOLD = 1e-3
+"""Envelope growth (1/s) above which a run that did not blow up still counts as diverged
+(when the envelope also grows in each of the 6 windows of the second half)."""
 GROWTH_FLOOR = 1e-7
 """Position errors (m) below this are round-off, not a growing oscillation."""
 GROWTH_MIN_DURATION = 20.0
@@ -63,19 +64,18 @@ def _envelope(position_error: FloatArray, speed_error: FloatArray) -> FloatArray
     return np.abs(position_error).max(axis=1) + np.abs(speed_error).max(axis=1)
 
 
-def _growth_rate(time: FloatArray, envelope: FloatArray) -> float:
-    """Least-squares slope of log(envelope peaks) over 6 windows of the second half (1/s)."""
-    if time.size < 24 or envelope.size == 0:
-        return float("nan")
+def _window_peaks(time: FloatArray, envelope: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Peaks of the envelope and window centres over 6 windows of the second half."""
     half = time.size // 2
-    env = envelope[half:]
-    t = time[half:]
-    windows = np.array_split(np.arange(env.size), 6)
-    peaks = np.array([env[w].max() for w in windows])
-    centers = np.array([t[w].mean() for w in windows])
-    peaks = np.maximum(peaks, 1e-300)
-    slope = np.polyfit(centers, np.log(peaks), 1)[0]
-    return float(slope)
+    windows = np.array_split(np.arange(half, time.size), 6)
+    peaks = np.array([envelope[w].max() for w in windows])
+    centres = np.array([time[w].mean() for w in windows])
+    return centres, peaks
+
+
+def _growth_rate(centres: FloatArray, peaks: FloatArray) -> float:
+    """Least-squares slope of log(window peaks) (1/s)."""
+    return float(np.polyfit(centres, np.log(np.maximum(peaks, 1e-300)), 1)[0])
 
 
 def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
@@ -103,13 +103,14 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
                   2: "step size underflow", 3: "maximum number of steps reached"}.get(
                       kernel_status, "integrator failure")
     envelope = _envelope(position_error, spd[:, 1:] - spd[:, :1])
-    growth = _growth_rate(time, envelope)
-    long_enough = time.size > 0 and time[-1] - time[0] >= GROWTH_MIN_DURATION
-    if status == "ok" and long_enough and growth > GROWTH_RATE_THRESHOLD:
-        # growing, and larger than anything in the first half: not a decaying transient
-        last = float(envelope[-max(1, time.size // 12):].max())
-        first_half = float(envelope[: time.size // 2].max())
-        if last > GROWTH_FLOOR and last >= first_half:
+    growth = float("nan")
+    if time.size >= 24 and envelope.size:
+        centres, peaks = _window_peaks(time, envelope)
+        growth = _growth_rate(centres, peaks)
+        long_enough = time[-1] - time[0] >= GROWTH_MIN_DURATION
+        # growing in every window of the second half: not a transient passing through
+        sustained = bool(np.all(np.diff(peaks) >= 0)) and peaks[-1] > GROWTH_FLOOR
+        if status == "ok" and long_enough and sustained and growth > GROWTH_RATE_THRESHOLD:
             status = "diverged"
             diverged_time = float(time[-1])
             reason = f"error envelope growing at {growth:.3g} 1/s at the end of the run"

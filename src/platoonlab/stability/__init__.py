@@ -19,6 +19,7 @@ from platoonlab.stability._margin import (
     mode_delay_margins,
 )
 from platoonlab.stability._matrices import mode_matrices, platoon_matrices
+from platoonlab.stability._modal import modal_max_delay
 from platoonlab.stability._scenario_certificate import certify_scenario, delay_bounds
 from platoonlab.stability._spectral import CharacteristicRoots, rightmost_roots
 from platoonlab.stability._string import (
@@ -50,6 +51,7 @@ __all__ = [
     "delay_bounds",
     "factorised_delay_margin",
     "h_eigenvalues",
+    "modal_max_delay",
     "mode_delay_margins",
     "mode_matrices",
     "platoon_matrices",

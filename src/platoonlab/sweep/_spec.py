@@ -1,0 +1,226 @@
+"""Sweep files: a base scenario and the parameters to vary (a grid and/or seeded draws)."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from platoonlab.errors import PlatoonlabInputError, ScenarioError
+from platoonlab.scenarios import Scenario, load_scenario
+from platoonlab.scenarios._reader import Reader
+
+_DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
+
+
+@dataclass(frozen=True)
+class Point:
+    """One point of a sweep: its index and the values of the varied dotted keys."""
+
+    index: int
+    params: tuple[tuple[str, Any], ...]
+
+    def as_dict(self) -> dict[str, Any]:
+        """Parameters as a mapping."""
+        return dict(self.params)
+
+
+@dataclass(frozen=True, eq=False)
+class SweepSpec:
+    """A validated sweep.
+
+    Attributes
+    ----------
+    source : str
+        The sweep file.
+    text : str
+        Its text (recorded in the manifest).
+    base : Scenario
+        The scenario every point modifies.
+    grid : tuple of (key, values)
+        The Cartesian product of these.
+    random : tuple of (key, distribution, arguments)
+        Seeded draws, crossed with the grid.
+    samples, seed : int
+        Number of draws and their seed.
+    batch_size : int
+        Points per task.
+    output_step : float
+        Sample spacing of each run, s (metrics only: coarser is faster).
+    """
+
+    source: str
+    text: str
+    base: Scenario
+    grid: tuple[tuple[str, tuple[Any, ...]], ...]
+    random: tuple[tuple[str, str, tuple[Any, ...]], ...]
+    samples: int
+    seed: int
+    batch_size: int
+    output_step: float
+
+    @property
+    def parameter_names(self) -> list[str]:
+        """Dotted keys varied by the sweep, grid first."""
+        return [k for k, _ in self.grid] + [k for k, _, _ in self.random]
+
+    @property
+    def digest(self) -> str:
+        """Hash of what defines the points (to refuse resuming a different sweep)."""
+        payload = json.dumps({"base": self.base.to_dict(), "points": self.points_json()},
+                             sort_keys=True, default=str)
+        return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+    def points(self) -> list[Point]:
+        """Every point, in a fixed order (grid outer, draws inner)."""
+        grid_keys = [k for k, _ in self.grid]
+        combos = list(itertools.product(*[v for _, v in self.grid])) if self.grid else [()]
+        draws = self._draws()
+        out: list[Point] = []
+        for combo in combos:
+            for draw in draws:
+                params = tuple(zip(grid_keys, combo, strict=True)) + draw
+                out.append(Point(len(out), params))
+        return out
+
+    def points_json(self) -> list[dict[str, Any]]:
+        """Points as plain data."""
+        return [{"index": p.index, **p.as_dict()} for p in self.points()]
+
+    def _draws(self) -> list[tuple[tuple[str, Any], ...]]:
+        if not self.random:
+            return [()]
+        rng = np.random.default_rng(self.seed)
+        columns = []
+        for _key, dist, args in self.random:
+            if dist == "uniform":
+                col = rng.uniform(args[0], args[1], self.samples).tolist()
+            elif dist == "loguniform":
+                col = np.exp(rng.uniform(np.log(args[0]), np.log(args[1]), self.samples)).tolist()
+            elif dist == "normal":
+                col = rng.normal(args[0], args[1], self.samples).tolist()
+            elif dist == "integers":
+                col = rng.integers(args[0], args[1], self.samples, endpoint=True).tolist()
+            else:
+                col = [args[i] for i in rng.integers(0, len(args), self.samples)]
+            columns.append(col)
+        keys = [k for k, _, _ in self.random]
+        return [tuple(zip(keys, values, strict=True)) for values in zip(*columns, strict=True)]
+
+    def scenario(self, point: Point) -> Scenario:
+        """The scenario of one point."""
+        return self.base.replace(**point.as_dict())
+
+
+def _grid_values(r: Reader, key: str) -> tuple[Any, ...]:
+    raw = r.raw(key)
+    if isinstance(raw, list):
+        if not raw:
+            raise r.error(key, "needs at least one value")
+        return tuple(raw)
+    if isinstance(raw, dict):
+        sub = Reader(r.source, raw, r.key(f'"{key}"'))
+        start = sub.number("start")
+        stop = sub.number("stop")
+        if sub.has("num"):
+            num = sub.integer("num", minimum=1)
+            sub.finish()
+            return tuple(float(x) for x in np.linspace(start, stop, num))
+        step = sub.number("step", positive=True)
+        sub.finish()
+        count = int(np.floor((stop - start) / step + 1e-9)) + 1
+        return tuple(float(start + k * step) for k in range(max(count, 1)))
+    return (raw,)
+
+
+def _random_spec(r: Reader, key: str) -> tuple[str, tuple[Any, ...]]:
+    raw = r.raw(key)
+    if not isinstance(raw, dict) or len(raw) != 1:
+        raise r.error(key, f"must be one of {{ {' | '.join(f'{d} = [...]' for d in _DISTRIBUTIONS)} }}")
+    (dist, args), = raw.items()
+    if dist not in _DISTRIBUTIONS:
+        raise r.error(key, f"unknown distribution {dist!r}; expected one of {', '.join(_DISTRIBUTIONS)}")
+    if not isinstance(args, list) or (dist != "choice" and len(args) != 2) or not args:
+        raise r.error(key, f"{dist} needs a list of {'values' if dist == 'choice' else 'two numbers'}")
+    if dist != "choice":
+        if not all(isinstance(a, int | float) and not isinstance(a, bool) for a in args):
+            raise r.error(key, f"{dist} bounds must be numbers")
+        if dist in ("uniform", "loguniform", "integers") and args[1] < args[0]:
+            raise r.error(key, f"{dist} needs low <= high")
+        if dist == "loguniform" and args[0] <= 0:
+            raise r.error(key, "loguniform needs positive bounds")
+        if dist == "normal" and args[1] < 0:
+            raise r.error(key, "normal needs a standard deviation >= 0")
+    return dist, tuple(args)
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read and validate a sweep file (every point is checked against the scenario rules).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the file, the key and the reason.
+    """
+    source = str(path)
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(source, "", "no such sweep file")
+    text = p.read_text("utf-8")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(source, "", f"not valid TOML ({exc})") from None
+    top = Reader(source, data)
+    base_name = top.string("base")
+    base_path = Path(base_name)
+    if not base_path.is_absolute() and (p.parent / base_path).is_file():
+        base_name = str(p.parent / base_path)
+    try:
+        base = load_scenario(base_name)
+    except ScenarioError as exc:
+        raise ScenarioError(source, "base", str(exc)) from None
+
+    gr = top.table("grid")
+    grid = tuple((key, _grid_values(gr, key)) for key in list(gr.data))
+    rr = top.table("random")
+    samples = rr.integer("samples", 0, minimum=0)
+    seed = rr.integer("seed", 0, minimum=0)
+    random = tuple((key, *_random_spec(rr, key)) for key in list(rr.data)
+                   if key not in ("samples", "seed"))
+    if random and samples == 0:
+        raise rr.error("samples", "must be >= 1 when distributions are given")
+    opts = top.table("options")
+    batch_size = opts.integer("batch_size", 64, minimum=1)
+    output_step = opts.number("output_step", 0.05, positive=True)
+    opts.finish()
+    top.finish()
+    keys = [k for k, _ in grid] + [k for k, _, _ in random]
+    if len(set(keys)) != len(keys):
+        raise ScenarioError(source, "grid", "a key is both in [grid] and [random]")
+    if not keys:
+        raise ScenarioError(source, "grid", "nothing to vary: give [grid] or [random] keys")
+    spec = SweepSpec(source, text, base, grid, random, samples if random else 1, seed,
+                     batch_size, output_step)
+    _check_points(spec)
+    return spec
+
+
+def _check_points(spec: SweepSpec) -> None:
+    """Build every point's scenario once, so a bad value is reported before any run."""
+    section = {k: "grid" for k, _ in spec.grid} | {k: "random" for k, _, _ in spec.random}
+    for point in spec.points():
+        try:
+            spec.scenario(point)
+        except PlatoonlabInputError as exc:
+            bad = ", ".join(f"{k} = {v!r}" for k, v in point.params)
+            first = point.params[0][0]
+            raise ScenarioError(spec.source, f'{section[first]}."{first}"',
+                                f"point {point.index} ({bad}) is not a valid scenario: "
+                                f"{str(exc).split(': ', 1)[-1]}") from None

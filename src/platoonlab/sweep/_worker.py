@@ -1,0 +1,43 @@
+"""The work of one task: simulate a batch of points and return one row per point."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import pandas as pd
+
+from platoonlab.scenarios import Scenario
+from platoonlab.simulation import SimulationResult, simulate
+
+METRIC_COLUMNS = ("final_max_abs_spacing_error", "max_abs_spacing_error", "min_gap",
+                  "min_gap_time", "settling_time", "max_abs_acceleration", "control_effort",
+                  "growth_rate")
+
+
+def result_row(result: SimulationResult) -> dict[str, Any]:
+    """Status and metrics of one run as a flat row (NaN where a metric is undefined)."""
+    m = result.metrics
+    row: dict[str, Any] = {"status": result.status,
+                           "diverged_time": result.diverged_time
+                           if result.diverged_time is not None else math.nan,
+                           "n_collisions": len(result.collisions),
+                           "end_time": float(result.time[-1]) if result.time.size else 0.0}
+    for name in METRIC_COLUMNS:
+        value = getattr(m, name)
+        row[name] = math.nan if value is None else float(value)
+    return row
+
+
+def simulate_points(base: Scenario, points: list[tuple[int, dict[str, Any]]],
+                    output_step: float) -> pd.DataFrame:
+    """Simulate a batch of points of one sweep (runs in a Dask worker).
+
+    Every point goes through the same compiled integrator as :func:`platoonlab.simulate`;
+    a task amortises the process start, the kernel load and the transfer over its batch.
+    """
+    rows = []
+    for index, params in points:
+        result = simulate(base.replace(**params), output_step=output_step)
+        rows.append({"index": index, **params, **result_row(result)})
+    return pd.DataFrame(rows)

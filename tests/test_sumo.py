@@ -1,0 +1,109 @@
+"""SUMO co-simulation: agreement with platoonlab.simulate, backends, errors, traffic, emissions.
+
+Tolerance: SUMO's step Δt is the controller's sample time; the command u is held over each
+step (zero-order hold ≈ an extra Δt/2 of delay), so trajectories agree to O(Δt). Measured on
+paper-varying: max |Δx| ≈ 9 m/s × Δt (0.09 m at Δt = 0.01 s, 0.45 m at 0.05 s); the test
+allows 20 m/s × Δt.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("libsumo")
+
+import platoonlab
+from platoonlab.errors import PlatoonlabInputError
+from platoonlab.simulation import DDESolver, compile_problem
+from platoonlab.sumo import PlatoonController, SumoError, run_sumo
+
+STEP = 0.01
+
+
+@pytest.fixture(scope="module")
+def scenario() -> platoonlab.Scenario:
+    return platoonlab.load_scenario("paper-varying")
+
+
+@pytest.fixture(scope="module")
+def sumo_run(scenario: platoonlab.Scenario):  # type: ignore[no-untyped-def]
+    return run_sumo(scenario, step=STEP)
+
+
+def test_agrees_with_builtin_simulator(scenario, sumo_run) -> None:  # type: ignore[no-untyped-def]
+    ref = platoonlab.simulate(scenario)
+    res = sumo_run.result
+    assert res.status == "ok" and not res.collisions
+    np.testing.assert_allclose(res.time, ref.time, atol=1e-9)
+    assert np.abs(res.position - ref.position).max() < 20.0 * STEP
+    assert np.abs(res.speed - ref.speed).max() < 20.0 * STEP
+    assert sumo_run.info["max_speed_mismatch_m_s"] < 1e-9  # SUMO applied the speeds exactly
+
+
+def test_controller_matches_reference_commands(scenario) -> None:  # type: ignore[no-untyped-def]
+    """The vectorised law equals DDESolver.commands on the same (constant) history."""
+    p = compile_problem(scenario)
+    ctrl = PlatoonController(p, 0.01, 10)
+    rng = np.random.default_rng(1)
+    y = p.y0 + rng.normal(0, 1, p.y0.size)
+    ctrl.buffer[:] = p.y0  # history = initial state, as DDESolver's before any step
+    t = 0.0
+    _a, u, alpha = ctrl.commands(0, y)
+    _a2, u2, alpha2 = DDESolver(p).commands(t, y)
+    np.testing.assert_allclose(u, u2, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(alpha, alpha2, rtol=1e-12, atol=1e-6)
+
+
+def test_traci_backend(scenario) -> None:  # type: ignore[no-untyped-def]
+    short = scenario.replace(duration=2.0)
+    a = run_sumo(short, step=0.05, backend="traci")
+    b = run_sumo(short, step=0.05)
+    assert a.info["backend"] == "traci"
+    np.testing.assert_allclose(a.result.position, b.result.position, atol=1e-9)
+
+
+def test_unrepresentable_scenario(scenario) -> None:  # type: ignore[no-untyped-def]
+    bad = scenario.replace(**{"leader.acceleration": -1.0})  # leader would reverse at 20 s
+    with pytest.raises(PlatoonlabInputError, match="backwards"):
+        run_sumo(bad)
+
+
+def test_sumo_fails_to_start(scenario, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    short = scenario.replace(duration=0.5)
+    with pytest.raises(SumoError, match="failed to start"):
+        run_sumo(short, backend="traci", binary=tmp_path / "no-such-sumo")
+    broken = tmp_path / "broken.net.xml"
+    broken.write_text("<net><edge id=", encoding="utf-8")
+    with pytest.raises(SumoError, match="failed to start"):
+        run_sumo(short, net_file=broken)  # libsumo: refused before SUMO sees it
+    with pytest.raises(SumoError, match="failed to start"):
+        run_sumo(short, net_file=broken, backend="traci")  # the sumo process exits
+
+
+def test_background_traffic_leaves_platoon_alone(scenario, sumo_run) -> None:  # type: ignore[no-untyped-def]
+    busy = run_sumo(scenario, step=STEP, traffic=1800.0, seed=7)
+    assert busy.info["background_vehicles"] > 20
+    np.testing.assert_array_equal(busy.result.position, sumo_run.result.position)
+
+
+def test_emissions_per_vehicle(sumo_run, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    summary = sumo_run.summary()
+    rows = summary["emissions"]["vehicles"]
+    assert [r["vehicle"] for r in rows] == list(range(5))
+    assert all(r["fuel_g"] > 0 and r["co2_g"] > 0 for r in rows)
+    summary_path, csv_path = sumo_run.write(tmp_path)
+    assert summary_path.exists() and csv_path.read_text().startswith(
+        "time,vehicle,position,speed,acceleration,command,throttle,gap")
+
+
+def test_cli_hook(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import argparse
+
+    from platoonlab.sumo import add_sumo_parser
+
+    parser = argparse.ArgumentParser()
+    add_sumo_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["sumo", "paper-varying", "--out", str(tmp_path), "--step", "0.05"])
+    assert args.func(args) == 0
+    assert (tmp_path / "summary.json").exists()

@@ -1,0 +1,191 @@
+"""Sweeps on dask: file format, batched runs vs single runs, resume after kill -9, lost
+workers, bad files, and the β–τ map against the exact delay margin."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import platoonlab
+from platoonlab.cli import main
+from platoonlab.stability import factorised_delay_margin
+from platoonlab.sweep import load_sweep, result_row, run, simulate_points
+
+SMALL = """
+base = "paper-constant"
+[grid]
+"controller.beta" = [2.0, 4.0]
+"delay.value" = {{ start = 0.0, stop = 0.12, num = {num} }}
+[options]
+batch_size = {batch}
+output_step = 0.1
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "sweep.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_grid_and_seeded_random_points(tmp_path: Path) -> None:
+    text = """
+base = "paper-varying"
+[grid]
+"controller.beta" = { start = 1.2, stop = 6.0, num = 5 }
+"topology.kind" = ["complete", "predecessor-leader"]
+[random]
+samples = 3
+seed = 1
+"delay.amplitude" = { uniform = [0.0, 0.2] }
+"""
+    spec = load_sweep(_write(tmp_path, text))
+    points = spec.points()
+    assert len(points) == 5 * 2 * 3
+    assert [p.index for p in points] == list(range(30))
+    assert points[0].as_dict()["controller.beta"] == 1.2
+    again = load_sweep(_write(tmp_path, text, "b.toml")).points()
+    assert [p.params for p in points] == [p.params for p in again]  # seeded
+    amps = {p.as_dict()["delay.amplitude"] for p in points}
+    assert len(amps) == 3 and all(0 <= a <= 0.2 for a in amps)
+    assert spec.scenario(points[7]).topology.kind in ("complete", "predecessor-leader")
+
+
+BAD = {
+    "unknown key": ('base = "paper-constant"\n[grid]\n"delay.value" = [0.1]\n[extra]\n',
+                    "extra: unknown key"),
+    "bad distribution": ('base = "paper-constant"\n[random]\nsamples = 2\n'
+                         '"delay.value" = { gamma = [1, 2] }\n', "unknown distribution"),
+    "invalid point": ('base = "paper-constant"\n[grid]\n"controller.beta" = [1.0, -2.0]\n',
+                      'grid."controller.beta": point 1'),
+    "missing base": ('[grid]\n"delay.value" = [0.1]\n', "base: is required"),
+    "unknown scenario key": ('base = "paper-constant"\n[grid]\n"controller.gamma" = [1.0]\n',
+                             "controller.gamma: unknown key"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_sweep_file_one_line_exit_2(case: str, tmp_path: Path,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    body, expected = BAD[case]
+    path = _write(tmp_path, body)
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0] and expected in err[0], err
+    assert not out.exists()
+
+
+def test_batched_rows_equal_single_runs(tmp_path: Path) -> None:
+    spec = load_sweep(_write(tmp_path, SMALL.format(num=4, batch=8)))
+    points = spec.points()
+    batch = simulate_points(spec.base, [(p.index, p.as_dict()) for p in points],
+                            spec.output_step)
+    for p in points:
+        single = result_row(platoonlab.simulate(spec.scenario(p), output_step=spec.output_step))
+        row = batch[batch["index"] == p.index].iloc[0]
+        assert row["status"] == single["status"]
+        for key, value in single.items():
+            if isinstance(value, float) and np.isfinite(value):
+                assert abs(row[key] - value) <= 1e-9 * max(1.0, abs(value)), key
+
+
+def _indices(df: pd.DataFrame) -> list[int]:
+    return sorted(df["index"].tolist())
+
+
+def test_resume_after_kill_9(tmp_path: Path) -> None:
+    path = _write(tmp_path, SMALL.format(num=60, batch=4))  # 120 points, 30 tasks
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "platoonlab.cli", "sweep", str(path), "--out", str(out),
+           "--workers", "2", "--no-progress"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    parts = out / "parts"
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(parts.glob("part-*.parquet"))) < 3:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = {f.name: f.stat().st_mtime_ns for f in parts.glob("part-*.parquet")}
+    assert before, "no finished task before the kill"
+    assert not list(parts.glob("*.part"))  # atomic writes: no half-written part survives
+    done_before = set(_indices(pd.concat(pd.read_parquet(parts / f) for f in before)))
+    assert len(done_before) < 120
+
+    df = run(path, out, workers=2, resume=True, progress=False)
+    assert _indices(df) == list(range(120))  # none lost, none doubled
+    after = {f.name: f.stat().st_mtime_ns for f in parts.glob("part-*.parquet")}
+    assert all(after[name] == mtime for name, mtime in before.items())  # not rewritten
+    new = [pd.read_parquet(parts / f) for f in after if f not in before]
+    recomputed = set(_indices(pd.concat(new))) if new else set()
+    assert not (recomputed & done_before)  # finished points were not run again
+    # a second --resume has nothing to do and changes nothing
+    again = run(path, out, workers=2, resume=True, progress=False)
+    pd.testing.assert_frame_equal(again, df)
+
+
+def test_lost_worker_mid_sweep(tmp_path: Path) -> None:
+    from dask.distributed import Client, LocalCluster
+
+    path = _write(tmp_path, SMALL.format(num=40, batch=4))  # 80 points
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        pids = list(client.run(os.getpid).values())
+        out = tmp_path / "out"
+
+        def kill_one() -> None:
+            while not list((out / "parts").glob("part-*.parquet")):
+                time.sleep(0.02)
+            os.kill(pids[0], signal.SIGKILL)
+
+        killer = threading.Thread(target=kill_one, daemon=True)
+        killer.start()
+        df = run(path, out, scheduler=cluster.scheduler_address, progress=False)
+        killer.join(timeout=5)
+    assert _indices(df) == list(range(80))
+    clean = run(path, tmp_path / "clean", workers=1, progress=False)
+    pd.testing.assert_frame_equal(df.drop(columns=[]), clean)
+
+
+def test_existing_output_needs_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _write(tmp_path, SMALL.format(num=2, batch=4))
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    assert main(["sweep", str(path), "--out", str(out), "--no-progress"]) == 2
+    assert "--resume" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_beta_tau_map_boundary_is_the_exact_margin(tmp_path: Path) -> None:
+    """50 × 50 points of the seed's platoon (§5.1 scenario, constant delay)."""
+    text = """
+base = "paper-constant"
+[grid]
+"controller.beta" = { start = 1.2, stop = 6.0, num = 50 }
+"delay.value" = { start = 0.0, stop = 0.3, num = 50 }
+[options]
+batch_size = 100
+output_step = 0.1
+"""
+    df = run(_write(tmp_path, text), tmp_path / "out", workers=2, progress=False)
+    assert len(df) == 2500
+    base = platoonlab.load_scenario("paper-constant")
+    H = base.build_topology().H
+    margins = {b: factorised_delay_margin(H, 1.0, 1.0, b).tau for b in df["controller.beta"].unique()}
+    margin = df["controller.beta"].map(margins)
+    ratio = df["delay.value"] / margin
+    diverged = df["status"] == "diverged"
+    assert not diverged[ratio <= 0.97].any()
+    assert diverged[ratio >= 1.03].all()
+    # and the boundary is resolved: each β column has points on both sides
+    assert (ratio < 0.97).sum() > 500 and (ratio > 1.03).sum() > 500
