@@ -19,7 +19,7 @@ demo: $(STAMP)
 	$(BIN)/platoonlab reproduce --out results
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -n 2 --timeout=900 tests
+	$(BIN)/python -m pytest -n 2 --dist loadgroup --timeout=900 tests
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -n 2 -m "not slow" tests

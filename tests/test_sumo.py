@@ -20,6 +20,9 @@ from platoonlab.sumo import PlatoonController, SumoError, run_sumo
 
 STEP = 0.01
 
+# libsumo is a process-wide singleton: keep every SUMO test in one xdist worker, in order
+pytestmark = pytest.mark.xdist_group("sumo")
+
 
 @pytest.fixture(scope="module")
 def scenario() -> platoonlab.Scenario:
