@@ -2,7 +2,9 @@
 
 Baseline: one ``platoonlab.simulate`` per point in a plain loop (one process), measured in the
 same run. The sweep: ``platoonlab.sweep.run`` on a LocalCluster with one worker per core and
-the file's batch size (cluster start-up included, and reported separately).
+the file's batch size (cluster start-up included). Also: ``platoonlab.simulate_batch`` on the
+same sample in this process (one core, no Dask), to separate the integrator from the engine.
+Both kernels are compiled (numba cache) before anything is timed.
 """
 
 from __future__ import annotations
@@ -35,13 +37,18 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
         path.write_text(SWEEP.format(nb=nb, nt=nt))
         spec = load_sweep(path)
         points = spec.points()
-        # baseline: simulate per point, in-process, one core (warm kernel)
+        # baseline: simulate per point, in-process, one core (warm kernels)
         platoonlab.simulate(spec.scenario(points[0]), output_step=spec.output_step)
+        platoonlab.simulate_batch([spec.scenario(points[0])], output_step=spec.output_step)
         sample = points[:: max(1, len(points) // 200)]
+        scenarios = [spec.scenario(p) for p in sample]
         t0 = time.perf_counter()
-        for p in sample:
-            platoonlab.simulate(spec.scenario(p), output_step=spec.output_step)
+        for sc in scenarios:
+            platoonlab.simulate(sc, output_step=spec.output_step)
         single = len(sample) / (time.perf_counter() - t0) * 60
+        t0 = time.perf_counter()
+        platoonlab.simulate_batch(scenarios, output_step=spec.output_step)
+        one_core = len(sample) / (time.perf_counter() - t0) * 60
         t0 = time.perf_counter()
         df = run_sweep(spec, Path(tmp) / "out", progress=False)
         wall = time.perf_counter() - t0
@@ -53,6 +60,10 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
          "note": f"{len(df)} points of the seed platoon, 60 s each, 2 workers, batch 100, "
                  f"wall {wall:.1f} s incl. LocalCluster start; statuses {counts}; baseline = "
                  "one simulate() per point in one process (target >= 5000 points/min)"},
+        {"benchmark": "sweep/simulate-batch-one-core", "value": one_core, "unit": "points/min",
+         "baseline": single, "ratio": one_core / single,
+         "note": f"simulate_batch on {len(sample)} points of the same grid in this process "
+                 "(one core, no Dask); baseline = one simulate() per point"},
     ]
 
 

@@ -13,7 +13,7 @@ controller tolerates, and reproduce published results.
 from platoonlab._version import __version__
 from platoonlab.errors import PlatoonlabInputError, ScenarioError, TopologyError
 from platoonlab.scenarios import Scenario, builtin_names, load_scenario
-from platoonlab.simulation import SimulationResult, simulate
+from platoonlab.simulation import SimulationResult, simulate, simulate_batch
 
 __all__ = [
     "PlatoonlabInputError",
@@ -25,4 +25,5 @@ __all__ = [
     "builtin_names",
     "load_scenario",
     "simulate",
+    "simulate_batch",
 ]

@@ -1,5 +1,6 @@
 """Simulation of the closed-loop nonlinear platoon: integrators, results, metrics."""
 
+from platoonlab.simulation._batch import LINEAR_METHOD, linear_reason, simulate_batch
 from platoonlab.simulation._baseline_sim import (
     BaselineSolver,
     baseline_spacing_error,
@@ -34,6 +35,7 @@ __all__ = [
     "CIRCLES_MIDSIZE_SEDAN",
     "CSV_COLUMNS",
     "ERROR_FLOOR",
+    "LINEAR_METHOD",
     "BaselineSolver",
     "CirclesFuelModel",
     "CollisionEvent",
@@ -49,10 +51,12 @@ __all__ = [
     "central_jerk",
     "compile_problem",
     "energy_report",
+    "linear_reason",
     "output_times",
     "saturation_time",
     "simulate",
     "simulate_baseline",
+    "simulate_batch",
     "slot_offsets",
     "string_amplification",
     "time_to_collision",

@@ -58,6 +58,22 @@ CODE_CONSTANT, CODE_SINE, CODE_SAWTOOTH, CODE_TABLE_LINEAR, CODE_TABLE_STEP = ra
 
 
 @njit(cache=True, inline="always")
+def bisect(a, x, right):
+    """Insertion index of ``x`` in the sorted ``a`` (after equal entries if ``right``), as
+    ``np.searchsorted(a, x, side)``; written out because numba's searchsorted of a scalar
+    costs ≈ 90 ns a call in the right-hand side, more than the consensus sums."""
+    lo = 0
+    hi = a.size
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a[mid] < x or (right and a[mid] == x):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, inline="always")
 def delay_value(t, left, kind, par, times, values):
     """τ(t) (s); ``left`` selects the left limit at a jump."""
     if kind == CODE_CONSTANT:
@@ -78,7 +94,7 @@ def delay_value(t, left, kind, par, times, values):
                 and t - times[m - 1] <= 1e-12 * max(1.0, abs(t))):
             return values[m - 2]
         return values[m - 1]
-    k = np.searchsorted(times, t, side="right") - 1
+    k = bisect(times, t, True) - 1
     if kind == CODE_TABLE_STEP:
         if left and k > 0 and t - times[k] <= 1e-12 * max(1.0, abs(t)):
             return values[k - 1]
@@ -92,7 +108,7 @@ def step_table(t, times, values):
     """Right-continuous piecewise-constant table lookup (leader jerk)."""
     if times.size == 0 or t < times[0]:
         return 0.0
-    k = np.searchsorted(times, t, side="right") - 1
+    k = bisect(times, t, True) - 1
     return values[k]
 
 
@@ -136,7 +152,7 @@ def history_state(P, theta, out):
         if theta <= ht[0]:
             out[:] = P.hist_vals[0]
             return
-        k = np.searchsorted(ht, theta, side="right") - 1
+        k = bisect(ht, theta, True) - 1
         if k >= ht.size - 1:
             out[:] = P.hist_vals[ht.size - 1]
             return
@@ -166,28 +182,13 @@ def ring_find(r_t, r_h, first, count, cap, theta):
 def delayed_state(P, theta, t_step, h_step, cur, have_cur, r_t, r_h, r_coef, first, count,
                   cap, out):
     """y(θ) from the history, the stored steps or the current step's continuous extension."""
-    dim = out.size
-    if theta <= 0.0 and (count == 0 or theta < r_t[first]):
+    if stored_state(theta, t_step, h_step, cur, have_cur, r_t, r_h, r_coef, first, count, cap,
+                    out):
+        return
+    if theta <= 0.0:
         history_state(P, theta, out)
-        return
-    if theta <= t_step and count > 0:
-        k = ring_find(r_t, r_h, first, count, cap, theta)
-        s = (theta - r_t[k]) / r_h[k]
-        for c in range(dim):
-            out[c] = eval_dense(r_coef, k, s, c)
-        return
-    if have_cur:
-        s = (theta - t_step) / h_step
-        for c in range(dim):
-            out[c] = eval_dense(cur, 0, s, c)
-        return
-    if count > 0:  # extrapolate the newest stored step (first guess of an overlapping step)
-        k = (first + count - 1) % cap
-        s = (theta - r_t[k]) / r_h[k]
-        for c in range(dim):
-            out[c] = eval_dense(r_coef, k, s, c)
-        return
-    out[:] = P.y0
+    else:
+        out[:] = P.y0
 
 
 @njit(cache=True, inline="always")
@@ -196,45 +197,52 @@ def segment_index(starts, t, left):
     if starts.size <= 1:
         return 0
     if left:
-        k = np.searchsorted(starts, t, side="left") - 1
+        k = bisect(starts, t, False) - 1
     else:
-        k = np.searchsorted(starts, t, side="right") - 1
+        k = bisect(starts, t, True) - 1
     return max(k, 0)
 
 
 @njit(cache=True, inline="always")
-def reference_speed(P, t, left):
-    """The leader's reference speed (m/s) and its slope (m/s²) at ``t``."""
-    times = P.ref_t
+def reference_speed(times, speeds, amp, omega, start, t, left):
+    """The leader's reference speed (m/s) and its slope (m/s²) at ``t``: the piecewise-linear
+    table (``times`` s, ``speeds`` m/s) plus ``amp`` sin(``omega`` (t − ``start``)) after
+    ``start``."""
     m = times.size
     if left:
-        k = np.searchsorted(times, t, side="left") - 1
+        k = bisect(times, t, False) - 1
     else:
-        k = np.searchsorted(times, t, side="right") - 1
+        k = bisect(times, t, True) - 1
     if k < 0:
-        v = P.ref_v[0]
+        v = speeds[0]
         slope = 0.0
     elif k >= m - 1:
-        v = P.ref_v[m - 1]
+        v = speeds[m - 1]
         slope = 0.0
     else:
-        slope = (P.ref_v[k + 1] - P.ref_v[k]) / (times[k + 1] - times[k])
-        v = P.ref_v[k] + slope * (t - times[k])
-    if P.ref_amp != 0.0 and (t > P.ref_start or (t == P.ref_start and not left)):
-        arg = P.ref_omega * (t - P.ref_start)
-        v += P.ref_amp * np.sin(arg)
-        slope += P.ref_amp * P.ref_omega * np.cos(arg)
+        slope = (speeds[k + 1] - speeds[k]) / (times[k + 1] - times[k])
+        v = speeds[k] + slope * (t - times[k])
+    if amp != 0.0 and (t > start or (t == start and not left)):
+        arg = omega * (t - start)
+        v += amp * np.sin(arg)
+        slope += amp * omega * np.cos(arg)
     return v, slope
 
 
 @njit(cache=True, inline="always")
+def tracking_command(times, speeds, amp, omega, start, kv, ka, t, left, speed, accel):
+    """The leader's speed-tracking law u_0 = k_a (v̇_ref + k_v (v_ref − v_0) − a_0), m/s³."""
+    v_ref, slope = reference_speed(times, speeds, amp, omega, start, t, left)
+    return ka * (slope + kv * (v_ref - speed) - accel)
+
+
+@njit(cache=True, inline="always")
 def leader_command(P, t, left, speed, accel):
-    """The leader's jerk (m/s³): its jerk profile, or the tracking law of its speed profile
-    u_0 = k_a (v̇_ref + k_v (v_ref − v_0) − a_0)."""
+    """The leader's jerk (m/s³): its jerk profile, or the tracking law of its speed profile."""
     if not P.tracking:
         return step_table(t, P.ljt, P.ljv)
-    v_ref, slope = reference_speed(P, t, left)
-    return P.ref_ka * (slope + P.ref_kv * (v_ref - speed) - accel)
+    return tracking_command(P.ref_t, P.ref_v, P.ref_amp, P.ref_omega, P.ref_start, P.ref_kv,
+                            P.ref_ka, t, left, speed, accel)
 
 
 @njit(cache=True, inline="always")
@@ -378,53 +386,11 @@ def closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig):
 
 
 @njit(cache=True)
-def _error_scale(P, y, ynew, rtol, atol, sc):
-    """Weights of the error norm. Positions are weighed relative to the leader's, so the
-    tolerance applies to spacings (m), not to absolute positions that grow with time."""
-    n = P.n
-    for c in range(y.size):
-        if c < n:
-            a = abs(y[c] - y[0]) if c > 0 else 0.0
-            b = abs(ynew[c] - ynew[0]) if c > 0 else 0.0
-        else:
-            a = abs(y[c])
-            b = abs(ynew[c])
-        sc[c] = atol + rtol * max(a, b)
-
-
-@njit(cache=True)
 def _stage(P, s, t, h, y, k, ytmp, z, left_end, cur, have_cur, r_t, r_h, r_coef, first,
            count, cap, held, ws, sig):
     """Evaluate stage ``s`` (1..6 → k[s]) of the Dormand–Prince step. Returns True if the
     delayed argument lies inside the current step (overlap)."""
-    dim = y.size
-    if s == 1:
-        cs = C2
-        for c in range(dim):
-            ytmp[c] = y[c] + h * A21 * k[0, c]
-    elif s == 2:
-        cs = C3
-        for c in range(dim):
-            ytmp[c] = y[c] + h * (A31 * k[0, c] + A32 * k[1, c])
-    elif s == 3:
-        cs = C4
-        for c in range(dim):
-            ytmp[c] = y[c] + h * (A41 * k[0, c] + A42 * k[1, c] + A43 * k[2, c])
-    elif s == 4:
-        cs = C5
-        for c in range(dim):
-            ytmp[c] = y[c] + h * (A51 * k[0, c] + A52 * k[1, c] + A53 * k[2, c]
-                                  + A54 * k[3, c])
-    elif s == 5:
-        cs = 1.0
-        for c in range(dim):
-            ytmp[c] = y[c] + h * (A61 * k[0, c] + A62 * k[1, c] + A63 * k[2, c]
-                                  + A64 * k[3, c] + A65 * k[4, c])
-    else:
-        cs = 1.0
-        for c in range(dim):
-            ytmp[c] = y[c] + h * (A71 * k[0, c] + A73 * k[2, c] + A74 * k[3, c]
-                                  + A75 * k[4, c] + A76 * k[5, c])
+    cs = stage_state(s, h, y, k, ytmp)
     ts = t + cs * h
     left = left_end and cs == 1.0
     kk = k[s]
@@ -485,6 +451,208 @@ def _anderson_mix(k, x_cur, g_prev, r_prev, sc, have_prev):
             r_prev[r, c] = g - x_cur[r, c]
             k[r + 1, c] = g - gamma * (g - g_prev[r, c]) if have_prev else g
             g_prev[r, c] = g
+
+
+# --- step bookkeeping shared by the general and the batched (linear) integrator -------------
+@njit(cache=True, inline="always")
+def stage_state(s, h, y, k, ytmp):
+    """Stage argument Y_s = y + h Σ a_sj k_j of stage ``s`` (1..6) into ``ytmp``; returns c_s."""
+    dim = y.size
+    if s == 1:
+        for c in range(dim):
+            ytmp[c] = y[c] + h * A21 * k[0, c]
+        return C2
+    if s == 2:
+        for c in range(dim):
+            ytmp[c] = y[c] + h * (A31 * k[0, c] + A32 * k[1, c])
+        return C3
+    if s == 3:
+        for c in range(dim):
+            ytmp[c] = y[c] + h * (A41 * k[0, c] + A42 * k[1, c] + A43 * k[2, c])
+        return C4
+    if s == 4:
+        for c in range(dim):
+            ytmp[c] = y[c] + h * (A51 * k[0, c] + A52 * k[1, c] + A53 * k[2, c]
+                                  + A54 * k[3, c])
+        return C5
+    if s == 5:
+        for c in range(dim):
+            ytmp[c] = y[c] + h * (A61 * k[0, c] + A62 * k[1, c] + A63 * k[2, c]
+                                  + A64 * k[3, c] + A65 * k[4, c])
+        return 1.0
+    end_point(h, y, k, ytmp)
+    return 1.0
+
+
+@njit(cache=True, inline="always")
+def end_point(h, y, k, out):
+    """The step's order-5 solution y + h Σ b_j k_j (FSAL: the argument of stage 7)."""
+    for c in range(y.size):
+        out[c] = y[c] + h * (A71 * k[0, c] + A73 * k[2, c] + A74 * k[3, c] + A75 * k[4, c]
+                             + A76 * k[5, c])
+
+
+@njit(cache=True, inline="always")
+def stored_state(theta, t_step, h_step, cur, have_cur, r_t, r_h, r_coef, first, count, cap,
+                 out):
+    """y(θ) for θ after the initial history: a stored step, the current step's continuous
+    extension (``have_cur``) or the newest stored step extrapolated (the first guess of an
+    overlapping step). Returns False when θ lies in the initial history (``out`` untouched)."""
+    dim = out.size
+    if theta <= 0.0 and (count == 0 or theta < r_t[first]):
+        return False
+    if theta <= t_step and count > 0:
+        k = ring_find(r_t, r_h, first, count, cap, theta)
+        s = (theta - r_t[k]) / r_h[k]
+        for c in range(dim):
+            out[c] = eval_dense(r_coef, k, s, c)
+        return True
+    if have_cur:
+        s = (theta - t_step) / h_step
+        for c in range(dim):
+            out[c] = eval_dense(cur, 0, s, c)
+        return True
+    if count > 0:
+        k = (first + count - 1) % cap
+        s = (theta - r_t[k]) / r_h[k]
+        for c in range(dim):
+            out[c] = eval_dense(r_coef, k, s, c)
+        return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def error_scale(n, y, ynew, rtol, atol, sc):
+    """Weights of the error norm. Positions are weighed relative to the leader's, so the
+    tolerance applies to spacings (m), not to absolute positions that grow with time."""
+    for c in range(y.size):
+        if c < n:
+            a = abs(y[c] - y[0]) if c > 0 else 0.0
+            b = abs(ynew[c] - ynew[0]) if c > 0 else 0.0
+        else:
+            a = abs(y[c])
+            b = abs(ynew[c])
+        sc[c] = atol + rtol * max(a, b)
+
+
+@njit(cache=True, inline="always")
+def error_norm(n, h, y, ynew, k, rtol, atol, sc):
+    """RMS of the embedded error estimate in units of the tolerance (1e10 if not finite)."""
+    error_scale(n, y, ynew, rtol, atol, sc)
+    dim = y.size
+    err = 0.0
+    for c in range(dim):
+        e = h * (E1 * k[0, c] + E3 * k[2, c] + E4 * k[3, c] + E5 * k[4, c] + E6 * k[5, c]
+                 + E7 * k[6, c])
+        err += (e / sc[c]) ** 2
+    err = np.sqrt(err / dim)
+    return err if np.isfinite(err) else 1e10
+
+
+@njit(cache=True, inline="always")
+def plan_step(t, h, t_end, breakpoints, bp_idx):
+    """The next step from ``t``: (h, target, lands, bp_idx). The step lands on the next
+    breakpoint (or ``t_end``) when it would reach it, and is halved to avoid a sliver step."""
+    n_bp = breakpoints.size
+    while bp_idx < n_bp and breakpoints[bp_idx] <= t * (1.0 + 1e-13) + 1e-14:
+        bp_idx += 1
+    target = t_end
+    if bp_idx < n_bp and breakpoints[bp_idx] < t_end:
+        target = breakpoints[bp_idx]
+    lands = False
+    if t + h >= target - 1e-12 * max(1.0, abs(target)):
+        h = target - t
+        lands = True
+    elif t + 2.0 * h > target:
+        h = 0.5 * (target - t)
+    return h, target, lands, bp_idx
+
+
+@njit(cache=True, inline="always")
+def ring_store(r_t, r_h, r_coef, first, count, cap, t, h, coef, horizon):
+    """Drop stored steps that end before ``horizon`` (no delayed argument reaches them), grow
+    the ring if full, store step [t, t+h] with coefficients ``coef``.
+
+    The callers pass ``t − τ_max``: the output samples inside the step just taken read the
+    solution at their own time minus the delay, which may lie up to h before t + h − τ_max.
+    (Dropping up to t + h − τ_max made those samples extrapolate an older step: the recorded
+    command and throttle were off by ≈ 1e-7 relative, the trajectories were not affected.)
+
+    Returns ``(r_t, r_h, r_coef, first, count, cap, slot)``."""
+    while count > 1 and r_t[first] + r_h[first] < horizon:
+        first = (first + 1) % cap
+        count -= 1
+    if count == cap:
+        new_cap = 2 * cap
+        nt = np.zeros(new_cap)
+        nh = np.ones(new_cap)
+        nc = np.zeros((new_cap, 5, coef.shape[1]))
+        for q in range(count):
+            src = (first + q) % cap
+            nt[q] = r_t[src]
+            nh[q] = r_h[src]
+            nc[q] = r_coef[src]
+        r_t, r_h, r_coef, cap, first = nt, nh, nc, new_cap, 0
+    slot = (first + count) % cap
+    r_t[slot] = t
+    r_h[slot] = h
+    r_coef[slot] = coef
+    return r_t, r_h, r_coef, first, count + 1, cap, slot
+
+
+@njit(cache=True, inline="always")
+def rejected_step(h, err, converged, rho):
+    """Step after a rejection: shortened by the error controller, or, if the overlap iteration
+    did not converge, by the observed contraction factor towards RHO_TARGET."""
+    if not converged:
+        return h * min(0.5, RHO_TARGET / max(rho, 1e-3))
+    return h * max(0.2, 0.9 * err ** -0.2)
+
+
+@njit(cache=True, inline="always")
+def accepted_step(h, err, facmax, h_max):
+    """Step after an acceptance (factor 0.9·err^(−1/5), within [0.2, facmax])."""
+    if err < 1e-10:
+        fac = facmax
+    else:
+        fac = min(facmax, max(0.2, 0.9 * err ** -0.2))
+    return min(h * fac, h_max)
+
+
+@njit(cache=True, inline="always")
+def overlap_cost(iter_cost, overlap, step_iters, h, tau_next):
+    """Running mean of the iterations an overlapping step costs, and the next step: a step
+    longer than the delay costs 1 + iter_cost evaluations of the stages, steps of length τ one
+    each; take τ when fewer are needed for the same span. Returns (iter_cost, h)."""
+    if overlap:
+        iter_cost = 0.5 * (iter_cost + step_iters)
+    else:  # forget it slowly, so that longer steps are tried again
+        iter_cost *= 0.8
+    if iter_cost > 0.0 and tau_next < h < (1.0 + iter_cost) * tau_next:
+        h = tau_next
+    return iter_cost, h
+
+
+@njit(cache=True, inline="always")
+def iteration_change(n, y, ynew, ynew_prev, rtol, atol, sc):
+    """Largest change of the step's end point between two iterates, in units of the tolerance."""
+    error_scale(n, y, ynew, rtol, atol, sc)
+    change = 0.0
+    for c in range(y.size):
+        change = max(change, abs(ynew[c] - ynew_prev[c]) / sc[c])
+    return change
+
+
+@njit(cache=True, inline="always")
+def diverged(n, y, offset, headway, div_pos, div_speed):
+    """Spacing or speed error beyond the blow-up thresholds, or a non-finite state."""
+    for i in range(n):
+        if not (np.isfinite(y[i]) and np.isfinite(y[n + i]) and np.isfinite(y[2 * n + i])):
+            return True
+        if i > 0 and (abs(y[i] + offset[i] + headway * i * y[n + i] - y[0]) > div_pos
+                      or abs(y[n + i] - y[n]) > div_speed):
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -590,7 +758,6 @@ def integrate(P, t_end, rtol, atol, h_init, h_max, breakpoints, t_out, div_pos, 
 
     h = min(h_init, h_max, t_end)
     bp_idx = 0
-    n_bp = breakpoints.size
     status = STATUS_OK
     n_steps = 0
     n_rej = 0
@@ -603,18 +770,7 @@ def integrate(P, t_end, rtol, atol, h_init, h_max, breakpoints, t_out, div_pos, 
         if n_steps + n_rej >= max_steps:
             status = STATUS_MAXSTEPS
             break
-        # next breakpoint strictly after t
-        while bp_idx < n_bp and breakpoints[bp_idx] <= t * (1.0 + 1e-13) + 1e-14:
-            bp_idx += 1
-        target = t_end
-        if bp_idx < n_bp and breakpoints[bp_idx] < t_end:
-            target = breakpoints[bp_idx]
-        lands = False
-        if t + h >= target - 1e-12 * max(1.0, abs(target)):
-            h = target - t
-            lands = True
-        elif t + 2.0 * h > target:  # avoid a sliver step before the target
-            h = 0.5 * (target - t)
+        h, target, lands, bp_idx = plan_step(t, h, t_end, breakpoints, bp_idx)
         if h <= 1e-13 * max(1.0, abs(t)):
             status = STATUS_UNDERFLOW
             break
@@ -648,10 +804,7 @@ def integrate(P, t_end, rtol, atol, h_init, h_max, breakpoints, t_out, div_pos, 
                            first, count, cap, held, ws, sig)
                     if s == 6:
                         ynew[:] = ytmp
-                _error_scale(P, y, ynew, rtol, atol, sc)
-                change = 0.0
-                for c in range(dim):
-                    change = max(change, abs(ynew[c] - ynew_prev[c]) / sc[c])
+                change = iteration_change(n, y, ynew, ynew_prev, rtol, atol, sc)
                 if it > 0 and prev_change > 0.0:
                     rho = max(rho, change / prev_change)
                 prev_change = change
@@ -659,52 +812,19 @@ def integrate(P, t_end, rtol, atol, h_init, h_max, breakpoints, t_out, div_pos, 
                     converged = True
                     break
                 _anderson_mix(k, x_cur, g_prev, r_prev, sc, it > 0)
-                for c in range(dim):  # the step's end point from the mixed stages
-                    ynew[c] = y[c] + h * (A71 * k[0, c] + A73 * k[2, c] + A74 * k[3, c]
-                                          + A75 * k[4, c] + A76 * k[5, c])
-        # error estimate
-        _error_scale(P, y, ynew, rtol, atol, sc)
-        err = 0.0
-        for c in range(dim):
-            e = h * (E1 * k[0, c] + E3 * k[2, c] + E4 * k[3, c] + E5 * k[4, c]
-                     + E6 * k[5, c] + E7 * k[6, c])
-            err += (e / sc[c]) ** 2
-        err = np.sqrt(err / dim)
-        if not np.isfinite(err):
-            err = 1e10
+                end_point(h, y, k, ynew)  # the step's end point from the mixed stages
+        err = error_norm(n, h, y, ynew, k, rtol, atol, sc)
         if err > 1.0 or not converged:
             n_rej += 1
-            if not converged:  # the contraction factor grows with the step: aim at RHO_TARGET
-                h *= min(0.5, RHO_TARGET / max(rho, 1e-3))
-            else:
-                h *= max(0.2, 0.9 * err ** -0.2)
+            h = rejected_step(h, err, converged, rho)
             facmax = 1.0
             continue
 
         # --- accept ---------------------------------------------------------------------
         n_steps += 1
         _dense_coefficients(y, ynew, k, h, cur)
-        # drop stored steps that no delayed argument can reach any more
-        horizon = t + h - tau_max - 1e-9
-        while count > 1 and r_t[first] + r_h[first] < horizon:
-            first = (first + 1) % cap
-            count -= 1
-        if count == cap:  # grow the ring
-            new_cap = 2 * cap
-            nt = np.zeros(new_cap)
-            nh = np.ones(new_cap)
-            nc = np.zeros((new_cap, 5, dim))
-            for q in range(count):
-                src = (first + q) % cap
-                nt[q] = r_t[src]
-                nh[q] = r_h[src]
-                nc[q] = r_coef[src]
-            r_t, r_h, r_coef, cap, first = nt, nh, nc, new_cap, 0
-        slot = (first + count) % cap
-        r_t[slot] = t
-        r_h[slot] = h
-        r_coef[slot] = cur[0]
-        count += 1
+        r_t, r_h, r_coef, first, count, cap, slot = ring_store(
+            r_t, r_h, r_coef, first, count, cap, t, h, cur[0], t - tau_max - 1e-9)
 
         t_new = target if lands else t + h
         # outputs inside (t, t_new]
@@ -735,32 +855,14 @@ def integrate(P, t_end, rtol, atol, h_init, h_max, breakpoints, t_out, div_pos, 
             need_k1 = True
 
         # divergence: spacing or speed error beyond the thresholds, or non-finite state
-        bad = False
-        for i in range(n):
-            if not (np.isfinite(y[i]) and np.isfinite(y[n + i]) and np.isfinite(y[2 * n + i])):
-                bad = True
-            elif i > 0 and (abs(y[i] + P.offset[i] + P.headway * i * y[n + i] - y[0]) > div_pos
-                            or abs(y[n + i] - y[n]) > div_speed):
-                bad = True
-        if bad:
+        if diverged(n, y, P.offset, P.headway, div_pos, div_speed):
             status = STATUS_DIVERGED
             break
 
-        if err < 1e-10:
-            fac = facmax
-        else:
-            fac = min(facmax, max(0.2, 0.9 * err ** -0.2))
+        h = accepted_step(h, err, facmax, h_max)
         facmax = 5.0
-        h = min(h * fac, h_max)
-        if overlap:  # running mean of the iterations an overlapping step costs
-            iter_cost = 0.5 * (iter_cost + step_iters)
-        else:  # forget it slowly, so that longer steps are tried again
-            iter_cost *= 0.8
-        if not P.sampled and iter_cost > 0.0:
-            # a step longer than the delay costs 1 + iter_cost evaluations of the stages; steps
-            # of length τ cost one each: take those when fewer are needed for the same span
-            tau_next = delay_value(t, False, P.dkind, P.dpar, P.dtimes, P.dvals)
-            if tau_next < h < (1.0 + iter_cost) * tau_next:
-                h = tau_next
+        tau_next = 0.0 if P.sampled else delay_value(t, False, P.dkind, P.dpar, P.dtimes,
+                                                     P.dvals)
+        iter_cost, h = overlap_cost(iter_cost, overlap, step_iters, h, tau_next)
 
     return Y, U, ALPHA, SAT, out_idx, status, t, n_steps, n_rej, n_iter_total

@@ -79,7 +79,13 @@ def simulate(scenario: Scenario, *, method: str | None = None, history: Any = No
     """
     problem = compile_problem(scenario, history=history)
     t_out = output_times(scenario.duration, output_step or scenario.solver.output_step)
-    chosen = method or scenario.solver.method
+    return run_compiled(problem, t_out, method)
+
+
+def run_compiled(problem: Problem, t_out: np.ndarray, method: str | None = None
+                 ) -> SimulationResult:
+    """Integrate a compiled problem with ``method`` (default: the scenario's solver method)."""
+    chosen = method or problem.scenario.solver.method
     if chosen == "dopri5":
         return _run_dopri5(problem, t_out)
     if chosen == "reference":

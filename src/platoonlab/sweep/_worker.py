@@ -8,7 +8,7 @@ from typing import Any
 import pandas as pd
 
 from platoonlab.scenarios import Scenario
-from platoonlab.simulation import SimulationResult, simulate
+from platoonlab.simulation import SimulationResult, simulate_batch
 
 METRIC_COLUMNS = ("final_max_abs_spacing_error", "max_abs_spacing_error", "min_gap",
                   "min_gap_time", "settling_time", "max_abs_acceleration", "control_effort",
@@ -44,11 +44,12 @@ def simulate_points(base: Scenario, points: list[tuple[int, dict[str, Any]]],
                     output_step: float) -> pd.DataFrame:
     """Simulate a batch of points of one sweep (runs in a Dask worker).
 
-    Every point goes through the same compiled integrator as :func:`platoonlab.simulate`;
-    a task amortises the process start, the kernel load and the transfer over its batch.
+    The batch goes through :func:`platoonlab.simulation.simulate_batch`: the points of the
+    exactly linearised class (the seed's setting) are integrated together in one compiled call,
+    the others one by one as :func:`platoonlab.simulate` would. A point's row does not depend on
+    the rest of its batch.
     """
-    rows = []
-    for index, params in points:
-        result = simulate(base.replace(**params), output_step=output_step)
-        rows.append({"index": index, **params, **result_row(result)})
-    return pd.DataFrame(rows)
+    results = simulate_batch([base.replace(**params) for _index, params in points],
+                             output_step=output_step)
+    return pd.DataFrame([{"index": index, **params, **result_row(result)}
+                         for (index, params), result in zip(points, results, strict=True)])
