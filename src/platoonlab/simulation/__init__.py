@@ -1,11 +1,11 @@
 """Simulation of the closed-loop nonlinear platoon: integrators, results, metrics."""
 
-from platoonlab.simulation._batch import LINEAR_METHOD, linear_reason, simulate_batch
 from platoonlab.simulation._baseline_sim import (
     BaselineSolver,
     baseline_spacing_error,
     simulate_baseline,
 )
+from platoonlab.simulation._batch import LINEAR_METHOD, linear_reason, simulate_batch
 from platoonlab.simulation._energy import (
     CIRCLES_MIDSIZE_SEDAN,
     CirclesFuelModel,

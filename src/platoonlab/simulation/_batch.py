@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -49,13 +50,14 @@ def linear_reason(problem: Problem) -> str | None:
     return None
 
 
-def _padded(rows: Sequence[npt.ArrayLike], dtype: type = float) -> npt.NDArray:
-    """Stack arrays of equal rank and varying shape along a new batch axis, zero-padded."""
-    arrays = [np.asarray(r, dtype=dtype) for r in rows]
-    shape = np.max([a.shape for a in arrays], axis=0) if arrays[0].ndim else ()
-    out = np.zeros((len(arrays), *np.atleast_1d(shape).astype(int)), dtype=dtype)
+def _padded(rows: Sequence[npt.ArrayLike], dtype: type = float) -> npt.NDArray[Any]:
+    """Stack arrays of equal rank (≥ 1) and varying shape along a new batch axis, zero-padded."""
+    arrays: list[npt.NDArray[Any]] = [np.asarray(r, dtype=dtype) for r in rows]
+    shape = tuple(int(m) for m in np.max([a.shape for a in arrays], axis=0))
+    out: npt.NDArray[Any] = np.zeros((len(arrays), *shape), dtype=dtype)
     for b, a in enumerate(arrays):
-        out[(b, *(slice(0, m) for m in a.shape))] = a
+        index: tuple[int | slice, ...] = (b, *(slice(0, m) for m in a.shape))
+        out[index] = a
     return out
 
 
@@ -68,7 +70,8 @@ def _linear_state(problem: Problem) -> FloatArray:
     return y0
 
 
-def _pack(problems: Sequence[Problem], t_outs: Sequence[FloatArray]) -> dict[str, npt.NDArray]:
+def _pack(problems: Sequence[Problem], t_outs: Sequence[FloatArray]
+          ) -> dict[str, npt.NDArray[Any]]:
     """The lane arrays of :func:`~platoonlab.simulation._batch_kernel.integrate_batch`."""
     kps = [p.kernel for p in problems]
     solver = [p.scenario.solver for p in problems]
@@ -175,8 +178,9 @@ def simulate_batch(scenarios: Sequence[Scenario], *, output_step: float | None =
         arrays = _pack([problems[b] for b in lanes], [t_outs[b] for b in lanes])
         n_max = int(arrays["n"].max())
         n_out = arrays["t_out"].shape[1]
-        Y = np.full((len(lanes), n_out, 3 * n_max), np.nan)
-        U = np.full((len(lanes), n_out, n_max), np.nan)
+        # rows past a lane's n_filled (a run stopped early) are never read
+        Y = np.empty((len(lanes), n_out, 3 * n_max))
+        U = np.empty((len(lanes), n_out, n_max))
         info = np.zeros((len(lanes), 6))
         integrate_batch(**arrays, max_steps=MAX_STEPS, Y=Y, U=U, info=info)
         for q, b in enumerate(lanes):

@@ -45,8 +45,8 @@ from platoonlab.simulation._kernel import (
     segment_index,
     stage_state,
     step_table,
-    tracking_command,
     stored_state,
+    tracking_command,
 )
 
 
@@ -259,7 +259,7 @@ def integrate_lane(model, delay, y0, extrapolate, t_end, tols, breakpoints, t_ou
         if diverged(n, y, offset, headway, div_pos, div_speed):
             status = STATUS_DIVERGED
             break
-        h = accepted_step(h, err, facmax, h_max)
+        h = accepted_step(h, err, facmax, h_max, rho)
         facmax = 5.0
         iter_cost, h = overlap_cost(iter_cost, overlap, step_iters, h,
                                     delay_value(t, False, dkind, dpar, dtimes, dvals))

@@ -95,6 +95,8 @@ def _first_crossings(delay: Delay, b: float, t_end: float) -> list[float]:
     tau_max = delay.max_value
     if tau_max == 0.0:
         return []
+    if delay.is_constant:  # t − τ = b at t = b + τ only
+        return [b + tau_max] if b + tau_max <= t_end else []
     hi = min(t_end, b + tau_max * (1.0 + 1e-9) + 1e-12)
     if hi <= b:
         return []

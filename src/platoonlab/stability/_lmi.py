@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -191,7 +192,12 @@ class LmiProgram:
         assert self._problem is not None and self._t is not None
         t0 = time.perf_counter()
         try:
-            self._problem.solve(solver=solver)
+            with warnings.catch_warnings():
+                # cvxpy warns on "optimal_inaccurate"; that status is kept in the result and a
+                # feasible verdict needs the NumPy eigenvalue check below anyway
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate",
+                                        category=UserWarning)
+                self._problem.solve(solver=solver)
             sstatus = str(self._problem.status)
         except Exception as exc:  # any solver failure becomes "inconclusive"
             return LmiResult("inconclusive", math.nan, math.nan, math.nan, solver,
