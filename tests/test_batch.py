@@ -139,3 +139,23 @@ def test_batch_result_metrics_and_energy_are_complete() -> None:
     assert b.energy.platoon_fuel == pytest.approx(s.energy.platoon_fuel, rel=1e-9)
     for key in ("max_abs_spacing_error", "min_gap", "control_effort", "max_abs_jerk"):
         assert getattr(b.metrics, key) == pytest.approx(getattr(s.metrics, key), rel=1e-7), key
+
+
+def test_lanes_are_grouped_by_size_within_the_memory_budget(monkeypatch: pytest.MonkeyPatch
+                                                            ) -> None:
+    """With a budget of two lanes per call, five points take three calls and come back in
+    their order, each equal to its own run."""
+    from platoonlab.simulation import _batch
+
+    base = load_scenario("paper-constant").replace(duration=5.0)
+    scs = [base.replace(**{"followers.count": m, "topology.kind": "bidirectional-leader"})
+           for m in (6, 2, 4, 2, 6)]
+    problems = [compile_problem(sc) for sc in scs]
+    t_outs = [np.linspace(0.0, 5.0, 51)] * len(scs)
+    per_lane = 8 * 4 * 7 * 51  # the largest lane: 7 vehicles, 51 samples
+    monkeypatch.setattr(_batch, "BATCH_MEMORY", 2 * per_lane)
+    groups = _batch._groups(list(range(len(scs))), problems, t_outs)
+    assert groups == [[1, 3], [2, 0], [4]]
+    for sc, r in zip(scs, simulate_batch(scs, output_step=0.1), strict=True):
+        [alone] = simulate_batch([sc], output_step=0.1)
+        assert np.array_equal(r.position, alone.position)

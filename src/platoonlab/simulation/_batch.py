@@ -153,7 +153,7 @@ def simulate_batch(scenarios: Sequence[Scenario], *, output_step: float | None =
     Returns
     -------
     list of SimulationResult
-        In the order of ``scenarios``. ``solver_stats.method`` is ``"dopri5-linear"`` for the
+        In the order of ``scenarios``. ``stats.method`` is ``"dopri5-linear"`` for the
         points of the batch kernel and ``"dopri5"`` for the others.
 
     Notes
@@ -165,24 +165,52 @@ def simulate_batch(scenarios: Sequence[Scenario], *, output_step: float | None =
     problems = [compile_problem(sc) for sc in scenarios]
     t_outs = [output_times(sc.duration, output_step or sc.solver.output_step)
               for sc in scenarios]
-    results: list[SimulationResult | None] = [None] * len(problems)
+    results: dict[int, SimulationResult] = {}
     lanes = []
     for b, problem in enumerate(problems):
         if problem.scenario.solver.method == "dopri5" and linear_reason(problem) is None:
             lanes.append(b)
         else:
             results[b] = run_compiled(problem, t_outs[b])
-    if lanes:
-        from platoonlab.simulation._batch_kernel import integrate_batch
+    for group in _groups(lanes, problems, t_outs):
+        results.update(_run_linear(group, problems, t_outs))
+    return [results[b] for b in range(len(problems))]
 
-        arrays = _pack([problems[b] for b in lanes], [t_outs[b] for b in lanes])
-        n_max = int(arrays["n"].max())
-        n_out = arrays["t_out"].shape[1]
-        # rows past a lane's n_filled (a run stopped early) are never read
-        Y = np.empty((len(lanes), n_out, 3 * n_max))
-        U = np.empty((len(lanes), n_out, n_max))
-        info = np.zeros((len(lanes), 6))
-        integrate_batch(**arrays, max_steps=MAX_STEPS, Y=Y, U=U, info=info)
-        for q, b in enumerate(lanes):
-            results[b] = _linear_result(problems[b], t_outs[b], Y[q], U[q], info[q])
-    return [r for r in results if r is not None]
+
+BATCH_MEMORY = 256 * 2**20
+"""Bytes of sample arrays one call of the batch kernel may allocate (lanes beyond it go to the
+next call)."""
+
+
+def _groups(lanes: list[int], problems: Sequence[Problem], t_outs: Sequence[FloatArray]
+            ) -> list[list[int]]:
+    """Lanes ordered by size (so that padding is small) and cut into calls whose padded sample
+    arrays (Y with 3n and U with n columns, float64) stay within :data:`BATCH_MEMORY`."""
+    groups: list[list[int]] = []
+    n_max = out_max = 0
+    for b in sorted(lanes, key=lambda b: (problems[b].n_vehicles, t_outs[b].size)):
+        n, out = max(n_max, problems[b].n_vehicles), max(out_max, t_outs[b].size)
+        if groups and 8 * 4 * n * out * (len(groups[-1]) + 1) <= BATCH_MEMORY:
+            groups[-1].append(b)
+            n_max, out_max = n, out
+        else:
+            groups.append([b])
+            n_max, out_max = problems[b].n_vehicles, t_outs[b].size
+    return groups
+
+
+def _run_linear(group: list[int], problems: Sequence[Problem], t_outs: Sequence[FloatArray]
+                ) -> dict[int, SimulationResult]:
+    """One call of the batch kernel for the lanes ``group``."""
+    from platoonlab.simulation._batch_kernel import integrate_batch
+
+    arrays = _pack([problems[b] for b in group], [t_outs[b] for b in group])
+    n_max = int(arrays["n"].max())
+    n_out = arrays["t_out"].shape[1]
+    # rows past a lane's n_filled (a run stopped early) are never read
+    Y = np.empty((len(group), n_out, 3 * n_max))
+    U = np.empty((len(group), n_out, n_max))
+    info = np.zeros((len(group), 6))
+    integrate_batch(**arrays, max_steps=MAX_STEPS, Y=Y, U=U, info=info)
+    return {b: _linear_result(problems[b], t_outs[b], Y[q], U[q], info[q])
+            for q, b in enumerate(group)}

@@ -15,6 +15,10 @@ a resumed sweep reproduces the rows it already has bit for bit.
 
 Lane data are packed into arrays with a leading batch axis, padded to the largest lane; the
 lengths (``n``, ``nnz``, …) say how much of each row is used.
+
+numba's cache of this module is keyed on this file alone: after editing the helpers it imports
+from :mod:`platoonlab.simulation._kernel`, delete the ``__pycache__/*.nbi``/``*.nbc`` files
+(a fresh install or checkout has none).
 """
 
 from __future__ import annotations
