@@ -79,14 +79,25 @@ def _max_err(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.nanmax(np.abs(a - b))) if a.shape == b.shape else float("inf")
 
 
+def _nonlinear_time(sc: platoonlab.Scenario, repeats: int) -> float:
+    """Best time of the nonlinear model's kernel on ``sc`` (warm)."""
+    def call() -> Any:
+        return platoonlab.simulate(sc, output_step=OUTPUT_STEP, method="dopri5-nonlinear")
+    call()
+    return best_of(call, repeats)[0]
+
+
 def bench_paper_varying(repeats: int) -> list[dict[str, Any]]:
     sc = platoonlab.load_scenario("paper-varying")
     first = _first_call(lambda: platoonlab.simulate(sc, output_step=OUTPUT_STEP))
     t, r = best_of(lambda: platoonlab.simulate(sc, output_step=OUTPUT_STEP), repeats)
+    t_nl = _nonlinear_time(sc, repeats)
     return [
         {"benchmark": "simulate/paper-varying", "value": t, "unit": "s",
-         "note": f"60 s, rtol=atol=1e-9, {r.stats.n_steps} steps, {r.stats.n_rejected} rejected, "
-                 f"{r.stats.n_iterations} overlap iterations; target < 0.05 s; "
+         "nonlinear_kernel_s": t_nl,
+         "note": f"60 s, rtol=atol=1e-9, kernel {r.stats.method}, {r.stats.n_steps} steps, "
+                 f"{r.stats.n_rejected} rejected, {r.stats.n_iterations} overlap iterations; "
+                 f"dopri5-nonlinear {t_nl:.4f} s; target < 0.05 s; "
                  f"first call in process {first:.2f} s (numba cache load/JIT)"},
     ]
 
@@ -106,6 +117,7 @@ def bench_matched(n: int, topology: str, repeats: int, cache_dir: str,
     platoonlab.simulate(sc, output_step=OUTPUT_STEP)  # warm
     t_pl, r_pl = best_of(lambda: platoonlab.simulate(sc, output_step=OUTPUT_STEP), repeats)
     err_pl = _max_err(r_pl.position, fine.position)
+    t_nl = _nonlinear_time(sc, repeats)
 
     built = jp.build(sc, cache_dir=cache_dir, force=True)
     chosen = None
@@ -129,7 +141,9 @@ def bench_matched(n: int, topology: str, repeats: int, cache_dir: str,
         "platoonlab_error_m": err_pl, "jitcdde_error_m": err_j, "jitcdde_tol": tol_j,
         "jitcdde_compile_s": built.compile_seconds, "jitcdde_steps": steps_j,
         "platoonlab_steps": r_pl.stats.n_steps, "topology": topology,
-        "note": f"{topology}, τ=0.085 s, 60 s; platoonlab rtol=atol=1e-9 (err {err_pl:.1e} m) vs "
+        "nonlinear_kernel_s": t_nl,
+        "note": f"{topology}, τ=0.085 s, 60 s; platoonlab ({r_pl.stats.method}; "
+                f"dopri5-nonlinear {t_nl:.4f} s) rtol=atol=1e-9 (err {err_pl:.1e} m) vs "
                 f"jitcdde rtol=atol={tol_j:.0e} (err {err_j:.1e} m, {steps_j} steps); "
                 f"jitcdde compile {built.compile_seconds:.1f} s (excluded)",
     }]
@@ -139,10 +153,12 @@ def bench_bidir_1000(repeats: int, n: int = 1000) -> list[dict[str, Any]]:
     sc = seed_platoon(n, "bidirectional-leader", delay=None, duration=100.0)
     first = _first_call(lambda: platoonlab.simulate(sc, output_step=OUTPUT_STEP))
     t, r = best_of(lambda: platoonlab.simulate(sc, output_step=OUTPUT_STEP), repeats)
+    t_nl = _nonlinear_time(sc, repeats)
     return [{
-        "benchmark": f"simulate/bidir-{n}", "value": t, "unit": "s",
+        "benchmark": f"simulate/bidir-{n}", "value": t, "unit": "s", "nonlinear_kernel_s": t_nl,
         "note": f"bidirectional-leader, {n} followers, 100 s, τ(t)=0.085|sin t|, status "
-                f"{r.status}, {r.stats.n_steps} steps, {r.stats.n_iterations} overlap "
+                f"{r.status}, kernel {r.stats.method} (dopri5-nonlinear {t_nl:.3f} s), "
+                f"{r.stats.n_steps} steps, {r.stats.n_iterations} overlap "
                 f"iterations; target < 2 s; first call {first:.2f} s",
     }]
 

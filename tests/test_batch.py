@@ -9,9 +9,17 @@ import pytest
 
 import platoonlab
 from platoonlab.scenarios import SensorSpec, load_scenario
-from platoonlab.simulation import LINEAR_METHOD, compile_problem, linear_reason, simulate_batch
+from platoonlab.simulation import (
+    LINEAR_METHOD,
+    NONLINEAR_METHOD,
+    compile_problem,
+    linear_reason,
+    simulate_batch,
+)
 
 TIGHT = {"solver.rtol": 1e-13, "solver.atol": 1e-13}
+NONLINEAR = "dopri5-nonlinear"
+"""The nonlinear model's kernel: the independent integration the batch is checked against."""
 SIGNALS = ("position", "speed", "acceleration", "command", "throttle")
 
 
@@ -43,13 +51,13 @@ def _max_diff(a: platoonlab.SimulationResult, b: platoonlab.SimulationResult, na
     ("leader-sine", {"duration": 30.0}),       # leader tracking a sine speed profile
 ])
 def test_batch_equals_single_nonlinear_runs_to_1e9(name: str, changes: dict[str, float]) -> None:
-    """Both integrators at rtol = atol = 1e-13: the linear batch kernel in (x, v, a) and the
-    general nonlinear kernel in (x, v, ξ) agree to 1e-9 on every signal over the whole run."""
+    """Both kernels at rtol = atol = 1e-13: the linear batch kernel in (x, v, a) and the
+    nonlinear model's kernel in (x, v, ξ) agree to 1e-9 on every signal over the whole run."""
     sc = load_scenario(name).replace(**changes, **TIGHT)
     assert linear_reason(compile_problem(sc)) is None
     [batched] = simulate_batch([sc], output_step=0.05)
-    single = platoonlab.simulate(sc, output_step=0.05)
-    assert batched.stats.method == LINEAR_METHOD and single.stats.method == "dopri5"
+    single = platoonlab.simulate(sc, output_step=0.05, method=NONLINEAR)
+    assert batched.stats.method == LINEAR_METHOD and single.stats.method == NONLINEAR_METHOD
     assert batched.status == single.status
     units = _units(sc)
     for signal in SIGNALS:
@@ -60,10 +68,24 @@ def test_default_tolerance_agreement_is_of_the_tolerance_order() -> None:
     """At the scenario's own tolerance (1e-9) the two integrators differ by their errors."""
     sc = load_scenario("paper-constant").replace(**{"delay.value": 0.03})
     [batched] = simulate_batch([sc], output_step=0.1)
-    single = platoonlab.simulate(sc, output_step=0.1)
+    single = platoonlab.simulate(sc, output_step=0.1, method=NONLINEAR)
     diff = _max_diff(batched, single, "position")
     assert 0.0 < diff < 1e-5
     assert batched.metrics.min_gap == pytest.approx(single.metrics.min_gap, abs=1e-6)
+
+
+@pytest.mark.parametrize("name", ["paper-constant", "paper-varying", "saturation"])
+def test_simulate_is_the_batch_of_one(name: str) -> None:
+    """``simulate`` (method dopri5) runs the linear kernel when the linearisation is exact and
+    the nonlinear one otherwise; either way ``simulate_batch`` gives the same result bitwise."""
+    sc = load_scenario(name).replace(duration=10.0)
+    single = platoonlab.simulate(sc, output_step=0.1)
+    [batched] = simulate_batch([sc], output_step=0.1)
+    linear = linear_reason(compile_problem(sc)) is None
+    assert single.stats.method == (LINEAR_METHOD if linear else NONLINEAR_METHOD)
+    assert batched.stats == single.stats
+    for signal in SIGNALS:
+        assert np.array_equal(getattr(batched, signal), getattr(single, signal), equal_nan=True)
 
 
 def test_a_lane_does_not_depend_on_its_batch() -> None:
@@ -90,7 +112,7 @@ def test_statuses_match_single_runs_across_the_margin() -> None:
     scs = [base.replace(**{"controller.beta": b, "delay.value": t})
            for b, t in [(4.0, 0.05), (6.0, 0.01), (6.0, 0.06), (1.5, 0.25)]]
     batched = simulate_batch(scs, output_step=0.1)
-    singles = [platoonlab.simulate(sc, output_step=0.1) for sc in scs]
+    singles = [platoonlab.simulate(sc, output_step=0.1, method=NONLINEAR) for sc in scs]
     assert [r.status for r in batched] == [r.status for r in singles]
     assert {r.status for r in batched} == {"ok", "collision", "diverged"}
     for b, s in zip(batched, singles, strict=True):
@@ -104,7 +126,7 @@ def test_mixed_platoon_sizes_in_one_batch() -> None:
     scs = [base.replace(**{"followers.count": m, "topology.kind": "bidirectional-leader",
                            "delay.value": 0.02}) for m in (2, 4, 8)]
     for b, sc in zip(simulate_batch(scs, output_step=0.1), scs, strict=True):
-        single = platoonlab.simulate(sc, output_step=0.1)
+        single = platoonlab.simulate(sc, output_step=0.1, method=NONLINEAR)
         assert b.position.shape == single.position.shape
         assert _max_diff(b, single, "position") <= 1e-9
 
@@ -124,7 +146,7 @@ def test_outside_the_class_falls_back_to_simulate(name: str, reason: str) -> Non
     lin = load_scenario("paper-constant").replace(duration=10.0)
     fallback, linear = simulate_batch([sc, lin], output_step=0.1)
     single = platoonlab.simulate(sc, output_step=0.1)
-    assert fallback.stats.method == "dopri5" and linear.stats.method == LINEAR_METHOD
+    assert fallback.stats.method == NONLINEAR_METHOD and linear.stats.method == LINEAR_METHOD
     for signal in SIGNALS:
         assert np.array_equal(getattr(fallback, signal), getattr(single, signal),
                               equal_nan=True)
@@ -134,7 +156,7 @@ def test_batch_result_metrics_and_energy_are_complete() -> None:
     """The batch result carries the same metrics and energy report as a single run."""
     sc = load_scenario("paper-varying").replace(**TIGHT)
     [b] = simulate_batch([sc])
-    s = platoonlab.simulate(sc)
+    s = platoonlab.simulate(sc, method=NONLINEAR)
     assert b.energy is not None and s.energy is not None
     assert b.energy.platoon_fuel == pytest.approx(s.energy.platoon_fuel, rel=1e-9)
     for key in ("max_abs_spacing_error", "min_gap", "control_effort", "max_abs_jerk"):
@@ -145,7 +167,7 @@ def test_lanes_are_grouped_by_size_within_the_memory_budget(monkeypatch: pytest.
                                                             ) -> None:
     """With a budget of two lanes per call, five points take three calls and come back in
     their order, each equal to its own run."""
-    from platoonlab.simulation import _batch
+    from platoonlab.simulation import _linear
 
     base = load_scenario("paper-constant").replace(duration=5.0)
     scs = [base.replace(**{"followers.count": m, "topology.kind": "bidirectional-leader"})
@@ -153,8 +175,8 @@ def test_lanes_are_grouped_by_size_within_the_memory_budget(monkeypatch: pytest.
     problems = [compile_problem(sc) for sc in scs]
     t_outs = [np.linspace(0.0, 5.0, 51)] * len(scs)
     per_lane = 8 * 4 * 7 * 51  # the largest lane: 7 vehicles, 51 samples
-    monkeypatch.setattr(_batch, "BATCH_MEMORY", 2 * per_lane)
-    groups = _batch._groups(list(range(len(scs))), problems, t_outs)
+    monkeypatch.setattr(_linear, "BATCH_MEMORY", 2 * per_lane)
+    groups = _linear._groups(list(range(len(scs))), problems, t_outs)
     assert groups == [[1, 3], [2, 0], [4]]
     for sc, r in zip(scs, simulate_batch(scs, output_step=0.1), strict=True):
         [alone] = simulate_batch([sc], output_step=0.1)

@@ -11,6 +11,9 @@ import platoonlab
 from platoonlab.simulation import CSV_COLUMNS, compile_problem
 
 FINE = {"solver.rtol": 1e-13, "solver.atol": 1e-13}
+KERNELS = ["dopri5", "dopri5-nonlinear"]
+"""``dopri5`` runs the linear closed loop's kernel on these exactly linearised scenarios;
+``dopri5-nonlinear`` the nonlinear model's. Both are held to the same standards."""
 
 
 def _fixed_step(h: float) -> dict[str, float]:
@@ -19,11 +22,12 @@ def _fixed_step(h: float) -> dict[str, float]:
             "solver.initial_step": h}
 
 
+@pytest.mark.parametrize("method", KERNELS)
 @pytest.mark.parametrize("name", ["paper-varying", "paper-constant"])
-def test_builtin_agrees_with_much_finer_solve(name: str) -> None:
+def test_builtin_agrees_with_much_finer_solve(name: str, method: str) -> None:
     sc = platoonlab.load_scenario(name)
-    default = platoonlab.simulate(sc)
-    fine = platoonlab.simulate(sc.replace(**FINE))
+    default = platoonlab.simulate(sc, method=method)
+    fine = platoonlab.simulate(sc.replace(**FINE), method=method)
     assert default.status == fine.status == "ok"
     assert fine.stats.n_steps > 3 * default.stats.n_steps
     err = np.abs(default.position - fine.position).max()
@@ -58,12 +62,13 @@ def _smooth_case(tau: float = 0.2) -> platoonlab.Scenario:
            "followers.positions": [44.0, 22.0, -2.0, -30.0]}, duration=10.0)
 
 
-def test_convergence_order_dopri5_is_5() -> None:
+@pytest.mark.parametrize("method", KERNELS)
+def test_convergence_order_dopri5_is_5(method: str) -> None:
     sc = _smooth_case()
-    fine = platoonlab.simulate(sc.replace(**FINE))
+    fine = platoonlab.simulate(sc.replace(**FINE), method=method)
     errors = []
     for h in (0.1, 0.05, 0.025):
-        r = platoonlab.simulate(sc.replace(**_fixed_step(h)))
+        r = platoonlab.simulate(sc.replace(**_fixed_step(h)), method=method)
         assert r.stats.n_rejected == 0
         errors.append(np.abs(r.position - fine.position).max())
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
@@ -93,14 +98,17 @@ DELAYS = {
 }
 
 
+@pytest.mark.parametrize("method", KERNELS)
 @pytest.mark.parametrize("states", ["all", "received"])
 @pytest.mark.parametrize("delay", sorted(DELAYS))
-def test_fast_matches_reference(delay: str, states: str) -> None:
-    """The compiled DP5 and the readable RK4 (independent code paths, eq. 13 as printed)."""
+def test_fast_matches_reference(delay: str, states: str, method: str) -> None:
+    """The compiled DP5 kernels and the readable RK4 (independent code paths, eq. 13 as
+    printed)."""
     sc = platoonlab.load_scenario("paper-varying").replace(
         **DELAYS[delay], **{"delay.states": states}, duration=4.0)
     ref = platoonlab.simulate(sc.replace(**{"solver.reference_step": 2e-3}), method="reference")
-    fast = platoonlab.simulate(sc.replace(**{"solver.rtol": 1e-11, "solver.atol": 1e-11}))
+    fast = platoonlab.simulate(sc.replace(**{"solver.rtol": 1e-11, "solver.atol": 1e-11}),
+                               method=method)
     assert np.abs(ref.position - fast.position).max() < 2e-7
     assert np.abs(ref.speed - fast.speed).max() < 2e-6
     assert np.abs(ref.command - fast.command).max() < 1e-3 * max(1, np.abs(ref.command).max())
@@ -119,7 +127,9 @@ def test_model_mismatch_and_grade_fast_vs_reference() -> None:
 
 
 def test_linearisation_makes_adot_equal_u(paper_varying: platoonlab.Scenario) -> None:
-    r = platoonlab.simulate(paper_varying.replace(duration=10.0), output_step=1e-3)
+    """In the nonlinear model's kernel, where a = ξ − r(v) is not a state."""
+    r = platoonlab.simulate(paper_varying.replace(duration=10.0), output_step=1e-3,
+                            method="dopri5-nonlinear")
     adot = np.gradient(r.acceleration, r.time, axis=0)
     inner = slice(50, -50)
     np.testing.assert_allclose(adot[inner], r.command[inner], atol=2e-3)
@@ -147,8 +157,10 @@ def test_given_history_function() -> None:
         x[0] += 20.0 * theta
         return x, y0[n:2 * n], y0[2 * n:]
 
-    given = platoonlab.simulate(sc, history=history)
-    extrap = platoonlab.simulate(sc.replace(leader_history="extrapolate"))
+    given = platoonlab.simulate(sc, history=history)  # a user history: the nonlinear kernel
+    assert given.stats.method == "dopri5-nonlinear"
+    extrap = platoonlab.simulate(sc.replace(leader_history="extrapolate"),
+                                 method="dopri5-nonlinear")
     assert np.abs(given.position - extrap.position).max() < 1e-8
 
 

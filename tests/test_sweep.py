@@ -86,15 +86,16 @@ def test_bad_sweep_file_one_line_exit_2(case: str, tmp_path: Path,
 
 def test_batched_rows_are_the_batch_simulator_and_match_single_runs(tmp_path: Path) -> None:
     """A task's rows are those of ``simulate_batch`` bit for bit (whatever the batch), and
-    agree with one ``simulate`` per point (the nonlinear kernel, a different integration of
-    the same equations; 1e-9 agreement at tight tolerance is tested in test_batch.py)."""
+    agree with the nonlinear model's kernel per point (a different integration of the same
+    equations; 1e-9 agreement at tight tolerance is tested in test_batch.py)."""
     spec = load_sweep(_write(tmp_path, SMALL.format(num=4, batch=8)))
     points = spec.points()
     batch = simulate_points(spec.base, [(p.index, p.as_dict()) for p in points],
                             spec.output_step)
     for p in points:
         [alone] = platoonlab.simulate_batch([spec.scenario(p)], output_step=spec.output_step)
-        single = result_row(platoonlab.simulate(spec.scenario(p), output_step=spec.output_step))
+        single = result_row(platoonlab.simulate(spec.scenario(p), output_step=spec.output_step,
+                                                method="dopri5-nonlinear"))
         row = batch[batch["index"] == p.index].iloc[0]
         for key, value in result_row(alone).items():
             assert row[key] == value or (value != value and row[key] != row[key]), key

@@ -217,7 +217,9 @@ class SolverSpec:
 
     ``rtol``/``atol``: tolerances of the error control (positions weighed relative to the
     leader, in m); ``max_step`` s; ``output_step`` s between stored samples; ``method``
-    ``"dopri5"`` (compiled, default) or ``"reference"`` (slow readable RK4, fixed step
+    ``"dopri5"`` (compiled, default: the linear closed loop's kernel when the feedback
+    linearisation is exact, otherwise the nonlinear model's), ``"dopri5-nonlinear"`` (the
+    nonlinear model's kernel always) or ``"reference"`` (slow readable RK4, fixed step
     ``reference_step`` s).
     """
 
@@ -607,7 +609,7 @@ def from_mapping(data: Any, source: str = "<scenario>",
     so = top.table("solver")
     defaults = SolverSpec()
     solver = SolverSpec(
-        method=so.string("method", defaults.method, choices=("dopri5", "reference")),
+        method=so.string("method", defaults.method, choices=("dopri5", "dopri5-nonlinear", "reference")),
         rtol=so.number("rtol", defaults.rtol, positive=True, below=1.0),
         atol=so.number("atol", defaults.atol, positive=True),
         max_step=so.number("max_step", defaults.max_step, positive=True),

@@ -5,13 +5,14 @@ from platoonlab.simulation._baseline_sim import (
     baseline_spacing_error,
     simulate_baseline,
 )
-from platoonlab.simulation._batch import LINEAR_METHOD, linear_reason, simulate_batch
+from platoonlab.simulation._batch import simulate_batch
 from platoonlab.simulation._energy import (
     CIRCLES_MIDSIZE_SEDAN,
     CirclesFuelModel,
     EnergyReport,
     energy_report,
 )
+from platoonlab.simulation._linear import LINEAR_METHOD, NONLINEAR_METHOD, linear_reason
 from platoonlab.simulation._problem import Problem, compile_problem, slot_offsets
 from platoonlab.simulation._reference import DDESolver, ReferenceRK4
 from platoonlab.simulation._result import (
@@ -36,6 +37,7 @@ __all__ = [
     "CSV_COLUMNS",
     "ERROR_FLOOR",
     "LINEAR_METHOD",
+    "NONLINEAR_METHOD",
     "BaselineSolver",
     "CirclesFuelModel",
     "CollisionEvent",

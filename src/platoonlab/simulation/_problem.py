@@ -36,6 +36,9 @@ KernelProblem = namedtuple(
     ],
 )
 
+MAX_STEPS = 5_000_000
+"""Accepted plus rejected steps after which the compiled kernels stop (status: too many steps)."""
+
 MAX_DISCONTINUITY_ORDER = 5
 """Breakpoints are tracked while the jumping derivative has order <= the method's order (5)."""
 

@@ -7,11 +7,13 @@ from typing import Any
 import numpy as np
 
 from platoonlab.scenarios import Scenario
+from platoonlab.simulation._linear import NONLINEAR_METHOD, linear_reason, run_linear
 from platoonlab.simulation._metrics import divergence_thresholds, finalize
-from platoonlab.simulation._problem import Problem, compile_problem
+from platoonlab.simulation._problem import MAX_STEPS, Problem, compile_problem
 from platoonlab.simulation._result import SimulationResult, SolverStats
 
-MAX_STEPS = 5_000_000
+METHODS = ("dopri5", "dopri5-nonlinear", "reference")
+"""Values of ``solver.method`` and of :func:`simulate`'s ``method``."""
 
 
 def output_times(duration: float, step: float) -> np.ndarray:
@@ -34,7 +36,7 @@ def _run_dopri5(problem: Problem, t_out: np.ndarray) -> SimulationResult:
     Y, U, A, SAT, filled, status, t_stop, n_steps, n_rej, n_iter = integrate(
         problem.kernel, sc.duration, s.rtol, s.atol, s.initial_step, s.max_step,
         problem.breakpoints, t_out, div_pos, div_speed, MAX_STEPS)
-    stats = SolverStats("dopri5", int(n_steps), int(n_rej), int(n_iter),
+    stats = SolverStats(NONLINEAR_METHOD, int(n_steps), int(n_rej), int(n_iter),
                         int(problem.breakpoints.size), s.rtol, s.atol)
     return finalize(problem, t_out[:filled], Y[:filled], U[:filled], A[:filled], int(status),
                     float(t_stop), stats, saturated=SAT[:filled] > 0.5)
@@ -55,10 +57,15 @@ def simulate(scenario: Scenario, *, method: str | None = None, history: Any = No
     ----------
     scenario : Scenario
         From :func:`platoonlab.load_scenario` (or built in Python).
-    method : {"dopri5", "reference"}, optional
+    method : {"dopri5", "dopri5-nonlinear", "reference"}, optional
         Overrides ``scenario.solver.method``. ``"dopri5"``: compiled adaptive Dormand–Prince
-        5(4) DDE integrator (order 5). ``"reference"``: slow, readable fixed-step RK4 with cubic
-        Hermite history (order 4), for cross-checking.
+        5(4) DDE integrator (order 5); when the feedback linearisation is exact (see
+        :func:`~platoonlab.simulation.linear_reason`) it runs the kernel of the linear closed
+        loop in (x, v, a), otherwise the kernel of the nonlinear model.
+        ``"dopri5-nonlinear"``: the nonlinear model's kernel always (the same method, for
+        cross-checks). ``"reference"``: slow, readable fixed-step RK4 with cubic Hermite
+        history (order 4), for cross-checking. ``result.stats.method`` names the kernel that
+        ran.
     history : callable, optional
         ``history(theta) -> (positions, speeds, engine_forces)`` for θ < 0, arrays over the
         leader and followers. Default: constant initial history (the leader held at its
@@ -86,8 +93,10 @@ def run_compiled(problem: Problem, t_out: np.ndarray, method: str | None = None
                  ) -> SimulationResult:
     """Integrate a compiled problem with ``method`` (default: the scenario's solver method)."""
     chosen = method or problem.scenario.solver.method
-    if chosen == "dopri5":
+    if chosen == "dopri5" and linear_reason(problem) is None:
+        return run_linear([problem], [t_out])[0]
+    if chosen in ("dopri5", "dopri5-nonlinear"):
         return _run_dopri5(problem, t_out)
     if chosen == "reference":
         return _run_reference(problem, t_out)
-    raise ValueError(f"simulate: unknown method {chosen!r} (dopri5 or reference)")
+    raise ValueError(f"simulate: unknown method {chosen!r} ({', '.join(METHODS)})")
