@@ -5,10 +5,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from platoonlab.scenarios import Scenario
-from platoonlab.simulation._linear import linear_reason, run_linear
+from platoonlab.simulation._linear import run_linear
 from platoonlab.simulation._problem import compile_problem
 from platoonlab.simulation._result import SimulationResult
-from platoonlab.simulation._simulate import output_times, run_compiled
+from platoonlab.simulation._simulate import output_times, run_compiled, uses_linear_kernel
 
 
 def simulate_batch(scenarios: Sequence[Scenario], *, output_step: float | None = None
@@ -41,7 +41,7 @@ def simulate_batch(scenarios: Sequence[Scenario], *, output_step: float | None =
     results: dict[int, SimulationResult] = {}
     lanes = []
     for b, problem in enumerate(problems):
-        if problem.scenario.solver.method == "dopri5" and linear_reason(problem) is None:
+        if uses_linear_kernel(problem):
             lanes.append(b)
         else:
             results[b] = run_compiled(problem, t_outs[b])

@@ -27,21 +27,19 @@ import numpy as np
 from numba import njit
 
 from platoonlab.simulation._kernel import (
-    ITERATION_TOLERANCE,
     SMALL_DELAY,
     STATUS_DIVERGED,
     STATUS_MAXSTEPS,
     STATUS_OK,
     STATUS_UNDERFLOW,
-    _anderson_mix,
     _dense_coefficients,
     accepted_step,
+    begin_pass,
     delay_value,
     diverged,
-    end_point,
+    end_pass,
     error_norm,
     eval_dense,
-    iteration_change,
     overlap_cost,
     plan_step,
     rejected_step,
@@ -50,6 +48,7 @@ from platoonlab.simulation._kernel import (
     stage_state,
     step_table,
     stored_state,
+    tau_step,
     tracking_command,
 )
 
@@ -186,19 +185,16 @@ def integrate_lane(model, delay, y0, extrapolate, t_end, tols, breakpoints, t_ou
         step_iters = 0
         rho = 0.0
         prev_change = 0.0
-        # pass 0 is the explicit sweep; passes 1.. iterate an overlapping step on its own
-        # continuous extension (as in the general kernel)
+        # pass 0 is the explicit step; passes 1..12 iterate an overlapping step on its own
+        # continuous extension, as in the general kernel (one loop, so the stages are
+        # compiled once)
         for sweep in range(13):
             if sweep > 0:
                 if not overlap:
                     break
-                if sweep == 1:
-                    converged = False
                 n_iter_total += 1
                 step_iters += 1
-                x_cur[:, :] = k[1:7]
-                _dense_coefficients(y, ynew, k, h, cur)
-                ynew_prev[:] = ynew
+                begin_pass(h, y, ynew, k, cur, x_cur, ynew_prev)
             for s in range(1, 7):
                 cs = stage_state(s, h, y, k, ytmp)
                 ts = t + cs * h
@@ -218,16 +214,11 @@ def integrate_lane(model, delay, y0, extrapolate, t_end, tols, breakpoints, t_ou
                 linear_rhs(model, ts, left, ytmp, z, k[s], u)
             ynew[:] = ytmp
             if sweep > 0:
-                change = iteration_change(n, y, ynew, ynew_prev, rtol, atol, sc)
-                if sweep > 1 and prev_change > 0.0:
-                    rho = max(rho, change / prev_change)
-                prev_change = change
-                if change < ITERATION_TOLERANCE:
-                    converged = True
+                converged, rho, prev_change = end_pass(sweep - 1, n, h, y, ynew, ynew_prev, k,
+                                                       x_cur, g_prev, r_prev, sc, rtol, atol,
+                                                       rho, prev_change)
+                if converged:
                     break
-                if sweep < 12:
-                    _anderson_mix(k, x_cur, g_prev, r_prev, sc, sweep > 1)
-                    end_point(h, y, k, ynew)
         err = error_norm(n, h, y, ynew, k, rtol, atol, sc)
         if err > 1.0 or not converged:
             n_rej += 1
@@ -265,8 +256,9 @@ def integrate_lane(model, delay, y0, extrapolate, t_end, tols, breakpoints, t_ou
             break
         h = accepted_step(h, err, facmax, h_max, rho)
         facmax = 5.0
-        iter_cost, h = overlap_cost(iter_cost, overlap, step_iters, h,
-                                    delay_value(t, False, dkind, dpar, dtimes, dvals))
+        iter_cost = overlap_cost(iter_cost, overlap, step_iters)
+        if iter_cost > 0.0:
+            h = tau_step(h, iter_cost, delay_value(t, False, dkind, dpar, dtimes, dvals))
     return out_idx, status, t, n_steps, n_rej, n_iter_total
 
 

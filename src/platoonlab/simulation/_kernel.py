@@ -65,8 +65,9 @@ CODE_CONSTANT, CODE_SINE, CODE_SAWTOOTH, CODE_TABLE_LINEAR, CODE_TABLE_STEP = ra
 @njit(cache=True, inline="always")
 def bisect(a, x, right):
     """Insertion index of ``x`` in the sorted ``a`` (after equal entries if ``right``), as
-    ``np.searchsorted(a, x, side)``; written out because numba's searchsorted of a scalar
-    costs ≈ 90 ns a call in the right-hand side, more than the consensus sums."""
+    ``np.searchsorted(a, x, side)``, written out so that the table lookups of the right-hand
+    side inline into it (a micro-benchmark put numba's searchsorted there at ≈ 90 ns a call,
+    but timings of that size varied by ±30 % between builds: indicative only)."""
     lo = 0
     hi = a.size
     while lo < hi:
@@ -629,17 +630,48 @@ def accepted_step(h, err, facmax, h_max, rho):
 
 
 @njit(cache=True, inline="always")
-def overlap_cost(iter_cost, overlap, step_iters, h, tau_next):
-    """Running mean of the iterations an overlapping step costs, and the next step: a step
-    longer than the delay costs 1 + iter_cost evaluations of the stages, steps of length τ one
-    each; take τ when fewer are needed for the same span. Returns (iter_cost, h)."""
+def overlap_cost(iter_cost, overlap, step_iters):
+    """Running mean of the iterations an overlapping step costs (forgotten slowly over steps
+    without overlap, so that longer steps are tried again)."""
     if overlap:
-        iter_cost = 0.5 * (iter_cost + step_iters)
-    else:  # forget it slowly, so that longer steps are tried again
-        iter_cost *= 0.8
-    if iter_cost > 0.0 and tau_next < h < (1.0 + iter_cost) * tau_next:
-        h = tau_next
-    return iter_cost, h
+        return 0.5 * (iter_cost + step_iters)
+    return 0.8 * iter_cost
+
+
+@njit(cache=True, inline="always")
+def tau_step(h, iter_cost, tau_next):
+    """A step longer than the delay costs 1 + iter_cost evaluations of the stages, steps of
+    length τ one each: take τ when fewer are needed for the same span."""
+    if tau_next < h < (1.0 + iter_cost) * tau_next:
+        return tau_next
+    return h
+
+
+@njit(cache=True, inline="always")
+def begin_pass(h, y, ynew, k, cur, x_cur, ynew_prev):
+    """Before a pass of the overlap iteration: keep the stages (for the mixing) and the end
+    point, and build the continuous extension the pass reads the delayed values from."""
+    x_cur[:, :] = k[1:7]
+    _dense_coefficients(y, ynew, k, h, cur)
+    ynew_prev[:] = ynew
+
+
+@njit(cache=True, inline="always")
+def end_pass(it, n, h, y, ynew, ynew_prev, k, x_cur, g_prev, r_prev, sc, rtol, atol, rho,
+             prev_change):
+    """After pass ``it`` (0-based) of the overlap iteration: the change of the end point in
+    units of the tolerance, the contraction factor ρ seen so far, and, if not converged, the
+    Anderson(1) mixing of the stages and the end point they give.
+
+    Returns ``(converged, rho, change)``."""
+    change = iteration_change(n, y, ynew, ynew_prev, rtol, atol, sc)
+    if it > 0 and prev_change > 0.0:
+        rho = max(rho, change / prev_change)
+    if change < ITERATION_TOLERANCE:
+        return True, rho, change
+    _anderson_mix(k, x_cur, g_prev, r_prev, sc, it > 0)
+    end_point(h, y, k, ynew)
+    return False, rho, change
 
 
 @njit(cache=True, inline="always")
@@ -805,23 +837,17 @@ def integrate(P, t_end, rtol, atol, h_init, h_max, breakpoints, t_out, div_pos, 
             for it in range(12):
                 n_iter_total += 1
                 step_iters += 1
-                x_cur[:, :] = k[1:7]
-                _dense_coefficients(y, ynew, k, h, cur)
-                ynew_prev[:] = ynew
+                begin_pass(h, y, ynew, k, cur, x_cur, ynew_prev)
                 for s in range(1, 7):
                     _stage(P, s, t, h, y, k, ytmp, z, lands, cur, True, r_t, r_h, r_coef,
                            first, count, cap, held, ws, sig)
                     if s == 6:
                         ynew[:] = ytmp
-                change = iteration_change(n, y, ynew, ynew_prev, rtol, atol, sc)
-                if it > 0 and prev_change > 0.0:
-                    rho = max(rho, change / prev_change)
-                prev_change = change
-                if change < ITERATION_TOLERANCE:
-                    converged = True
+                converged, rho, prev_change = end_pass(it, n, h, y, ynew, ynew_prev, k, x_cur,
+                                                       g_prev, r_prev, sc, rtol, atol, rho,
+                                                       prev_change)
+                if converged:
                     break
-                _anderson_mix(k, x_cur, g_prev, r_prev, sc, it > 0)
-                end_point(h, y, k, ynew)  # the step's end point from the mixed stages
         err = error_norm(n, h, y, ynew, k, rtol, atol, sc)
         if err > 1.0 or not converged:
             n_rej += 1
@@ -870,8 +896,9 @@ def integrate(P, t_end, rtol, atol, h_init, h_max, breakpoints, t_out, div_pos, 
 
         h = accepted_step(h, err, facmax, h_max, rho)
         facmax = 5.0
-        tau_next = 0.0 if P.sampled else delay_value(t, False, P.dkind, P.dpar, P.dtimes,
-                                                     P.dvals)
-        iter_cost, h = overlap_cost(iter_cost, overlap, step_iters, h, tau_next)
+        iter_cost = overlap_cost(iter_cost, overlap, step_iters)
+        if iter_cost > 0.0 and not P.sampled:
+            h = tau_step(h, iter_cost, delay_value(t, False, P.dkind, P.dpar, P.dtimes,
+                                                   P.dvals))
 
     return Y, U, ALPHA, SAT, out_idx, status, t, n_steps, n_rej, n_iter_total

@@ -89,11 +89,17 @@ def simulate(scenario: Scenario, *, method: str | None = None, history: Any = No
     return run_compiled(problem, t_out, method)
 
 
+def uses_linear_kernel(problem: Problem, method: str | None = None) -> bool:
+    """Whether ``method`` (default: the scenario's) runs ``problem`` on the linear closed loop's
+    kernel: ``"dopri5"`` and an exact feedback linearisation."""
+    return (method or problem.scenario.solver.method) == "dopri5" and linear_reason(problem) is None
+
+
 def run_compiled(problem: Problem, t_out: np.ndarray, method: str | None = None
                  ) -> SimulationResult:
     """Integrate a compiled problem with ``method`` (default: the scenario's solver method)."""
     chosen = method or problem.scenario.solver.method
-    if chosen == "dopri5" and linear_reason(problem) is None:
+    if uses_linear_kernel(problem, chosen):
         return run_linear([problem], [t_out])[0]
     if chosen in ("dopri5", "dopri5-nonlinear"):
         return _run_dopri5(problem, t_out)
