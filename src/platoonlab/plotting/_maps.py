@@ -35,7 +35,7 @@ def plot_stability_map(df: pd.DataFrame, x: str = "controller.beta", y: str = "d
     :func:`platoonlab.sweep.margin_curve`; each is drawn as a line over the map.
     """
     if ax is None:
-        _fig, ax = plt.subplots(figsize=(7.5, 5.2))
+        _fig, ax = plt.subplots(figsize=(9.5, 5.2), layout="constrained")
     codes = df["status"].map(STATUS_CODES)
     xs, ys, grid = _grid(df, x, y, codes)
     cmap = ListedColormap(STATUS_COLOURS)
@@ -61,7 +61,9 @@ def plot_stability_map(df: pd.DataFrame, x: str = "controller.beta", y: str = "d
     ax.set_xlabel(f"{x} (acceleration gain β)" if x == "controller.beta" else x)
     ax.set_ylabel(f"{y} (constant delay τ, s)" if y == "delay.value" else y)
     ax.set_ylim(_edges(ys)[0], _edges(ys)[-1])
-    ax.legend(handles, labels, fontsize="small", loc="upper right")
+    # outside the axes: inside, it covered the margin curve where the map's corner diverges
+    ax.legend(handles, labels, fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0),
+              borderaxespad=0.0)
     ax.set_title(title or "Simulated stability map", fontsize="medium")
     return ax
 
