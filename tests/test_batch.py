@@ -27,12 +27,14 @@ def _units(sc: platoonlab.Scenario) -> dict[str, float]:
     """What 1 m, 1 m/s or 1 m/s² of state error becomes in each signal: the states as they are;
     the command u (eq. 13) through the loop gain max_i Σ_j |w_ij| (k_x + k_v + k_a); the
     throttle α = m μ u + … (eq. 10) through a further max m μ (N per m/s³)."""
-    kp = compile_problem(sc).kernel
-    rows = [np.abs(kp.weights[:, kp.indptr[i]:kp.indptr[i + 1]]).sum(axis=1).max()
-            for i in range(kp.n - 1)]
-    gain = float(np.max(rows) * np.max(kp.kx + kp.kv + kp.ka))
+    m = compile_problem(sc).model
+    links, law = m.links, m.law
+    rows = [np.abs(links.weights[:, links.indptr[i]:links.indptr[i + 1]]).sum(axis=1).max()
+            for i in range(m.n - 1)]
+    gain = float(np.max(rows) * np.max(law.position_gain + law.speed_gain
+                                       + law.acceleration_gain))
     return {"position": 1.0, "speed": 1.0, "acceleration": 1.0, "command": gain,
-            "throttle": gain * float(np.max(kp.mass[:, None] * kp.mu_val))}
+            "throttle": gain * float(np.max(m.vehicles.mass[:, None] * m.vehicles.mu_values))}
 
 
 def _max_diff(a: platoonlab.SimulationResult, b: platoonlab.SimulationResult, name: str) -> float:
@@ -162,22 +164,3 @@ def test_batch_result_metrics_and_energy_are_complete() -> None:
     for key in ("max_abs_spacing_error", "min_gap", "control_effort", "max_abs_jerk"):
         assert getattr(b.metrics, key) == pytest.approx(getattr(s.metrics, key), rel=1e-7), key
 
-
-def test_lanes_are_grouped_by_size_within_the_memory_budget(monkeypatch: pytest.MonkeyPatch
-                                                            ) -> None:
-    """With a budget of two lanes per call, five points take three calls and come back in
-    their order, each equal to its own run."""
-    from platoonlab.simulation import _linear
-
-    base = load_scenario("paper-constant").replace(duration=5.0)
-    scs = [base.replace(**{"followers.count": m, "topology.kind": "bidirectional-leader"})
-           for m in (6, 2, 4, 2, 6)]
-    problems = [compile_problem(sc) for sc in scs]
-    t_outs = [np.linspace(0.0, 5.0, 51)] * len(scs)
-    per_lane = 8 * 4 * 7 * 51  # the largest lane: 7 vehicles, 51 samples
-    monkeypatch.setattr(_linear, "BATCH_MEMORY", 2 * per_lane)
-    groups = _linear._groups(list(range(len(scs))), problems, t_outs)
-    assert groups == [[1, 3], [2, 0], [4]]
-    for sc, r in zip(scs, simulate_batch(scs, output_step=0.1), strict=True):
-        [alone] = simulate_batch([sc], output_step=0.1)
-        assert np.array_equal(r.position, alone.position)

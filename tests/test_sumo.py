@@ -45,7 +45,8 @@ def test_agrees_with_builtin_simulator(scenario, sumo_run) -> None:  # type: ign
 
 
 def test_controller_matches_reference_commands(scenario) -> None:  # type: ignore[no-untyped-def]
-    """The vectorised law equals DDESolver.commands on the same (constant) history."""
+    """The co-simulation's commands (from its buffer of states) equal the reference
+    integrator's (from its history) on the same constant history."""
     p = compile_problem(scenario)
     ctrl = PlatoonController(p, 0.01, 10)
     rng = np.random.default_rng(1)

@@ -20,7 +20,7 @@ from platoonlab.errors import PlatoonlabInputError
 
 FloatArray = npt.NDArray[np.float64]
 
-# Codes shared with the compiled kernel (platoonlab.simulation._kernel).
+# Codes of the forms for their compiled twin (platoonlab.delays._compiled).
 CODE_CONSTANT, CODE_SINE, CODE_SAWTOOTH, CODE_TABLE_LINEAR, CODE_TABLE_STEP = range(5)
 
 

@@ -33,6 +33,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from platoonlab import model
 from platoonlab.controllers._baselines import BaselineController, Signals
 from platoonlab.scenarios import Scenario
 from platoonlab.scenarios._extensions import require_seed_model
@@ -41,7 +42,7 @@ from platoonlab.simulation._reference import ReferenceRK4
 from platoonlab.simulation._result import SimulationResult
 from platoonlab.simulation._simulate import output_times
 from platoonlab.vehicles import throttle_for_jerk
-from platoonlab.vehicles._model import GRAVITY, stack
+from platoonlab.vehicles._model import stack
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -49,26 +50,19 @@ __all__ = ["BaselineSolver", "simulate_baseline"]
 
 
 class _Params:
-    """Vectorised vehicle parameters (true or nominal) for the fast right-hand side."""
+    """The vehicles' parameters (true or nominal) with the model's functions over all of them."""
 
     def __init__(self, vehicles: tuple) -> None:  # type: ignore[type-arg]
-        s = stack(vehicles)
-        self.mass = s["mass"]
-        self.k = s["aero"] / s["mass"]
-        self.const = GRAVITY * s["sin_grade"] + s["mech"] / s["mass"]
-        self.wind = s["wind"]
-        self.mu_funcs = [p.engine_time_constant for p in vehicles]
-        self.mu_const = (np.array([f.values[0] for f in self.mu_funcs])
-                         if all(len(f.values) == 1 for f in self.mu_funcs) else None)
+        self.arrays = stack(vehicles)
+        self.mass = self.arrays.mass
+        self.index = np.arange(len(vehicles))
 
     def resistance(self, v: FloatArray) -> FloatArray:
-        rel = v + self.wind
-        return self.const + self.k * rel * np.abs(rel)
+        return np.asarray(model.resistance(self.arrays, self.index, v))
 
-    def mu(self, v: FloatArray) -> FloatArray:
-        if self.mu_const is not None:
-            return self.mu_const
-        return np.array([float(f(v[j])) for j, f in enumerate(self.mu_funcs)])
+    def engine_rate(self, v: FloatArray, xi: FloatArray, alpha: FloatArray) -> FloatArray:
+        return np.array([model.engine_rate(self.arrays, j, v[j], xi[j], alpha[j])
+                         for j in range(self.index.size)])
 
 
 class BaselineSolver(ReferenceRK4):
@@ -150,9 +144,12 @@ class BaselineSolver(ReferenceRK4):
         n = self.n
         (acc, _cmd, alpha), dctrl = self._evaluate(t, y, left)
         v = y[n:2 * n]
-        mu = self.true.mu(v)
-        dxi = -y[2 * n:3 * n] / mu + alpha / (self.true.mass * mu)
+        dxi = self.true.engine_rate(v, y[2 * n:3 * n], alpha)
         return np.concatenate([v, acc, dxi, dctrl])
+
+    def saturation_flags(self, t: float, y: FloatArray, left: bool = False) -> npt.NDArray[np.bool_]:
+        """No actuator limits apply to the baselines (:func:`require_seed_model`)."""
+        return np.zeros(self.n, dtype=bool)
 
 
 def simulate_baseline(scenario: Scenario, controller: BaselineController, step: float = 1e-3,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections import namedtuple
 from dataclasses import dataclass
 from typing import Any
 
@@ -10,6 +9,18 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab.delays import Delay
+from platoonlab.model import (
+    Actuators,
+    ConsensusLaw,
+    DelayCode,
+    History,
+    LeaderPlan,
+    Links,
+    NonlinearPlatoon,
+    Packets,
+    resistance,
+)
+from platoonlab.model._consensus import ConsensusGains
 from platoonlab.scenarios import Scenario
 from platoonlab.simulation._links import LinkSchedule, link_schedule
 from platoonlab.simulation._packets import PacketPlan, packet_plan
@@ -18,23 +29,6 @@ from platoonlab.vehicles import VehicleParameters
 from platoonlab.vehicles._model import stack
 
 FloatArray = npt.NDArray[np.float64]
-
-KernelProblem = namedtuple(
-    "KernelProblem",
-    [
-        "n", "mass", "aero", "mech", "sing", "wind", "mu_sp", "mu_val", "mu_len",
-        "nmass", "naero", "nmech", "nsing", "nwind", "nmu_sp", "nmu_val", "nmu_len",
-        "indptr", "indices", "weights", "kx", "kv", "ka", "offset",
-        "dkind", "dpar", "dtimes", "dvals", "self_delayed", "tau_max",
-        "ljt", "ljv", "hist_kind", "hist_times", "hist_vals", "y0",
-        # beyond the seed: switching, spacing policy, leader manoeuvre, actuators, packets
-        "seg_starts", "headway",
-        "tracking", "ref_t", "ref_v", "ref_amp", "ref_omega", "ref_start", "ref_kv", "ref_ka",
-        "max_force", "max_brake", "max_acc", "max_dec", "has_lag", "lag",
-        "sampled", "compensate", "link_sender", "send_times", "noise",
-        "ev_time", "ev_link", "ev_sender", "ev_beacon",
-    ],
-)
 
 MAX_STEPS = 5_000_000
 """Accepted plus rejected steps after which the compiled kernels stop (status: too many steps)."""
@@ -56,14 +50,10 @@ class Problem:
         Vehicle 0 the leader, then followers 1..n (true parameters).
     nominal : tuple of VehicleParameters
         What each vehicle's feedback linearisation believes.
-    offsets : ndarray, shape (n+1,)
-        Slot offsets s_i (m): follower i's desired position is x_L − s_i, with
-        s_i = Σ_{k<i} (R + L_k), which is |i − j|(R + L) for equal lengths (eq. 11).
-    y0 : ndarray, shape (3(n+1),)
-        Initial state [x, v, ξ].
     breakpoints : ndarray
         Discontinuity points of the solution in (0, duration] up to order 5.
-    kernel : KernelProblem
+    model : NonlinearPlatoon
+        The closed loop's parts as the integrators receive them (:mod:`platoonlab.model`).
     links : LinkSchedule
         Links and their weights over time (topology schedule, link failures).
     packets : PacketPlan or None
@@ -75,12 +65,21 @@ class Problem:
     delay: Delay
     vehicles: tuple[VehicleParameters, ...]
     nominal: tuple[VehicleParameters, ...]
-    offsets: FloatArray
-    y0: FloatArray
     breakpoints: FloatArray
-    kernel: Any
+    model: Any
     links: LinkSchedule
     packets: PacketPlan | None = None
+
+    @property
+    def offsets(self) -> FloatArray:
+        """Slot offsets s_i (m), shape (n+1,): follower i's desired position is x_L − s_i, with
+        s_i = Σ_{k<i} (R + L_k), which is |i − j|(R + L) for equal lengths (eq. 11)."""
+        return self.model.law.offset  # type: ignore[no-any-return]
+
+    @property
+    def y0(self) -> FloatArray:
+        """Initial state [x, v, ξ (, η)], shape (3(n+1),) (or 4(n+1) with actuator lag)."""
+        return self.model.history.y0  # type: ignore[no-any-return]
 
     @property
     def n_vehicles(self) -> int:
@@ -143,46 +142,63 @@ def discontinuities(delay: Delay, t_end: float, extra: list[tuple[float, int]],
     return np.array(sorted(t for t, _order in found.values() if 0.0 < t <= t_end))
 
 
-def _actuator_arrays(scenario: Scenario, vehicles: tuple[VehicleParameters, ...]
-                     ) -> dict[str, Any]:
+def _actuators(scenario: Scenario, n: int) -> Actuators:
     """Per-vehicle limits (inf: none) and lags of the actuators."""
     act = scenario.actuator
-    n = len(vehicles)
     applies = np.ones(n, dtype=bool)
     applies[0] = act.leader
+
     def per_vehicle(value: float, none: float) -> FloatArray:
         return np.where(applies, value, none).astype(float)
+
     lag = per_vehicle(act.lag, 0.0)
-    return {"max_force": per_vehicle(act.max_throttle_force, np.inf),
-            "max_brake": per_vehicle(act.max_braking_force, np.inf),
-            "max_acc": per_vehicle(act.max_acceleration, np.inf),
-            "max_dec": per_vehicle(act.max_deceleration, np.inf),
-            "has_lag": bool(np.any(lag > 0.0)), "lag": lag}
+    return Actuators(max_force=per_vehicle(act.max_throttle_force, np.inf),
+                     max_brake=per_vehicle(act.max_braking_force, np.inf),
+                     max_acc=per_vehicle(act.max_acceleration, np.inf),
+                     max_dec=per_vehicle(act.max_deceleration, np.inf),
+                     has_lag=bool(np.any(lag > 0.0)), lag=lag)
 
 
-def _leader_arrays(scenario: Scenario) -> tuple[dict[str, Any], list[float]]:
-    """The leader's reference speed for the kernel, and its corner times (s)."""
-    profile = scenario.leader.profile
+def _leader_plan(scenario: Scenario) -> tuple[LeaderPlan, list[float]]:
+    """The leader's command for the kernel, and its corner times (s)."""
+    leader = scenario.leader
+    jerk = (np.asarray(leader.jerk_times, dtype=float),
+            np.asarray(leader.jerk_values, dtype=float))
+    profile = leader.profile
     if profile is None:
-        return ({"tracking": False, "ref_t": np.zeros(1), "ref_v": np.zeros(1), "ref_amp": 0.0,
-                 "ref_omega": 0.0, "ref_start": 0.0, "ref_kv": 0.0, "ref_ka": 0.0}, [])
-    ref = profile.reference(scenario.leader.speed)
-    return ({"tracking": True, "ref_t": np.asarray(ref.times, float),
-             "ref_v": np.asarray(ref.speeds, float), "ref_amp": float(ref.amplitude),
-             "ref_omega": float(ref.omega), "ref_start": float(ref.start),
-             "ref_kv": float(profile.speed_gain), "ref_ka": float(profile.acceleration_gain)},
+        return LeaderPlan(*jerk, False, np.zeros(1), np.zeros(1), 0.0, 0.0, 0.0, 0.0, 0.0), []
+    ref = profile.reference(leader.speed)
+    return (LeaderPlan(*jerk, True, np.asarray(ref.times, float), np.asarray(ref.speeds, float),
+                       float(ref.amplitude), float(ref.omega), float(ref.start),
+                       float(profile.speed_gain), float(profile.acceleration_gain)),
             [float(t) for t in ref.corners])
 
 
-def _packet_arrays(plan: PacketPlan | None, n: int) -> dict[str, Any]:
+def _packets(plan: PacketPlan | None, n: int, compensate: bool) -> Packets:
+    """The drawn communication for the kernel (empty arrays without ``[communication]``)."""
     if plan is None:
         empty_i = np.zeros(0, dtype=np.int64)
-        return {"link_sender": empty_i, "send_times": np.zeros((n, 0)),
-                "noise": np.zeros((n, 0, 3)), "ev_time": np.zeros(0), "ev_link": empty_i,
-                "ev_sender": empty_i, "ev_beacon": empty_i}
-    return {"link_sender": plan.link_sender, "send_times": plan.send_times,
-            "noise": plan.noise, "ev_time": plan.arrival, "ev_link": plan.link,
-            "ev_sender": plan.sender, "ev_beacon": plan.beacon}
+        return Packets(False, False, empty_i, np.zeros((n, 0)), np.zeros((n, 0, 3)),
+                       np.zeros(0), empty_i, empty_i, empty_i)
+    return Packets(True, compensate, plan.link_sender, plan.send_times, plan.noise,
+                   plan.arrival, plan.link, plan.sender, plan.beacon)
+
+
+def delay_code(delay: Delay, own_delayed: bool, sampled: bool) -> DelayCode:
+    """τ(t) for the kernel; nothing is read back from the history with sampled communication."""
+    kind, par, times, values = delay.kernel_code()
+    return DelayCode(int(kind), np.asarray(par, float), np.asarray(times, float),
+                     np.asarray(values, float), 0.0 if sampled else float(delay.max_value),
+                     own_delayed)
+
+
+def consensus_law(scenario: Scenario, offsets: FloatArray) -> ConsensusLaw:
+    """Eq. (13)'s gains per vehicle, the slot offsets (m) and the time headway (s)."""
+    n = offsets.size
+    c = scenario.controller
+    gains = ConsensusGains(c.position_gain, c.speed_gain, c.acceleration_gain)
+    position, speed, acceleration = (np.full(n, g) for g in gains.as_tuple())
+    return ConsensusLaw(position, speed, acceleration, offsets, float(scenario.spacing_headway))
 
 
 def _history_table(history: Any, delay: Delay, y0: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -209,69 +225,47 @@ def compile_problem(scenario: Scenario, history: Any = None) -> Problem:
         n+1 vehicles). Sampled on 4001 points over [−τ_max, 0] and interpolated linearly.
         Default: constant history (leader held or extrapolated, ``scenario.leader_history``).
     """
-    from platoonlab.vehicles._model import _resistance
-
     topology = scenario.build_topology()
     delay = scenario.build_delay()
     vehicles = (scenario.vehicle, *scenario.followers.vehicles)
     nominal = vehicles if scenario.nominal is None else tuple(scenario.nominal for _ in vehicles)
     n = len(vehicles)
     offsets = slot_offsets(scenario.spacing_gap, np.array([p.length for p in vehicles]))
+    true = stack(vehicles)
 
     x0 = np.array([scenario.leader.position, *scenario.followers.positions])
     v0 = np.array([scenario.leader.speed, *scenario.followers.speeds])
     a0 = np.array([scenario.leader.acceleration, *scenario.followers.accelerations])
-    xi0 = np.array([a0[j] + float(_resistance(vehicles[j], v0[j])) for j in range(n)])
-    actuator = _actuator_arrays(scenario, vehicles)
-    masses = np.array([p.mass for p in vehicles])
-    lag_state = [masses * xi0] if actuator["has_lag"] else []  # the actuator at steady state
+    xi0 = np.array([a0[j] + float(resistance(true, j, v0[j])) for j in range(n)])
+    actuators = _actuators(scenario, n)
+    lag_state = [true.mass * xi0] if actuators.has_lag else []  # the actuator at steady state
     y0 = np.concatenate([x0, v0, xi0, *lag_state])
 
     links = link_schedule(scenario)
     plan = packet_plan(scenario, delay, links) if scenario.communication is not None else None
-    leader, corners = _leader_arrays(scenario)
-    c = scenario.controller
-    gains = np.zeros(n)
-    true = stack(vehicles)
-    nom = stack(nominal)
-    dkind, dpar, dtimes, dvals = delay.kernel_code()
-    jerk_times = np.asarray(scenario.leader.jerk_times, dtype=float)
+    leader, corners = _leader_plan(scenario)
 
     hist_kind = 1 if scenario.leader_history == "extrapolate" else 0
     hist_times, hist_vals = np.zeros(1), y0[None, :].copy()
     if history is not None:
         hist_kind = 2
         hist_times, hist_vals = _history_table(history, delay, y0)
-        if actuator["has_lag"]:
-            hist_vals = np.hstack([hist_vals, hist_vals[:, 2 * n:3 * n] * masses])
+        if actuators.has_lag:
+            hist_vals = np.hstack([hist_vals, hist_vals[:, 2 * n:3 * n] * true.mass])
 
-    kernel = KernelProblem(
-        n=n,
-        mass=true["mass"], aero=true["aero"], mech=true["mech"], sing=true["sin_grade"],
-        wind=true["wind"], mu_sp=true["mu_speeds"], mu_val=true["mu_values"],
-        mu_len=true["mu_len"],
-        nmass=nom["mass"], naero=nom["aero"], nmech=nom["mech"], nsing=nom["sin_grade"],
-        nwind=nom["wind"], nmu_sp=nom["mu_speeds"], nmu_val=nom["mu_values"],
-        nmu_len=nom["mu_len"],
-        indptr=links.indptr, indices=links.indices, weights=links.weights,
-        kx=gains + c.position_gain, kv=gains + c.speed_gain, ka=gains + c.acceleration_gain,
-        offset=offsets,
-        dkind=int(dkind), dpar=np.asarray(dpar, float), dtimes=np.asarray(dtimes, float),
-        dvals=np.asarray(dvals, float),
-        self_delayed=scenario.delay.states == "all",
-        tau_max=0.0 if plan is not None else float(delay.max_value),
-        ljt=jerk_times, ljv=np.asarray(scenario.leader.jerk_values, dtype=float),
-        hist_kind=hist_kind, hist_times=hist_times, hist_vals=hist_vals, y0=y0,
-        seg_starts=links.starts, headway=float(scenario.spacing_headway),
-        sampled=plan is not None,
-        compensate=bool(scenario.communication is not None and scenario.communication.compensate),
-        **leader, **actuator, **_packet_arrays(plan, n),
-    )
-    extra = [(float(t), 1) for t in [*jerk_times, *links.switch_times, *corners] if t > 0]
+    compensate = bool(scenario.communication is not None and scenario.communication.compensate)
+    model = NonlinearPlatoon(
+        n=n, vehicles=true, nominal=stack(nominal),
+        links=Links(links.indptr, links.indices, links.weights, links.starts),
+        law=consensus_law(scenario, offsets),
+        delay=delay_code(delay, scenario.delay.states == "all", plan is not None),
+        leader=leader, history=History(hist_kind, hist_times, hist_vals, y0),
+        actuators=actuators, packets=_packets(plan, n, compensate))
+    extra = [(float(t), 1) for t in [*leader.jerk_times, *links.switch_times, *corners]
+             if t > 0]
     if plan is None:
         bps = discontinuities(delay, scenario.duration, extra)
     else:  # held packets: the right-hand side jumps at arrivals only, nothing propagates
         times = np.concatenate([plan.arrival, [t for t, _order in extra]])
         bps = np.unique(times[(times > 0.0) & (times <= scenario.duration)])
-    return Problem(scenario, topology, delay, vehicles, nominal, offsets, y0, bps, kernel,
-                   links, plan)
+    return Problem(scenario, topology, delay, vehicles, nominal, bps, model, links, plan)

@@ -1,45 +1,36 @@
 """The slow, readable reference integrator, kept beside the compiled one and diffed against it.
 
-Everything here is plain Python and NumPy, written to be read against the seed's equations:
-the right-hand side loops over vehicles and their neighbours exactly as eq. (13) is printed,
-and uses the vehicle functions of :mod:`platoonlab.vehicles` (eq. 8 and eq. 10). The method is
-the classical fourth-order Runge–Kutta scheme with a fixed step, landing on the discontinuity
-points, and a cubic Hermite interpolant per step as the history (global order 4). Delays
-shorter than the step are handled by a predictor (the previous step's interpolant
-extrapolated) and two corrector passes on the step's own interpolant.
-
-Beyond the seed, the model covers (see ``docs/scenarios.md``):
-
-- switching topologies and link failures: the weights k_ij of eq. (13) are those of the
-  :class:`~platoonlab.simulation._links.LinkSchedule` segment active at t;
-- the constant-time-headway policy (``spacing_headway`` h): the position term of link (i, j)
-  is x_i − x_j + s_i − s_j + h (i − j) v_i and the speed term v_i − v_j + h (i − j) a_i;
-- a leader speed profile: u_0 = k_a (v̇_ref + k_v (v_ref − v_0) − a_0);
-- actuators: the throttle α of eq. (10) is clipped to the force and acceleration limits and,
-  with a lag, drives the engine through η̇ = (α − η)/lag (the state is then [x, v, ξ, η]).
+It only integrates: the right-hand side is the model's own :func:`platoonlab.model.closed_loop_rhs`
+(eq. 8 driven by eq. 10 and the consensus law eq. 13, actuators, switching, time headway, the
+leader's manoeuvre), run as plain Python — the same lines the compiled kernel inlines. The
+method is the classical fourth-order Runge–Kutta scheme with a fixed step, landing on the
+discontinuity points, and a cubic Hermite interpolant per step as the history (global order
+4), all in plain Python and NumPy. Delays shorter than the step are handled by a predictor
+(the previous step's interpolant extrapolated) and two corrector passes on the step's own
+interpolant.
 
 Sampled (packet) communication is not covered: :func:`~platoonlab.simulate` with
 ``method="dopri5"`` integrates it.
 
-:class:`DDESolver` does the bookkeeping (history, breakpoints, outputs, divergence checks); a
-subclass implements only :meth:`DDESolver._step_impl`, as in :mod:`scipy.integrate`'s
-``OdeSolver``.
+:class:`DDESolver` does the bookkeeping (history, breakpoints, outputs, divergence checks) for a
+right-hand side ``fun(t, y, z, left) -> (dy, signals)`` with z = y(t − τ(t)); a subclass
+implements only :meth:`DDESolver._step_impl`, as in :mod:`scipy.integrate`'s ``OdeSolver``.
 """
 
 from __future__ import annotations
 
 import bisect
-import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
+from platoonlab._tables import step_table
+from platoonlab.model import WORKSPACE_ROWS, closed_loop_rhs, history_state
 from platoonlab.simulation._metrics import divergence_thresholds, finalize
 from platoonlab.simulation._problem import Problem
 from platoonlab.simulation._result import SimulationResult, SolverStats
-from platoonlab.vehicles import acceleration, engine_rate, throttle_for_jerk
-from platoonlab.vehicles._model import _resistance
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -69,6 +60,33 @@ class HermiteStep:
         return h00 * self.y0 + h10 * self.h * self.f0 + h01 * self.y1 + h11 * self.h * self.f1
 
 
+class ClosedLoop:
+    """The platoon's right-hand side ``fun(t, y, z, left) -> (dy, signals)`` for the reference
+    integrator: :func:`platoonlab.model.closed_loop_rhs` on the problem's model, ``signals``
+    rows the commands u (m/s³), the inputs α (N) and the saturation flags.
+
+    Raises
+    ------
+    ValueError
+        For a scenario with sampled communication (``[communication]``).
+    """
+
+    def __init__(self, problem: Problem) -> None:
+        if problem.scenario.communication is not None:
+            raise ValueError(SAMPLED_COMMUNICATION)
+        self.model = problem.model
+        n = problem.n_vehicles
+        self.workspace = np.zeros((WORKSPACE_ROWS, n + self.model.links.indices.size))
+        self.held = np.zeros((4, 0))
+
+    def __call__(self, t: float, y: FloatArray, z: FloatArray, left: bool = False
+                 ) -> tuple[FloatArray, FloatArray]:
+        dy = np.empty_like(y)
+        signals = np.zeros((3, self.model.n))
+        closed_loop_rhs(self.model, t, left, y, z, self.held, self.workspace, dy, signals)
+        return dy, signals
+
+
 class DDESolver:
     """Base class of fixed-step DDE solvers for a compiled :class:`Problem`.
 
@@ -77,12 +95,16 @@ class DDESolver:
     problem : Problem
     step : float, optional
         Step size, s (default ``scenario.solver.reference_step``).
+    fun : callable, optional
+        ``fun(t, y, z, left) -> (dy, signals)``, z = y(t − τ(t)) (default: the platoon's
+        closed loop, :class:`ClosedLoop`).
     """
 
     order: int = 0
     name: str = "base"
 
-    def __init__(self, problem: Problem, step: float | None = None) -> None:
+    def __init__(self, problem: Problem, step: float | None = None,
+                 fun: Callable[..., tuple[FloatArray, FloatArray]] | None = None) -> None:
         self.problem = problem
         self.h = float(step or problem.scenario.solver.reference_step)
         self.t = 0.0
@@ -94,13 +116,7 @@ class DDESolver:
         n = problem.n_vehicles
         self.n = n
         self.delay = problem.delay
-        sc = problem.scenario
-        profile = sc.leader.profile
-        self.reference = None if profile is None else profile.reference(sc.leader.speed)
-        act = sc.actuator
-        self.lags = np.array([act.lag if self.actuated(j) else 0.0 for j in range(n)])
-        self.has_lag = bool(np.any(self.lags > 0.0))
-        self._segment_starts = [float(t) for t in problem.links.starts]
+        self.fun = ClosedLoop(problem) if fun is None else fun
 
     # --- history ---------------------------------------------------------------------------
     def initial_state(self) -> FloatArray:
@@ -108,16 +124,16 @@ class DDESolver:
         return self.problem.y0.copy()
 
     def initial_history(self, theta: float) -> FloatArray:
-        """y(θ) for θ ≤ 0: the initial state, the leader held or extrapolated at its speed."""
-        y = self.problem.y0.copy()
-        k = self.problem.kernel
-        if k.hist_kind == 2:
-            times = k.hist_times
-            return np.array([np.interp(theta, times, k.hist_vals[:, c])
-                             for c in range(y.size)])
-        if k.hist_kind == 1:
-            y[0] += y[self.n] * theta
+        """y(θ) for θ ≤ 0: the initial state, the leader held or extrapolated at its speed, or
+        the user's history (:func:`platoonlab.model.history_state`)."""
+        y = np.empty_like(self.problem.y0)
+        history_state(self.problem.model, theta, y)
         return y
+
+    def leader_jerk(self, t: float) -> float:
+        """The leader's jerk profile at ``t`` (m/s³)."""
+        plan = self.problem.model.leader
+        return float(step_table(t, plan.jerk_times, plan.jerk_values))
 
     def state_at(self, theta: float) -> FloatArray:
         """The solution at θ: initial history, a stored step, or the step being taken."""
@@ -132,179 +148,26 @@ class DDESolver:
             return self.steps[-1](theta)
         return self.initial_state()
 
-    # --- the leader --------------------------------------------------------------------------
-    def leader_jerk(self, t: float) -> float:
-        """The leader's commanded jerk at ``t`` (m/s³): its piecewise-constant profile."""
-        k = self.problem.kernel
-        if k.ljt.size == 0 or t < k.ljt[0]:
-            return 0.0
-        return float(k.ljv[np.searchsorted(k.ljt, t, side="right") - 1])
+    # --- the right-hand side -----------------------------------------------------------------
+    def evaluate(self, t: float, y: FloatArray, left: bool = False
+                 ) -> tuple[FloatArray, FloatArray]:
+        """``fun`` at ``t`` with the delayed state read from the history: (dy, signals)."""
+        tau = self.delay.left_limit(t) if left else float(self.delay.value(t))
+        return self.fun(t, y, self.state_at(t - tau), left)
 
-    def leader_command(self, t: float, speed: float, accel: float, left: bool = False) -> float:
-        """The leader's jerk u_0 (m/s³): its jerk profile, or the tracking law of its speed
-        profile u_0 = k_a (v̇_ref + k_v (v_ref − v_0) − a_0) with its current v_0 and a_0.
-
-        Parameters
-        ----------
-        t : float
-            Time, s.
-        speed, accel : float
-            The leader's speed (m/s) and acceleration (m/s²) now.
-        left : bool, optional
-            Use the left limit of the reference at a corner.
-
-        Returns
-        -------
-        float
-        """
-        if self.reference is None:
-            return self.leader_jerk(t)
-        profile = self.problem.scenario.leader.profile
-        assert profile is not None
-        v_ref, slope = self.reference(t, left)
-        return profile.acceleration_gain * (slope + profile.speed_gain * (v_ref - speed)
-                                            - accel)
-
-    # --- the followers' consensus law (eq. 13) -------------------------------------------------
-    def segment(self, t: float, left: bool = False) -> int:
-        """Index of the link-weight segment active at ``t`` (the one before a switch at ``t``
-        if ``left``)."""
-        starts = self._segment_starts
-        after = bisect.bisect_left(starts, t) if left else bisect.bisect_right(starts, t)
-        return max(after - 1, 0)
-
-    def follower_command(self, i: int, own: FloatArray, own_acc: float, z: FloatArray,
-                         acc_del: FloatArray, segment: int) -> float:
-        """Eq. (13) for follower ``i`` over its links in ``segment``.
-
-        Parameters
-        ----------
-        i : int
-            Follower (1-based; vehicle 0 is the leader).
-        own : ndarray
-            The state the follower's controller sees of itself (current or delayed).
-        own_acc : float
-            Its own acceleration as the controller sees it, m/s².
-        z : ndarray
-            The delayed state y(t − τ(t)) (what the neighbours sent).
-        acc_del : ndarray
-            The delayed accelerations, m/s².
-        segment : int
-            Active segment of ``problem.links``.
-
-        Returns
-        -------
-        float
-            u_i, m/s³. With the time-headway h the desired x_j − x_i is s_i − s_j + h (i − j) v_i.
-        """
-        p = self.problem
-        n = self.n
-        c = p.scenario.controller
-        h = p.scenario.spacing_headway
-        links = p.links
-        x_i, v_i = own[i] + p.offsets[i], own[n + i]
-        total = 0.0
-        for q in range(links.indptr[i - 1], links.indptr[i]):
-            k_ij = links.weights[segment, q]
-            if k_ij == 0.0:
-                continue
-            j = int(links.indices[q])
-            d = h * (i - j)
-            total += k_ij * (c.position_gain * (x_i - z[j] - p.offsets[j] + d * v_i)
-                             + c.speed_gain * (v_i - z[n + j] + d * own_acc)
-                             + c.acceleration_gain * (own_acc - acc_del[j]))
-        return -total
-
-    # --- actuators ---------------------------------------------------------------------------
-    def actuated(self, j: int) -> bool:
-        """Whether the ``[actuator]`` limits and lag apply to vehicle ``j``."""
-        return j > 0 or self.problem.scenario.actuator.leader
-
-    def throttle_limits(self, j: int, speed: float) -> tuple[float, float]:
-        """Range (lo, hi) of vehicle ``j``'s input α at ``speed`` (N; infinite: no limit).
-
-        hi = min(F_max, m̂ (a_max + r̂(v))) and lo = max(−B_max, m̂ (r̂(v) − d_max)), with m̂
-        and the resistance r̂ of the nominal model (so that, at steady engine force, the
-        acceleration stays in [−d_max, a_max]); lo ≤ hi.
-        """
-        if not self.actuated(j):
-            return -math.inf, math.inf
-        act = self.problem.scenario.actuator
-        nominal = self.problem.nominal[j]
-        res = float(_resistance(nominal, speed))
-        hi = min(act.max_throttle_force, nominal.mass * (act.max_acceleration + res))
-        lo = max(-act.max_braking_force, nominal.mass * (res - act.max_deceleration))
-        return min(lo, hi), hi
-
-    def actuate(self, j: int, speed: float, accel: float, jerk: float) -> float:
-        """The input α (N) vehicle ``j`` applies for the command ``jerk``: eq. (10) under its
-        nominal model, clipped to :meth:`throttle_limits`."""
-        alpha = float(throttle_for_jerk(self.problem.nominal[j], speed, accel, jerk))
-        lo, hi = self.throttle_limits(j, speed)
-        return min(max(alpha, lo), hi)
-
-    def saturation_flags(self, y: FloatArray, alpha: FloatArray) -> BoolArray:
-        """Whether each vehicle's input α is at a limit of its actuator (state ``y``)."""
-        n = self.n
-        flags = np.zeros(n, dtype=bool)
-        for j in range(n):
-            lo, hi = self.throttle_limits(j, y[n + j])
-            flags[j] = alpha[j] >= hi or alpha[j] <= lo
-        return flags
-
-    def engine_input(self, y: FloatArray, alpha: FloatArray) -> FloatArray:
-        """What drives eq. (8): α, or the lagged η = y[3n + j] for a vehicle with a lag."""
-        n = self.n
-        return np.array([y[3 * n + j] if self.lags[j] > 0.0 else alpha[j] for j in range(n)])
-
-    def lag_rate(self, y: FloatArray, alpha: FloatArray) -> FloatArray:
-        """dη/dt = (α − η)/lag (N/s); 0 for a vehicle without a lag."""
-        n = self.n
-        return np.array([(alpha[j] - y[3 * n + j]) / self.lags[j] if self.lags[j] > 0.0
-                         else 0.0 for j in range(n)])
-
-    # --- the closed loop ---------------------------------------------------------------------
     def commands(self, t: float, y: FloatArray, left: bool = False) -> tuple[FloatArray, ...]:
         """Accelerations a (m/s²), commands u (eq. 13, m/s³) and inputs α (eq. 10 within the
-        actuator limits, N).
-
-        Raises
-        ------
-        ValueError
-            For a scenario with sampled communication (``[communication]``).
-        """
-        p = self.problem
-        if p.scenario.communication is not None:
-            raise ValueError(SAMPLED_COMMUNICATION)
-        n = self.n
-        tau = self.delay.left_limit(t) if left else float(self.delay.value(t))
-        z = self.state_at(t - tau)
-        acc_now = np.array([acceleration(p.vehicles[j], y[n + j], y[2 * n + j])
-                            for j in range(n)])
-        acc_del = np.array([acceleration(p.vehicles[j], z[n + j], z[2 * n + j])
-                            for j in range(n)])
-        u = np.zeros(n)
-        u[0] = self.leader_command(t, y[n], acc_now[0], left)
-        own_delayed = p.scenario.delay.states == "all"
-        own, own_acc = (z, acc_del) if own_delayed else (y, acc_now)
-        segment = self.segment(t, left)
-        for i in range(1, n):
-            u[i] = self.follower_command(i, own, float(own_acc[i]), z, acc_del, segment)
-        alpha = np.array([self.actuate(j, y[n + j], acc_now[j], u[j]) for j in range(n)])
-        return acc_now, u, alpha
+        actuator limits, N)."""
+        dy, sig = self.evaluate(t, y, left)
+        return dy[self.n:2 * self.n], sig[0], sig[1]
 
     def rhs(self, t: float, y: FloatArray, left: bool = False) -> FloatArray:
-        """dy/dt of the closed loop (eq. 8 driven by eq. 10 and eq. 13, through the actuator)."""
-        p = self.problem
-        n = self.n
-        acc, _u, alpha = self.commands(t, y, left)
-        drive = self.engine_input(y, alpha)
-        dxi = np.array([float(engine_rate(p.vehicles[j], y[n + j], y[2 * n + j], drive[j]))
-                        for j in range(n)])
-        parts = [y[n:2 * n], acc, dxi]
-        if self.has_lag:
-            parts.append(self.lag_rate(y, alpha))
-        return np.concatenate(parts)
+        """dy/dt of the closed loop."""
+        return self.evaluate(t, y, left)[0]
+
+    def saturation_flags(self, t: float, y: FloatArray, left: bool = False) -> BoolArray:
+        """Whether each vehicle's input α is at a limit of its actuator at ``t``."""
+        return self.evaluate(t, y, left)[1][2] > 0.5
 
     # --- bookkeeping -----------------------------------------------------------------------
     def _step_impl(self, t: float, y: FloatArray, h: float, lands: bool) -> HermiteStep:
@@ -351,7 +214,7 @@ class DDESolver:
             Y.append(y[:p.y0.size])  # vehicle (and actuator) states; controller states internal
             U.append(u)
             A.append(alpha)
-            S.append(self.saturation_flags(y, alpha))
+            S.append(self.saturation_flags(t, y, left))
 
         while out_idx < t_out.size and t_out[out_idx] <= 0.0:
             sample(0.0, False)

@@ -7,7 +7,13 @@ from typing import Any
 import numpy as np
 
 from platoonlab.scenarios import Scenario
-from platoonlab.simulation._linear import NONLINEAR_METHOD, linear_reason, run_linear
+from platoonlab.simulation._linear import (
+    LINEAR_METHOD,
+    NONLINEAR_METHOD,
+    linear_model,
+    linear_reason,
+    nonlinear_signals,
+)
 from platoonlab.simulation._metrics import divergence_thresholds, finalize
 from platoonlab.simulation._problem import MAX_STEPS, Problem, compile_problem
 from platoonlab.simulation._result import SimulationResult, SolverStats
@@ -27,19 +33,27 @@ def output_times(duration: float, step: float) -> np.ndarray:
     return t
 
 
-def _run_dopri5(problem: Problem, t_out: np.ndarray) -> SimulationResult:
-    from platoonlab.simulation._kernel import integrate
+def _run_dopri5(problem: Problem, t_out: np.ndarray, linear: bool) -> SimulationResult:
+    """Integrate ``problem`` with the compiled integrator, on the linear closed loop's model
+    if ``linear``, else on the nonlinear vehicle model."""
+    from platoonlab.simulation._integrator import integrate
 
     sc = problem.scenario
     s = sc.solver
-    div_pos, div_speed = divergence_thresholds(problem)
+    model = linear_model(problem) if linear else problem.model
     Y, U, A, SAT, filled, status, t_stop, n_steps, n_rej, n_iter = integrate(
-        problem.kernel, sc.duration, s.rtol, s.atol, s.initial_step, s.max_step,
-        problem.breakpoints, t_out, div_pos, div_speed, MAX_STEPS)
-    stats = SolverStats(NONLINEAR_METHOD, int(n_steps), int(n_rej), int(n_iter),
-                        int(problem.breakpoints.size), s.rtol, s.atol)
-    return finalize(problem, t_out[:filled], Y[:filled], U[:filled], A[:filled], int(status),
-                    float(t_stop), stats, saturated=SAT[:filled] > 0.5)
+        model, sc.duration, (s.rtol, s.atol, s.initial_step, s.max_step), problem.breakpoints,
+        t_out, divergence_thresholds(problem), MAX_STEPS)
+    Y, U, A, SAT = Y[:filled], U[:filled], A[:filled], SAT[:filled]
+    saturated = None
+    if linear:
+        Y, A = nonlinear_signals(problem, Y, U)
+    else:
+        saturated = SAT > 0.5
+    stats = SolverStats(LINEAR_METHOD if linear else NONLINEAR_METHOD, int(n_steps),
+                        int(n_rej), int(n_iter), int(problem.breakpoints.size), s.rtol, s.atol)
+    return finalize(problem, t_out[:filled], Y, U, A, int(status), float(t_stop), stats,
+                    saturated=saturated)
 
 
 def _run_reference(problem: Problem, t_out: np.ndarray) -> SimulationResult:
@@ -99,10 +113,8 @@ def run_compiled(problem: Problem, t_out: np.ndarray, method: str | None = None
                  ) -> SimulationResult:
     """Integrate a compiled problem with ``method`` (default: the scenario's solver method)."""
     chosen = method or problem.scenario.solver.method
-    if uses_linear_kernel(problem, chosen):
-        return run_linear([problem], [t_out])[0]
     if chosen in ("dopri5", "dopri5-nonlinear"):
-        return _run_dopri5(problem, t_out)
+        return _run_dopri5(problem, t_out, uses_linear_kernel(problem, chosen))
     if chosen == "reference":
         return _run_reference(problem, t_out)
     raise ValueError(f"simulate: unknown method {chosen!r} ({', '.join(METHODS)})")

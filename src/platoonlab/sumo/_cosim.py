@@ -6,13 +6,13 @@ vehicles being t = 0):
 
 1. read every platoon vehicle's lane position and speed from SUMO into a history buffer;
 2. compute the commands u_k of eq. (13) from the buffer at t_k − τ(t_k) (linear interpolation
-   between steps; before t = 0 the initial state, leader held or extrapolated, exactly as
-   :meth:`platoonlab.simulation.DDESolver.initial_history`), own states delayed or current as
-   ``[delay] states`` says, the leader's jerk profile for vehicle 0;
+   between steps; before t = 0 the model's initial history), with the model's own right-hand
+   side (:func:`platoonlab.model.closed_loop_rhs`: the same law, topology schedule and
+   spacing policy as :func:`platoonlab.simulate`);
 3. hold u_k over the step (a sampled controller) and integrate each vehicle's nonlinear model
    (eq. 8: speed v, engine force ξ; throttle α of eq. 10 re-evaluated continuously, as the
    on-board feedback linearisation does) with RK4 over Δt, using the functions of
-   :mod:`platoonlab.vehicles`;
+   :mod:`platoonlab.model`;
 4. impose the new speed with ``traci.vehicle.setSpeed`` (speed mode 0, lane changes off);
    SUMO's ballistic update then advances the position by Δt (v_k + v_{k+1})/2. SUMO cannot
    drive backwards: the part of a step's displacement with negative speed is applied with
@@ -36,12 +36,21 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
+from platoonlab import _jit_cache
 from platoonlab._io import write_json
+from platoonlab.model import (
+    WORKSPACE_ROWS,
+    acceleration,
+    closed_loop_rhs,
+    engine_rate,
+    history_state,
+    throttle_for_jerk,
+)
 from platoonlab.scenarios import Scenario
 from platoonlab.scenarios._extensions import require_seed_model
 from platoonlab.simulation import (
-    DDESolver,
     Problem,
     SimulationResult,
     SolverStats,
@@ -60,7 +69,8 @@ from platoonlab.sumo._network import (
     vehicle_id,
     write_routes,
 )
-from platoonlab.vehicles import acceleration, engine_rate, throttle_for_jerk
+
+_jit_cache.refresh(__file__)
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -74,87 +84,57 @@ SOCKET_TIMEOUT = 60.0
 _labels = itertools.count()
 
 
-# --- vehicle model, grouped by identical parameters so numpy does the per-vehicle loop -----
-class _Fleet:
-    def __init__(self, vehicles: Sequence[Any], nominal: Sequence[Any]) -> None:
-        self.true = self._groups(vehicles)
-        self.nom = self._groups(nominal)
+# --- the platoon model, compiled once for the co-simulation's steps ------------------------
+@njit(cache=True)
+def _closed_loop(P, t, y, z, ws, dy, sig):  # type: ignore[no-untyped-def]
+    """The model's right-hand side at ``t`` (:func:`platoonlab.model.closed_loop_rhs`)."""
+    closed_loop_rhs(P, t, False, y, z, np.zeros((4, 0)), ws, dy, sig)
 
-    @staticmethod
-    def _groups(params: Sequence[Any]) -> list[tuple[Any, Any]]:
-        groups: dict[Any, list[int]] = {}
-        reps: dict[Any, Any] = {}
-        for i, p in enumerate(params):
-            try:
-                key: Any = hash(p) and p
-            except TypeError:
-                key = id(p)
-            groups.setdefault(key, []).append(i)
-            reps.setdefault(key, p)
-        if len(groups) == 1:
-            key = next(iter(groups))
-            return [(reps[key], slice(None))]
-        return [(reps[k], np.array(idx)) for k, idx in groups.items()]
 
-    def acc(self, v: FloatArray, xi: FloatArray) -> FloatArray:
-        out = np.empty_like(v)
-        for p, idx in self.true:
-            out[idx] = acceleration(p, v[idx], xi[idx])
-        return out
+@njit(cache=True)
+def _vehicle_rates(P, v, xi, u, dv, dxi):  # type: ignore[no-untyped-def]
+    """Each vehicle's (v̇, ξ̇) under the command ``u`` held: eq. (10) under its nominal model
+    driving eq. (8)."""
+    for j in range(v.size):
+        dv[j] = acceleration(P.vehicles, j, v[j], xi[j])
+        alpha = throttle_for_jerk(P.nominal, j, v[j], dv[j], u[j])
+        dxi[j] = engine_rate(P.vehicles, j, v[j], xi[j], alpha)
 
-    def throttle(self, v: FloatArray, a: FloatArray, u: FloatArray) -> FloatArray:
-        out = np.empty_like(v)
-        for p, idx in self.nom:
-            out[idx] = throttle_for_jerk(p, v[idx], a[idx], u[idx])
-        return out
 
-    def xi_rate(self, v: FloatArray, xi: FloatArray, alpha: FloatArray) -> FloatArray:
-        out = np.empty_like(v)
-        for p, idx in self.true:
-            out[idx] = engine_rate(p, v[idx], xi[idx], alpha[idx])
-        return out
-
-    def rhs(self, v: FloatArray, xi: FloatArray, u: FloatArray) -> tuple[FloatArray, FloatArray]:
-        a = self.acc(v, xi)
-        return a, self.xi_rate(v, xi, self.throttle(v, a, u))
-
-    def rk4(self, v: FloatArray, xi: FloatArray, u: FloatArray,
-            h: float) -> tuple[FloatArray, FloatArray]:
-        """(v, ξ) after h seconds with the command u held (RK4)."""
-        k1v, k1x = self.rhs(v, xi, u)
-        k2v, k2x = self.rhs(v + h / 2 * k1v, xi + h / 2 * k1x, u)
-        k3v, k3x = self.rhs(v + h / 2 * k2v, xi + h / 2 * k2x, u)
-        k4v, k4x = self.rhs(v + h * k3v, xi + h * k3x, u)
-        return (v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v),
-                xi + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x))
+@njit(cache=True)
+def vehicle_step(P, v, xi, u, h):  # type: ignore[no-untyped-def]
+    """(v, ξ) after ``h`` seconds with the command ``u`` held (classical RK4)."""
+    n = v.size
+    kv = np.empty((4, n))
+    kx = np.empty((4, n))
+    _vehicle_rates(P, v, xi, u, kv[0], kx[0])
+    _vehicle_rates(P, v + h / 2 * kv[0], xi + h / 2 * kx[0], u, kv[1], kx[1])
+    _vehicle_rates(P, v + h / 2 * kv[1], xi + h / 2 * kx[1], u, kv[2], kx[2])
+    _vehicle_rates(P, v + h * kv[2], xi + h * kx[2], u, kv[3], kx[3])
+    return (v + h / 6 * (kv[0] + 2 * kv[1] + 2 * kv[2] + kv[3]),
+            xi + h / 6 * (kx[0] + 2 * kx[1] + 2 * kx[2] + kx[3]))
 
 
 class PlatoonController:
-    """The consensus law (eq. 13) on a buffer of sampled states; vectorised over vehicles.
-
-    Equal, term by term, to :meth:`platoonlab.simulation.DDESolver.commands` (tested), with
-    the history read from the buffer of co-simulation states instead of the integrator's.
-    """
+    """The platoon's model (:func:`platoonlab.model.closed_loop_rhs`: eq. 13 and eq. 10) on a
+    buffer of sampled states: the history is read from the co-simulation's states instead of
+    the integrator's."""
 
     def __init__(self, problem: Problem, step: float, n_steps: int) -> None:
         self.problem = problem
+        self.model = problem.model
         self.n = n = problem.n_vehicles
         self.h = step
-        self.fleet = _Fleet(problem.vehicles, problem.nominal)
-        self.solver = DDESolver(problem, step)  # initial history and leader jerk profile
         self.buffer = np.empty((n_steps + 1, 3 * n))
-        sc = problem.scenario
-        c = sc.controller
-        self.kx, self.kv, self.ka = c.position_gain, c.speed_gain, c.acceleration_gain
-        self.own_delayed = sc.delay.states == "all"
-        self.W = problem.topology.full_weights()
-        self.deg = self.W.sum(axis=1)
         self.delay = problem.delay
+        self.workspace = np.zeros((WORKSPACE_ROWS, n + self.model.links.indices.size))
 
     def delayed(self, theta: float, k: int) -> FloatArray:
         """State at θ from the buffer (rows 0..k), linear between samples."""
         if theta <= 0.0:
-            return self.solver.initial_history(theta)
+            out = np.empty(3 * self.n)
+            history_state(self.model, theta, out)
+            return out
         j = theta / self.h
         k0 = min(int(math.floor(j)), k)
         if k0 >= k:
@@ -167,21 +147,15 @@ class PlatoonController:
         n = self.n
         t = k * self.h
         z = self.delayed(t - float(self.delay.value(t)), k)
-        off = self.problem.offsets
-        acc_now = self.fleet.acc(y[n:2 * n], y[2 * n:])
-        acc_del = self.fleet.acc(z[n:2 * n], z[2 * n:])
-        own = z if self.own_delayed else y
-        own_acc = acc_del if self.own_delayed else acc_now
-        zx = z[:n] + off
-        ox = own[:n] + off
-        W, d = self.W, self.deg
-        u = np.empty(n)
-        u[0] = self.solver.leader_jerk(t)
-        u[1:] = -(self.kx * (d * ox[1:] - W @ zx)
-                  + self.kv * (d * own[n + 1:2 * n] - W @ z[n:2 * n])
-                  + self.ka * (d * own_acc[1:] - W @ acc_del))
-        alpha = self.fleet.throttle(y[n:2 * n], acc_now, u)
-        return acc_now, u, alpha
+        dy = np.empty(3 * n)
+        sig = np.zeros((3, n))
+        _closed_loop(self.model, t, y, z, self.workspace, dy, sig)
+        return dy[n:2 * n], sig[0], sig[1]
+
+    def vehicle_step(self, v: FloatArray, xi: FloatArray, u: FloatArray,
+                     h: float) -> tuple[FloatArray, FloatArray]:
+        """(v, ξ) after ``h`` seconds with the command ``u`` held."""
+        return vehicle_step(self.model, v, xi, u, h)  # type: ignore[no-any-return]
 
 
 # --- connection -----------------------------------------------------------------------------
@@ -429,7 +403,6 @@ def _loop(api: Any, problem: Problem, layout: Layout, step: float, traffic: floa
                 np.array([r[tc.VAR_CO2EMISSION] for r in rows]))
 
     ctrl = PlatoonController(problem, step, n_steps)
-    fleet = ctrl.fleet
     pos, _spd, _f, _c = read()
     x = pos - layout.shift
     v = problem.y0[n:2 * n].copy()
@@ -460,7 +433,7 @@ def _loop(api: Any, problem: Problem, layout: Layout, step: float, traffic: floa
             A.append(alpha)
         if k == n_steps:
             break
-        v1, xi1 = fleet.rk4(v, xi, u, step)
+        v1, xi1 = ctrl.vehicle_step(v, xi, u, step)
         residual = 0.5 * step * (np.minimum(v, 0.0) + np.minimum(v1, 0.0))
         for i, vid in enumerate(ids):
             veh.setSpeed(vid, max(float(v1[i]), 0.0))

@@ -1,7 +1,7 @@
 """Nonlinear longitudinal vehicle model (seed eqs. 7–9) and its exact feedback linearisation (eq. 10)."""
 
+from platoonlab.model import GRAVITY
 from platoonlab.vehicles._model import (
-    GRAVITY,
     EngineTimeConstant,
     VehicleParameters,
     acceleration,

@@ -29,6 +29,7 @@ a mismatch it is not (:func:`throttle_for_jerk`).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -37,10 +38,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from platoonlab import model
 from platoonlab.errors import PlatoonlabInputError
-
-GRAVITY = 9.81
-"""Acceleration of gravity, m/s²."""
+from platoonlab.model import VehicleArrays
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -148,22 +148,26 @@ class VehicleParameters:
         return replace(self, **changes)
 
 
+@functools.lru_cache(maxsize=1024)
+def _arrays(p: VehicleParameters) -> VehicleArrays:
+    """The parameters of one vehicle as the model's functions take them (vehicle index 0)."""
+    return stack((p,))
+
+
 def _resistance(p: VehicleParameters, speed: Any) -> Any:
-    """Resisting specific force g sinθ + d_m/m + (k_a/m)(v+w)|v+w|, m/s²."""
-    rel = np.asarray(speed) + p.wind_speed
-    return (GRAVITY * math.sin(p.grade) + p.mechanical_drag / p.mass
-            + p.aero_coefficient / p.mass * rel * np.abs(rel))
+    """Resisting specific force g sinθ + d_m/m + (k_a/m)(v+w)|v+w|, m/s² (eq. 8)."""
+    return model.resistance(_arrays(p), 0, np.asarray(speed))
 
 
 def acceleration(p: VehicleParameters, speed: Any, engine_force: Any) -> Any:
     """Acceleration a = ξ − g sinθ − d_m/m − (k_a/m)(v+w)|v+w| of eq. (8), m/s²."""
-    return np.asarray(engine_force) - _resistance(p, speed)
+    return model.acceleration(_arrays(p), 0, np.asarray(speed), np.asarray(engine_force))
 
 
 def engine_rate(p: VehicleParameters, speed: Any, engine_force: Any, throttle: Any) -> Any:
     """dξ/dt = −ξ/μ(v) + α/(m μ(v)) of eq. (8), m/s³. ``throttle`` α in N."""
-    mu = p.engine_time_constant(speed)
-    return -np.asarray(engine_force) / mu + np.asarray(throttle) / (p.mass * mu)
+    return model.engine_rate(_arrays(p), 0, np.asarray(speed), np.asarray(engine_force),
+                             np.asarray(throttle))
 
 
 def throttle_for_jerk(nominal: VehicleParameters, speed: Any, accel: Any, jerk: Any) -> Any:
@@ -183,15 +187,13 @@ def throttle_for_jerk(nominal: VehicleParameters, speed: Any, accel: Any, jerk: 
     float or array
         α = m̂ μ̂ u + m̂ ξ̂ + 2 k̂_a μ̂ |v + ŵ| a, with ξ̂ = a + resistance(v) under the nominal model.
     """
-    mu = nominal.engine_time_constant(speed)
-    xi_hat = np.asarray(accel) + _resistance(nominal, speed)
-    rel = np.asarray(speed) + nominal.wind_speed
-    return (nominal.mass * mu * np.asarray(jerk) + nominal.mass * xi_hat
-            + 2.0 * nominal.aero_coefficient * mu * np.abs(rel) * np.asarray(accel))
+    return model.throttle_for_jerk(_arrays(nominal), 0, np.asarray(speed), np.asarray(accel),
+                                   np.asarray(jerk))
 
 
-def stack(vehicles: Sequence[VehicleParameters]) -> dict[str, FloatArray]:
-    """Per-vehicle parameter arrays for the compiled kernels (internal helper)."""
+def stack(vehicles: Sequence[VehicleParameters]) -> VehicleArrays:
+    """The parameters of ``vehicles`` as the per-vehicle arrays the model's functions and the
+    compiled kernel take."""
     k = max(len(p.engine_time_constant.values) for p in vehicles)
     mu_speeds = np.zeros((len(vehicles), k))
     mu_values = np.zeros((len(vehicles), k))
@@ -201,13 +203,10 @@ def stack(vehicles: Sequence[VehicleParameters]) -> dict[str, FloatArray]:
         mu_speeds[row, :m] = p.engine_time_constant.speeds
         mu_values[row, :m] = p.engine_time_constant.values
         mu_len[row] = m
-    return {
-        "mass": np.array([p.mass for p in vehicles]),
-        "aero": np.array([p.aero_coefficient for p in vehicles]),
-        "mech": np.array([p.mechanical_drag for p in vehicles]),
-        "sin_grade": np.array([math.sin(p.grade) for p in vehicles]),
-        "wind": np.array([p.wind_speed for p in vehicles]),
-        "mu_speeds": mu_speeds,
-        "mu_values": mu_values,
-        "mu_len": mu_len,
-    }
+    return VehicleArrays(
+        mass=np.array([p.mass for p in vehicles]),
+        aero=np.array([p.aero_coefficient for p in vehicles]),
+        mech=np.array([p.mechanical_drag for p in vehicles]),
+        sin_grade=np.array([math.sin(p.grade) for p in vehicles]),
+        wind=np.array([p.wind_speed for p in vehicles]),
+        mu_speeds=mu_speeds, mu_values=mu_values, mu_len=mu_len)

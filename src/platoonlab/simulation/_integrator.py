@@ -1,7 +1,10 @@
-"""Compiled (numba) Dormand–Prince 5(4) integrator for the closed-loop platoon DDE.
+"""The integrator: compiled (numba) Dormand–Prince 5(4) for the closed-loop platoon DDE.
 
-This is the fast path behind :func:`platoonlab.simulate`. The readable reference that it is
-diffed against lives in :mod:`platoonlab.simulation._reference`.
+One loop serves every model of :mod:`platoonlab.model` (the nonlinear vehicle model and the
+exactly linearised one; numba compiles one specialisation per model type) and every entry
+point (:func:`platoonlab.simulate`, :func:`platoonlab.simulate_batch`, sweeps). The model's
+right-hand side is :func:`platoonlab.model.closed_loop_rhs`: this module only integrates.
+The readable reference it is diffed against is :mod:`platoonlab.simulation._reference`.
 
 Method
 ------
@@ -15,16 +18,27 @@ the discontinuity points of the solution up to order p; those are supplied in ``
 
 Delays shorter than the step (including vanishing delays, τ(t) → 0): when a stage needs the
 solution at ``θ = t_s − τ(t_s)`` inside the current step, the step is solved by fixed-point
-iteration on its own continuous extension (first guess: the previous step's extension
-extrapolated), as in RADAR5/dde23-style overlapping steps.
+iteration (with Anderson(1) mixing) on its own continuous extension (first guess: the previous
+step's extension extrapolated), as in RADAR5/dde23-style overlapping steps.
 
-State layout (``N`` vehicles, vehicle 0 the leader): ``y = [x_0..x_{N-1}, v_0.., ξ_0..]``.
+Sampled communication: the held packets are constant between arrivals, so the closed loop is
+an ODE there; steps land on every arrival, where :func:`_deliver` updates the packets.
+
+numba caches this module keyed on this file alone; :mod:`platoonlab._jit_cache` removes the
+cache when the model sources it inlines change.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from platoonlab import _jit_cache
+from platoonlab.delays._compiled import delay_value
+from platoonlab.model import closed_loop_rhs, history_state, state_acceleration
+from platoonlab.model._platoon import WORKSPACE_ROWS
+
+_jit_cache.refresh(__file__)
 
 # --- Dormand–Prince 5(4) tableau -----------------------------------------------------------
 C2, C3, C4, C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
@@ -42,8 +56,6 @@ D1, D3, D4, D5, D6, D7 = (-12715105075.0 / 11282082432.0, 87487479700.0 / 327004
                           -10690763975.0 / 1880347072.0, 701980252875.0 / 199316789632.0,
                           -1453857185.0 / 822651844.0, 69997945.0 / 29380423.0)
 
-GRAVITY = 9.81
-
 SMALL_DELAY = 1e-3
 """Delays below this fraction of the step are handled by a first-order Taylor expansion."""
 ITERATION_TOLERANCE = 0.05
@@ -59,86 +71,6 @@ steps by 63 %; 0.1–0.25 do about as well, 0.35 and above markedly worse)."""
 
 STATUS_OK, STATUS_DIVERGED, STATUS_UNDERFLOW, STATUS_MAXSTEPS = 0, 1, 2, 3
 
-CODE_CONSTANT, CODE_SINE, CODE_SAWTOOTH, CODE_TABLE_LINEAR, CODE_TABLE_STEP = range(5)
-
-
-@njit(cache=True, inline="always")
-def bisect(a, x, right):
-    """Insertion index of ``x`` in the sorted ``a`` (after equal entries if ``right``), as
-    ``np.searchsorted(a, x, side)``, written out so that the table lookups of the right-hand
-    side inline into it (a micro-benchmark put numba's searchsorted there at ≈ 90 ns a call,
-    but timings of that size varied by ±30 % between builds: indicative only)."""
-    lo = 0
-    hi = a.size
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if a[mid] < x or (right and a[mid] == x):
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
-
-
-@njit(cache=True, inline="always")
-def delay_value(t, left, kind, par, times, values):
-    """τ(t) (s); ``left`` selects the left limit at a jump."""
-    if kind == CODE_CONSTANT:
-        return par[0]
-    if kind == CODE_SINE:
-        return par[0] * abs(np.sin(par[1] * t))
-    if kind == CODE_SAWTOOTH:
-        q = t / par[1]
-        r = np.floor(q + 0.5)
-        if abs(q - r) <= 1e-12 * max(1.0, abs(q)):  # at a drop (up to round-off)
-            return par[0] if (left and r > 0) else 0.0
-        return par[0] * (q - np.floor(q))
-    m = times.size
-    if t <= times[0]:
-        return values[0]
-    if t >= times[m - 1]:
-        if (kind == CODE_TABLE_STEP and left and m > 1
-                and t - times[m - 1] <= 1e-12 * max(1.0, abs(t))):
-            return values[m - 2]
-        return values[m - 1]
-    k = bisect(times, t, True) - 1
-    if kind == CODE_TABLE_STEP:
-        if left and k > 0 and t - times[k] <= 1e-12 * max(1.0, abs(t)):
-            return values[k - 1]
-        return values[k]
-    w = (t - times[k]) / (times[k + 1] - times[k])
-    return values[k] + w * (values[k + 1] - values[k])
-
-
-@njit(cache=True, inline="always")
-def step_table(t, times, values):
-    """Right-continuous piecewise-constant table lookup (leader jerk)."""
-    if times.size == 0 or t < times[0]:
-        return 0.0
-    k = bisect(times, t, True) - 1
-    return values[k]
-
-
-@njit(cache=True, inline="always")
-def engine_constant(v, row, mu_sp, mu_val, mu_len):
-    """μ(v) of vehicle ``row`` by linear interpolation in its table (held beyond the ends)."""
-    m = mu_len[row]
-    if m == 1 or v <= mu_sp[row, 0]:
-        return mu_val[row, 0]
-    if v >= mu_sp[row, m - 1]:
-        return mu_val[row, m - 1]
-    k = 0
-    while mu_sp[row, k + 1] < v:
-        k += 1
-    w = (v - mu_sp[row, k]) / (mu_sp[row, k + 1] - mu_sp[row, k])
-    return mu_val[row, k] + w * (mu_val[row, k + 1] - mu_val[row, k])
-
-
-@njit(cache=True, inline="always")
-def resistance(v, row, mass, aero, mech, sing, wind):
-    """g sinθ + d_m/m + (k_a/m)(v+w)|v+w|, m/s² (eq. 8)."""
-    rel = v + wind[row]
-    return GRAVITY * sing[row] + mech[row] / mass[row] + aero[row] / mass[row] * rel * abs(rel)
-
 
 @njit(cache=True, inline="always")
 def eval_dense(coef, k, theta_frac, comp):
@@ -148,26 +80,6 @@ def eval_dense(coef, k, theta_frac, comp):
     return coef[k, 0, comp] + s * (coef[k, 1, comp] + s1 * (coef[k, 2, comp]
                                    + s * (coef[k, 3, comp] + s1 * coef[k, 4, comp])))
 
-
-@njit(cache=True, inline="always")
-def history_state(P, theta, out):
-    """Initial history y(θ), θ ≤ 0: constant, with the leader held or extrapolated at its speed."""
-    n = P.n
-    if P.hist_kind == 2:  # sampled table, linear interpolation
-        ht = P.hist_times
-        if theta <= ht[0]:
-            out[:] = P.hist_vals[0]
-            return
-        k = bisect(ht, theta, True) - 1
-        if k >= ht.size - 1:
-            out[:] = P.hist_vals[ht.size - 1]
-            return
-        w = (theta - ht[k]) / (ht[k + 1] - ht[k])
-        out[:] = P.hist_vals[k] + w * (P.hist_vals[k + 1] - P.hist_vals[k])
-        return
-    out[:] = P.y0
-    if P.hist_kind == 1:
-        out[0] = P.y0[0] + P.y0[n] * theta
 
 
 @njit(cache=True, inline="always")
@@ -184,226 +96,33 @@ def ring_find(r_t, r_h, first, count, cap, theta):
     return (first + lo) % cap
 
 
+
+
 @njit(cache=True, inline="always")
-def delayed_state(P, theta, t_step, h_step, cur, have_cur, r_t, r_h, r_coef, first, count,
-                  cap, out):
-    """y(θ) from the history, the stored steps or the current step's continuous extension."""
-    if stored_state(theta, t_step, h_step, cur, have_cur, r_t, r_h, r_coef, first, count, cap,
-                    out):
+def delayed_state(P, theta, t_step, h_step, cur, have_cur, ring, out):
+    """y(θ) from the history, the stored steps (``ring``, see :func:`ring_store`) or the
+    current step's continuous extension."""
+    if stored_state(theta, t_step, h_step, cur, have_cur, ring, out):
         return
     if theta <= 0.0:
         history_state(P, theta, out)
     else:
-        out[:] = P.y0
-
-
-@njit(cache=True, inline="always")
-def segment_index(starts, t, left):
-    """Index of the time segment active at ``t`` (its left limit if ``left``)."""
-    if starts.size <= 1:
-        return 0
-    if left:
-        k = bisect(starts, t, False) - 1
-    else:
-        k = bisect(starts, t, True) - 1
-    return max(k, 0)
-
-
-@njit(cache=True, inline="always")
-def reference_speed(times, speeds, amp, omega, start, t, left):
-    """The leader's reference speed (m/s) and its slope (m/s²) at ``t``: the piecewise-linear
-    table (``times`` s, ``speeds`` m/s) plus ``amp`` sin(``omega`` (t − ``start``)) after
-    ``start``."""
-    m = times.size
-    if left:
-        k = bisect(times, t, False) - 1
-    else:
-        k = bisect(times, t, True) - 1
-    if k < 0:
-        v = speeds[0]
-        slope = 0.0
-    elif k >= m - 1:
-        v = speeds[m - 1]
-        slope = 0.0
-    else:
-        slope = (speeds[k + 1] - speeds[k]) / (times[k + 1] - times[k])
-        v = speeds[k] + slope * (t - times[k])
-    if amp != 0.0 and (t > start or (t == start and not left)):
-        arg = omega * (t - start)
-        v += amp * np.sin(arg)
-        slope += amp * omega * np.cos(arg)
-    return v, slope
-
-
-@njit(cache=True, inline="always")
-def tracking_command(times, speeds, amp, omega, start, kv, ka, t, left, speed, accel):
-    """The leader's speed-tracking law u_0 = k_a (v̇_ref + k_v (v_ref − v_0) − a_0), m/s³."""
-    v_ref, slope = reference_speed(times, speeds, amp, omega, start, t, left)
-    return ka * (slope + kv * (v_ref - speed) - accel)
-
-
-@njit(cache=True, inline="always")
-def leader_command(P, t, left, speed, accel):
-    """The leader's jerk (m/s³): its jerk profile, or the tracking law of its speed profile."""
-    if not P.tracking:
-        return step_table(t, P.ljt, P.ljv)
-    return tracking_command(P.ref_t, P.ref_v, P.ref_amp, P.ref_omega, P.ref_start, P.ref_kv,
-                            P.ref_ka, t, left, speed, accel)
-
-
-@njit(cache=True, inline="always")
-def gather_current(P, y, ws):
-    """Workspace rows from the current state ``y``: 0 the accelerations a = ξ − r(v) (eq. 8),
-    2–4 the own (x, v, a) of every vehicle (what a controller measures on board).
-
-    Rows of ``ws``: 0 accelerations now, 1 delayed accelerations, 2–4 the own (x, v, a) each
-    follower's controller uses, 5–7 the neighbour (x, v, a) on every link.
-    """
-    n = P.n
-    for j in range(n):
-        ws[0, j] = y[2 * n + j] - resistance(y[n + j], j, P.mass, P.aero, P.mech, P.sing, P.wind)
-        ws[2, j] = y[j]
-        ws[3, j] = y[n + j]
-        ws[4, j] = ws[0, j]
-
-
-@njit(cache=True, inline="always")
-def gather_delayed(P, z, ws):
-    """Workspace rows from the delayed state ``z``: 1 its accelerations, 5–7 the neighbours'
-    (x, v, a) on every link, and 2–4 the own states if they are delayed too (states = all)."""
-    n = P.n
-    for j in range(n):
-        ws[1, j] = z[2 * n + j] - resistance(z[n + j], j, P.mass, P.aero, P.mech, P.sing, P.wind)
-        if P.self_delayed:
-            ws[2, j] = z[j]
-            ws[3, j] = z[n + j]
-            ws[4, j] = ws[1, j]
-    for q in range(P.indices.size):
-        j = P.indices[q]
-        ws[5, q] = z[j]
-        ws[6, q] = z[n + j]
-        ws[7, q] = ws[1, j]
-
-
-@njit(cache=True, inline="always")
-def gather_packets(P, t, held, ws):
-    """Workspace rows 5–7 (and 2–4 for own packets, states = all) from the held packets.
-
-    ``held`` rows: x, v, a of the newest packet per link and its send time. With
-    compensation, a packet of age ``t − s`` is extrapolated: x + v·age + a·age²/2, v + a·age.
-    """
-    n_csr = P.indices.size
-    for q in range(held.shape[1]):
-        age = t - held[3, q] if P.compensate else 0.0
-        x = held[0, q] + age * (held[1, q] + 0.5 * age * held[2, q])
-        v = held[1, q] + age * held[2, q]
-        if q < n_csr:
-            ws[5, q] = x
-            ws[6, q] = v
-            ws[7, q] = held[2, q]
-        else:  # a follower's own packet (delay.states = "all")
-            i = q - n_csr + 1
-            ws[2, i] = x
-            ws[3, i] = v
-            ws[4, i] = held[2, q]
-
-
-@njit(cache=True, inline="always")
-def consensus_commands(P, seg, ws, u):
-    """Eq. (13)/(14) for every follower from the gathered own and neighbour states; with the
-    constant-time-headway policy the desired x_j − x_i is s_i − s_j + h (i − j) v_i."""
-    n = P.n
-    hw = P.headway
-    for i in range(1, n):
-        xi_ = ws[2, i] + P.offset[i]
-        vi_ = ws[3, i]
-        ai_ = ws[4, i]
-        sx = 0.0
-        sv = 0.0
-        sa = 0.0
-        for q in range(P.indptr[i - 1], P.indptr[i]):
-            w = P.weights[seg, q]
-            if w == 0.0:
-                continue
-            j = P.indices[q]
-            d = hw * (i - j)
-            sx += w * (xi_ - ws[5, q] - P.offset[j] + d * vi_)
-            sv += w * (vi_ - ws[6, q] + d * ai_)
-            sa += w * (ai_ - ws[7, q])
-        u[i] = -(P.kx[i] * sx + P.kv[i] * sv + P.ka[i] * sa)
-
-
-@njit(cache=True, inline="always")
-def vehicle_dynamics(P, y, acc, u, dy, alpha, sat):
-    """Feedback linearisation (eq. 10, nominal parameters), actuator limits and lag, and the
-    true engine dynamics (eq. 8). Fills ``dy``, the applied input ``alpha`` (N) and ``sat``
-    (1 where a limit is active)."""
-    n = P.n
-    for j in range(n):
-        v = y[n + j]
-        mu_hat = engine_constant(v, j, P.nmu_sp, P.nmu_val, P.nmu_len)
-        res_hat = resistance(v, j, P.nmass, P.naero, P.nmech, P.nsing, P.nwind)
-        rel_hat = v + P.nwind[j]
-        command = (P.nmass[j] * mu_hat * u[j] + P.nmass[j] * (acc[j] + res_hat)
-                   + 2.0 * P.naero[j] * mu_hat * abs(rel_hat) * acc[j])
-        hi = min(P.max_force[j], P.nmass[j] * (P.max_acc[j] + res_hat))
-        lo = max(-P.max_brake[j], P.nmass[j] * (res_hat - P.max_dec[j]))
-        lo = min(lo, hi)
-        sat[j] = 0.0
-        if command > hi:
-            command = hi
-            sat[j] = 1.0
-        elif command < lo:
-            command = lo
-            sat[j] = 1.0
-        alpha[j] = command
-        drive = command
-        if P.has_lag:
-            if P.lag[j] > 0.0:
-                drive = y[3 * n + j]
-                dy[3 * n + j] = (command - drive) / P.lag[j]
-            else:
-                dy[3 * n + j] = 0.0
-        mu = engine_constant(v, j, P.mu_sp, P.mu_val, P.mu_len)
-        dy[j] = v
-        dy[n + j] = acc[j]
-        dy[2 * n + j] = -y[2 * n + j] / mu + drive / (P.mass[j] * mu)
-
+        out[:] = P.history.y0
 
 @njit(cache=True)
-def closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig):
-    """Right-hand side of the closed loop at time ``t``.
-
-    ``y`` is the current state, ``z`` the state at ``t − τ(t)`` (continuous delayed model) and
-    ``held`` the newest packets (sampled model); ``left`` selects left limits at a switch.
-    Fills ``dy`` (state derivative) and the rows of ``sig``: 0 the commanded jerk u (m/s³,
-    eq. 13), 1 the applied input α (N, eq. 10 after the limits), 2 the saturation flags.
-    """
-    u = sig[0]
-    gather_current(P, y, ws)
-    if P.sampled:
-        gather_packets(P, t, held, ws)
-    else:
-        gather_delayed(P, z, ws)
-    n = P.n
-    u[0] = leader_command(P, t, left, y[n], ws[0, 0])
-    consensus_commands(P, segment_index(P.seg_starts, t, left), ws, u)
-    vehicle_dynamics(P, y, ws[0], u, dy, sig[1], sig[2])
-
-
-@njit(cache=True)
-def _stage(P, s, t, h, y, k, ytmp, z, left_end, cur, have_cur, r_t, r_h, r_coef, first,
-           count, cap, held, ws, sig):
-    """Evaluate stage ``s`` (1..6 → k[s]) of the Dormand–Prince step. Returns True if the
-    delayed argument lies inside the current step (overlap)."""
+def _stage(P, s, t, h, y, left_end, cur, have_cur, ring, work):
+    """Evaluate stage ``s`` (1..6 → k[s]) of the Dormand–Prince step from ``y`` at ``t``.
+    ``work`` = (k, stage argument, delayed state, held packets, workspace, signals). Returns
+    True if the delayed argument lies inside the current step (overlap)."""
+    k, ytmp, z, held, ws, sig = work
     cs = stage_state(s, h, y, k, ytmp)
     ts = t + cs * h
     left = left_end and cs == 1.0
     kk = k[s]
-    if P.sampled:  # no delayed argument: the held packets are constant over the step
+    if P.packets.sampled:  # no delayed argument: the held packets are constant over the step
         closed_loop_rhs(P, ts, left, ytmp, ytmp, held, ws, kk, sig)
         return False
-    tau = delay_value(ts, left, P.dkind, P.dpar, P.dtimes, P.dvals)
+    tau = delay_value(ts, left, P.delay)
     theta = ts - tau
     if theta > t and tau <= SMALL_DELAY * h:
         # Delay far below the step: y(t_s − τ) = Y_s − τ·ẏ(t_s) + O(τ²), with ẏ(t_s) from
@@ -413,7 +132,7 @@ def _stage(P, s, t, h, y, k, ytmp, z, left_end, cur, have_cur, r_t, r_h, r_coef,
             z[c] = ytmp[c] - tau * kk[c]
         closed_loop_rhs(P, ts, left, ytmp, z, held, ws, kk, sig)
         return False
-    delayed_state(P, theta, t, h, cur, have_cur, r_t, r_h, r_coef, first, count, cap, z)
+    delayed_state(P, theta, t, h, cur, have_cur, ring, z)
     closed_loop_rhs(P, ts, left, ytmp, z, held, ws, kk, sig)
     return theta > t
 
@@ -499,11 +218,11 @@ def end_point(h, y, k, out):
 
 
 @njit(cache=True, inline="always")
-def stored_state(theta, t_step, h_step, cur, have_cur, r_t, r_h, r_coef, first, count, cap,
-                 out):
+def stored_state(theta, t_step, h_step, cur, have_cur, ring, out):
     """y(θ) for θ after the initial history: a stored step, the current step's continuous
     extension (``have_cur``) or the newest stored step extrapolated (the first guess of an
     overlapping step). Returns False when θ lies in the initial history (``out`` untouched)."""
+    r_t, r_h, r_coef, first, count, cap = ring
     dim = out.size
     if theta <= 0.0 and (count == 0 or theta < r_t[first]):
         return False
@@ -575,7 +294,7 @@ def plan_step(t, h, t_end, breakpoints, bp_idx):
 
 
 @njit(cache=True, inline="always")
-def ring_store(r_t, r_h, r_coef, first, count, cap, t, h, coef, horizon):
+def ring_store(ring, t, h, coef, horizon):
     """Drop stored steps that end before ``horizon`` (no delayed argument reaches them), grow
     the ring if full, store step [t, t+h] with coefficients ``coef``.
 
@@ -584,7 +303,10 @@ def ring_store(r_t, r_h, r_coef, first, count, cap, t, h, coef, horizon):
     (Dropping up to t + h − τ_max made those samples extrapolate an older step: the recorded
     command and throttle were off by ≈ 1e-7 relative, the trajectories were not affected.)
 
-    Returns ``(r_t, r_h, r_coef, first, count, cap, slot)``."""
+    ``ring`` = (step start times, step lengths, CONTD5 coefficients, index of the oldest
+    step, number of steps, capacity): a ring buffer of the accepted steps. Returns the new
+    ring and the slot the step was stored in."""
+    r_t, r_h, r_coef, first, count, cap = ring
     while count > 1 and r_t[first] + r_h[first] < horizon:
         first = (first + 1) % cap
         count -= 1
@@ -603,7 +325,7 @@ def ring_store(r_t, r_h, r_coef, first, count, cap, t, h, coef, horizon):
     r_t[slot] = t
     r_h[slot] = h
     r_coef[slot] = coef
-    return r_t, r_h, r_coef, first, count + 1, cap, slot
+    return (r_t, r_h, r_coef, first, count + 1, cap), slot
 
 
 @njit(cache=True, inline="always")
@@ -657,14 +379,15 @@ def begin_pass(h, y, ynew, k, cur, x_cur, ynew_prev):
 
 
 @njit(cache=True, inline="always")
-def end_pass(it, n, h, y, ynew, ynew_prev, k, x_cur, g_prev, r_prev, sc, rtol, atol, rho,
-             prev_change):
+def end_pass(it, n, h, y, ynew, ynew_prev, k, mix, sc, tol, rho, prev_change):
     """After pass ``it`` (0-based) of the overlap iteration: the change of the end point in
     units of the tolerance, the contraction factor ρ seen so far, and, if not converged, the
     Anderson(1) mixing of the stages and the end point they give.
 
-    Returns ``(converged, rho, change)``."""
-    change = iteration_change(n, y, ynew, ynew_prev, rtol, atol, sc)
+    ``mix`` = (stages of the iterate, previous stages, previous residual), ``tol`` = (rtol,
+    atol). Returns ``(converged, rho, change)``."""
+    x_cur, g_prev, r_prev = mix
+    change = iteration_change(n, y, ynew, ynew_prev, tol[0], tol[1], sc)
     if it > 0 and prev_change > 0.0:
         rho = max(rho, change / prev_change)
     if change < ITERATION_TOLERANCE:
@@ -696,36 +419,38 @@ def diverged(n, y, offset, headway, div_pos, div_speed):
     return False
 
 
+
 @njit(cache=True)
 def _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send):
     """Store every vehicle's measured (x, v, a) + noise at its send times in (t, t_new]."""
     n = P.n
-    beacons = P.send_times.shape[1]
+    pk = P.packets
+    beacons = pk.send_times.shape[1]
+    state = np.empty(r_coef.shape[2])
     for j in range(n):
         while next_send[j] < beacons:
             k = next_send[j]
-            ts = P.send_times[j, k]
+            ts = pk.send_times[j, k]
             if ts > t_new * (1.0 + 1e-14) + 1e-14:
                 break
             frac = (ts - t) / h
-            x = eval_dense(r_coef, slot, frac, j)
-            v = eval_dense(r_coef, slot, frac, n + j)
-            xi = eval_dense(r_coef, slot, frac, 2 * n + j)
-            a = xi - resistance(v, j, P.mass, P.aero, P.mech, P.sing, P.wind)
-            samples[j, k, 0] = x + P.noise[j, k, 0]
-            samples[j, k, 1] = v + P.noise[j, k, 1]
-            samples[j, k, 2] = a + P.noise[j, k, 2]
+            for c in (j, n + j, 2 * n + j):
+                state[c] = eval_dense(r_coef, slot, frac, c)
+            samples[j, k, 0] = state[j] + pk.noise[j, k, 0]
+            samples[j, k, 1] = state[n + j] + pk.noise[j, k, 1]
+            samples[j, k, 2] = state_acceleration(P, j, state) + pk.noise[j, k, 2]
             next_send[j] += 1
 
 
 @njit(cache=True)
-def _deliver(P, t_new, ev_idx, n_ev, samples, held):
+def _deliver(P, t_new, ev_idx, samples, held):
     """Apply the packets arriving up to ``t_new``: a link keeps its newest packet."""
-    while ev_idx < n_ev and P.ev_time[ev_idx] <= t_new * (1.0 + 1e-13) + 1e-14:
-        q = P.ev_link[ev_idx]
-        j = P.ev_sender[ev_idx]
-        k = P.ev_beacon[ev_idx]
-        sent = P.send_times[j, k]
+    pk = P.packets
+    while ev_idx < pk.arrival.size and pk.arrival[ev_idx] <= t_new * (1.0 + 1e-13) + 1e-14:
+        q = pk.link[ev_idx]
+        j = pk.sender[ev_idx]
+        k = pk.beacon[ev_idx]
+        sent = pk.send_times[j, k]
         if sent >= held[3, q]:
             held[0, q] = samples[j, k, 0]
             held[1, q] = samples[j, k, 1]
@@ -736,65 +461,90 @@ def _deliver(P, t_new, ev_idx, n_ev, samples, held):
 
 
 @njit(cache=True)
-def integrate(P, t_end, rtol, atol, h_init, h_max, breakpoints, t_out, div_pos, div_speed,
-              max_steps):
-    """Integrate the closed loop from 0 to ``t_end``; sample at ``t_out``.
-
-    Returns ``(Y, U, ALPHA, SAT, n_filled, status, t_stop, n_steps, n_rejected, n_iter)``.
-    """
+def _initial_packets(P):
+    """The held packets before the first arrival: every link's sender at t = 0."""
     n = P.n
-    dim = P.y0.size
+    y0 = P.history.y0
+    link_sender = P.packets.link_sender
+    held = np.zeros((4, link_sender.size))
+    for q in range(link_sender.size):
+        j = link_sender[q]
+        held[0, q] = y0[j]
+        held[1, q] = y0[n + j]
+        held[2, q] = state_acceleration(P, j, y0)
+    return held
+
+
+@njit(cache=True)
+def _sample(P, t, left, y, z, held, ws, scratch, sig, out, row):
+    """The outputs at sample ``row``: the state ``y`` and the signals at ``t``."""
+    closed_loop_rhs(P, t, left, y, z, held, ws, scratch, sig)
+    Y, U, ALPHA, SAT = out
+    Y[row] = y
+    U[row] = sig[0]
+    ALPHA[row] = sig[1]
+    SAT[row] = sig[2]
+
+
+@njit(cache=True)
+def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):
+    """Integrate the closed loop of model ``P`` from 0 to ``t_end`` (s); sample at ``t_out``.
+
+    Parameters
+    ----------
+    P : NonlinearPlatoon or LinearPlatoon
+        The model (:mod:`platoonlab.model`); its ``history.y0`` is the initial state.
+    t_end : float
+        End time, s.
+    tols : tuple
+        (rtol, atol, initial step s, maximum step s).
+    breakpoints : ndarray
+        Discontinuity points of the solution in (0, t_end], s, sorted.
+    t_out : ndarray
+        Sample times, s, sorted.
+    div : tuple
+        Blow-up thresholds on |position error| (m) and |speed error| (m/s).
+    max_steps : int
+        Accepted plus rejected steps after which the run stops.
+
+    Returns
+    -------
+    tuple
+        ``(Y, U, ALPHA, SAT, n_filled, status, t_stop, n_steps, n_rejected, n_iterations)``:
+        the sampled states, commands u (m/s³), inputs α (N) and saturation flags.
+    """
+    rtol, atol, h_init, h_max = tols
+    n = P.n
+    y0 = P.history.y0
+    dim = y0.size
     n_out = t_out.size
-    Y = np.full((n_out, dim), np.nan)
-    U = np.full((n_out, n), np.nan)
-    ALPHA = np.full((n_out, n), np.nan)
-    SAT = np.zeros((n_out, n))
-
+    out = (np.full((n_out, dim), np.nan), np.full((n_out, n), np.nan),
+           np.full((n_out, n), np.nan), np.zeros((n_out, n)))
     cap = 64
-    r_t = np.zeros(cap)
-    r_h = np.ones(cap)
-    r_coef = np.zeros((cap, 5, dim))
-    first = 0
-    count = 0
-    tau_max = P.tau_max
+    ring = (np.zeros(cap), np.ones(cap), np.zeros((cap, 5, dim)), 0, 0, cap)
+    horizon = P.delay.horizon
 
-    y = P.y0.copy()
+    y = y0.copy()
     ynew = np.empty(dim)
-    ytmp = np.empty(dim)
-    z = np.empty(dim)
     sc = np.empty(dim)
-    k = np.zeros((7, dim))
     cur = np.zeros((1, 5, dim))
-    sig = np.zeros((3, n))
     ynew_prev = np.empty(dim)
-    x_cur = np.empty((6, dim))
-    g_prev = np.empty((6, dim))
-    r_prev = np.empty((6, dim))
-    n_links = P.link_sender.size
-    ws = np.zeros((8, n + P.indices.size + n_links))
-    # sampled communication: the newest packet per link (x, v, a, send time), the samples
-    held = np.zeros((4, n_links))
-    for q in range(n_links):
-        j = P.link_sender[q]
-        held[0, q] = P.y0[j]
-        held[1, q] = P.y0[n + j]
-        held[2, q] = P.y0[2 * n + j] - resistance(P.y0[n + j], j, P.mass, P.aero, P.mech,
-                                                  P.sing, P.wind)
-    samples = np.zeros(P.noise.shape)
+    mix = (np.empty((6, dim)), np.empty((6, dim)), np.empty((6, dim)))
+    held = _initial_packets(P)
+    n_links = held.shape[1]
+    work = (np.zeros((7, dim)), np.empty(dim), np.empty(dim), held,
+            np.zeros((WORKSPACE_ROWS, n + P.links.indices.size + n_links)), np.zeros((3, n)))
+    k, ytmp, z, _held, ws, sig = work
+    samples = np.zeros(P.packets.noise.shape)
     next_send = np.zeros(n, dtype=np.int64)
     ev_idx = 0
-    n_ev = P.ev_time.size
 
     t = 0.0
-    # outputs at t = 0 (and any t_out <= 0)
-    out_idx = 0
-    history_state(P, -delay_value(0.0, False, P.dkind, P.dpar, P.dtimes, P.dvals), z)
+    out_idx = 0  # outputs at t = 0 (and any t_out <= 0)
+    history_state(P, -delay_value(0.0, False, P.delay), z)
     closed_loop_rhs(P, 0.0, False, y, z, held, ws, k[0], sig)
     while out_idx < n_out and t_out[out_idx] <= 0.0:
-        Y[out_idx] = y
-        U[out_idx] = sig[0]
-        ALPHA[out_idx] = sig[1]
-        SAT[out_idx] = sig[2]
+        _sample(P, 0.0, False, y, z, held, ws, k[1], sig, out, out_idx)
         out_idx += 1
 
     h = min(h_init, h_max, t_end)
@@ -806,7 +556,6 @@ def integrate(P, t_end, rtol, atol, h_init, h_max, breakpoints, t_out, div_pos, 
     facmax = 5.0
     need_k1 = False
     iter_cost = 0.0
-
     while t < t_end:
         if n_steps + n_rej >= max_steps:
             status = STATUS_MAXSTEPS
@@ -816,35 +565,32 @@ def integrate(P, t_end, rtol, atol, h_init, h_max, breakpoints, t_out, div_pos, 
             status = STATUS_UNDERFLOW
             break
         if need_k1:
-            theta = t - delay_value(t, False, P.dkind, P.dpar, P.dtimes, P.dvals)
-            delayed_state(P, theta, t, h, cur, False, r_t, r_h, r_coef, first, count, cap, z)
+            theta = t - delay_value(t, False, P.delay)
+            delayed_state(P, theta, t, h, cur, False, ring, z)
             closed_loop_rhs(P, t, False, y, z, held, ws, k[0], sig)
             need_k1 = False
 
         overlap = False
-        for s in range(1, 7):
-            if _stage(P, s, t, h, y, k, ytmp, z, lands, cur, False, r_t, r_h, r_coef, first,
-                      count, cap, held, ws, sig):
-                overlap = True
-            if s == 6:
-                ynew[:] = ytmp
         converged = True
         step_iters = 0
         rho = 0.0
-        if overlap:
-            converged = False
-            prev_change = 0.0
-            for it in range(12):
+        prev_change = 0.0
+        # pass 0 is the explicit step; passes 1..12 iterate an overlapping step on its own
+        # continuous extension (one loop, so that the stages are compiled once)
+        for sweep in range(13):
+            if sweep > 0:
+                if not overlap:
+                    break
                 n_iter_total += 1
                 step_iters += 1
-                begin_pass(h, y, ynew, k, cur, x_cur, ynew_prev)
-                for s in range(1, 7):
-                    _stage(P, s, t, h, y, k, ytmp, z, lands, cur, True, r_t, r_h, r_coef,
-                           first, count, cap, held, ws, sig)
-                    if s == 6:
-                        ynew[:] = ytmp
-                converged, rho, prev_change = end_pass(it, n, h, y, ynew, ynew_prev, k, x_cur,
-                                                       g_prev, r_prev, sc, rtol, atol, rho,
+                begin_pass(h, y, ynew, k, cur, mix[0], ynew_prev)
+            for s in range(1, 7):
+                if _stage(P, s, t, h, y, lands, cur, sweep > 0, ring, work):
+                    overlap = True
+            ynew[:] = ytmp
+            if sweep > 0:
+                converged, rho, prev_change = end_pass(sweep - 1, n, h, y, ynew, ynew_prev, k,
+                                                       mix, sc, (rtol, atol), rho,
                                                        prev_change)
                 if converged:
                     break
@@ -858,29 +604,22 @@ def integrate(P, t_end, rtol, atol, h_init, h_max, breakpoints, t_out, div_pos, 
         # --- accept ---------------------------------------------------------------------
         n_steps += 1
         _dense_coefficients(y, ynew, k, h, cur)
-        r_t, r_h, r_coef, first, count, cap, slot = ring_store(
-            r_t, r_h, r_coef, first, count, cap, t, h, cur[0], t - tau_max - 1e-9)
-
+        ring, slot = ring_store(ring, t, h, cur[0], t - horizon - 1e-9)
+        r_coef = ring[2]
         t_new = target if lands else t + h
-        # outputs inside (t, t_new]
         while out_idx < n_out and t_out[out_idx] <= t_new * (1.0 + 1e-14) + 1e-14:
             to = t_out[out_idx]
             s_frac = (to - t) / h
             for c in range(dim):
                 ytmp[c] = eval_dense(r_coef, slot, s_frac, c)
-            theta = to - delay_value(to, to == t_new and lands, P.dkind, P.dpar, P.dtimes,
-                                     P.dvals)
-            delayed_state(P, theta, t_new, h, cur, False, r_t, r_h, r_coef, first, count, cap,
-                          z)
-            closed_loop_rhs(P, to, to == t_new and lands, ytmp, z, held, ws, k[1], sig)
-            Y[out_idx] = ytmp
-            U[out_idx] = sig[0]
-            ALPHA[out_idx] = sig[1]
-            SAT[out_idx] = sig[2]
+            at_end = to == t_new and lands
+            theta = to - delay_value(to, at_end, P.delay)
+            delayed_state(P, theta, t_new, h, cur, False, ring, z)
+            _sample(P, to, at_end, ytmp, z, held, ws, k[1], sig, out, out_idx)
             out_idx += 1
-        if P.sampled:
+        if P.packets.sampled:
             _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send)
-            ev_idx = _deliver(P, t_new, ev_idx, n_ev, samples, held)
+            ev_idx = _deliver(P, t_new, ev_idx, samples, held)
 
         y[:] = ynew
         for c in range(dim):
@@ -888,17 +627,13 @@ def integrate(P, t_end, rtol, atol, h_init, h_max, breakpoints, t_out, div_pos, 
         t = t_new
         if lands:
             need_k1 = True
-
-        # divergence: spacing or speed error beyond the thresholds, or non-finite state
-        if diverged(n, y, P.offset, P.headway, div_pos, div_speed):
+        if diverged(n, y, P.law.offset, P.law.headway, div[0], div[1]):
             status = STATUS_DIVERGED
             break
-
         h = accepted_step(h, err, facmax, h_max, rho)
         facmax = 5.0
         iter_cost = overlap_cost(iter_cost, overlap, step_iters)
-        if iter_cost > 0.0 and not P.sampled:
-            h = tau_step(h, iter_cost, delay_value(t, False, P.dkind, P.dpar, P.dtimes,
-                                                   P.dvals))
-
+        if iter_cost > 0.0 and not P.packets.sampled:
+            h = tau_step(h, iter_cost, delay_value(t, False, P.delay))
+    Y, U, ALPHA, SAT = out
     return Y, U, ALPHA, SAT, out_idx, status, t, n_steps, n_rej, n_iter_total

@@ -1,0 +1,74 @@
+"""The platoon model, one home per concept: the vehicle (eqs. 7–10), the consensus law
+(eqs. 13–15, 33), the leader's command and the closed loop built from them.
+
+Every law here is plain Python/NumPy, compiled inline into the integrator's kernel
+(:func:`numba.extending.register_jitable`): the readable reference integrator, the SUMO
+co-simulation and the compiled kernel evaluate the same lines. ``docs/architecture.md``
+says where each equation of the seed lives and how to add a controller.
+"""
+
+from platoonlab.model._consensus import ConsensusGains, consensus_command
+from platoonlab.model._leader import leader_command, reference_speed
+from platoonlab.model._platoon import (
+    WORKSPACE_ROWS,
+    closed_loop_rhs,
+    gather_current,
+    gather_delayed,
+    gather_packets,
+    history_state,
+    state_acceleration,
+    vehicle_rates,
+)
+from platoonlab.model._records import (
+    Actuators,
+    ConsensusLaw,
+    DelayCode,
+    History,
+    LeaderPlan,
+    LinearPlatoon,
+    Links,
+    NonlinearPlatoon,
+    Packets,
+    VehicleArrays,
+)
+from platoonlab.model._vehicle import (
+    GRAVITY,
+    acceleration,
+    engine_rate,
+    engine_time_constant,
+    resistance,
+    throttle_for_jerk,
+    throttle_limits,
+)
+
+__all__ = [
+    "GRAVITY",
+    "WORKSPACE_ROWS",
+    "Actuators",
+    "ConsensusGains",
+    "ConsensusLaw",
+    "DelayCode",
+    "History",
+    "LeaderPlan",
+    "LinearPlatoon",
+    "Links",
+    "NonlinearPlatoon",
+    "Packets",
+    "VehicleArrays",
+    "acceleration",
+    "closed_loop_rhs",
+    "consensus_command",
+    "engine_rate",
+    "engine_time_constant",
+    "gather_current",
+    "gather_delayed",
+    "gather_packets",
+    "history_state",
+    "leader_command",
+    "reference_speed",
+    "resistance",
+    "state_acceleration",
+    "throttle_for_jerk",
+    "throttle_limits",
+    "vehicle_rates",
+]

@@ -1,0 +1,215 @@
+"""The closed-loop platoon: the right-hand side both integrators and the co-simulation use.
+
+It is assembled from the parts of :mod:`platoonlab.model._records` and the laws written once
+in this package: what each follower's controller sees (:func:`gather_current`,
+:func:`gather_delayed`, :func:`gather_packets`), the leader's command, the consensus law
+(eq. 13) and the vehicles' response (:func:`vehicle_rates`: eqs. 8 and 10 for the nonlinear
+model, ȧ = u for the exactly linearised one). Dispatch between the two models is static: the
+compiled kernel gets one specialisation per model type (:func:`numba.extending.overload`), the
+readable path picks the same implementation by type.
+
+The workspace ``ws`` (rows × (n + links + packet links)) carries the gathered signals:
+row 0 the accelerations now, 1 the delayed accelerations, 2–4 the own (x, v, a) each
+follower's controller uses, 5–7 the neighbour (x, v, a) on every link.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from numba.extending import overload, register_jitable
+
+from platoonlab._tables import bisect, segment_index
+from platoonlab.model._consensus import consensus_command
+from platoonlab.model._leader import leader_command
+from platoonlab.model._records import LinearPlatoon
+from platoonlab.model._vehicle import (
+    acceleration,
+    engine_rate,
+    throttle_for_jerk,
+    throttle_limits,
+)
+
+WORKSPACE_ROWS = 8
+"""Rows of the workspace of :func:`closed_loop_rhs`."""
+
+
+# --- the two vehicle models ------------------------------------------------------------------
+@register_jitable
+def _nonlinear_acceleration(P, j, y):
+    return acceleration(P.vehicles, j, y[P.n + j], y[2 * P.n + j])
+
+
+@register_jitable
+def _linear_acceleration(P, j, y):
+    return y[2 * P.n + j]
+
+
+@register_jitable
+def _nonlinear_rates(P, y, acc, u, dy, alpha, sat):
+    """Feedback linearisation (eq. 10, nominal parameters), actuator limits and lag, and the
+    true engine dynamics (eq. 8)."""
+    n = P.n
+    act = P.actuators
+    for j in range(n):
+        v = y[n + j]
+        command = throttle_for_jerk(P.nominal, j, v, acc[j], u[j])
+        lo, hi = throttle_limits(act, P.nominal, j, v)
+        sat[j] = 0.0
+        if command > hi:
+            command = hi
+            sat[j] = 1.0
+        elif command < lo:
+            command = lo
+            sat[j] = 1.0
+        alpha[j] = command
+        drive = command
+        if act.has_lag:
+            if act.lag[j] > 0.0:
+                drive = y[3 * n + j]
+                dy[3 * n + j] = (command - drive) / act.lag[j]
+            else:
+                dy[3 * n + j] = 0.0
+        dy[j] = v
+        dy[n + j] = acc[j]
+        dy[2 * n + j] = engine_rate(P.vehicles, j, v, y[2 * n + j], drive)
+
+
+@register_jitable
+def _linear_rates(P, y, acc, u, dy, alpha, sat):
+    """ẋ = v, v̇ = a, ȧ = u (eq. 10 exact); the throttle is recovered afterwards."""
+    n = P.n
+    for j in range(n):
+        dy[j] = y[n + j]
+        dy[n + j] = y[2 * n + j]
+        dy[2 * n + j] = u[j]
+        alpha[j] = 0.0
+        sat[j] = 0.0
+
+
+def _linear(P: Any) -> bool:
+    """Whether ``P`` (a model, or its numba type) is the exactly linearised platoon."""
+    return getattr(P, "instance_class", type(P)) is LinearPlatoon
+
+
+def state_acceleration(P, j, y):  # type: ignore[no-untyped-def]
+    """Vehicle ``j``'s acceleration (m/s²) in the state ``y`` of model ``P``."""
+    return (_linear_acceleration if _linear(P) else _nonlinear_acceleration)(P, j, y)
+
+
+def vehicle_rates(P, y, acc, u, dy, alpha, sat):  # type: ignore[no-untyped-def]
+    """The vehicles' state derivative ``dy`` for the commands ``u`` (m/s³), with ``acc`` their
+    accelerations; fills the applied input ``alpha`` (N) and ``sat`` (1 at an actuator
+    limit)."""
+    (_linear_rates if _linear(P) else _nonlinear_rates)(P, y, acc, u, dy, alpha, sat)
+
+
+@overload(state_acceleration)
+def _state_acceleration_compiled(P, j, y):  # type: ignore[no-untyped-def]
+    return _linear_acceleration if _linear(P) else _nonlinear_acceleration
+
+
+@overload(vehicle_rates)
+def _vehicle_rates_compiled(P, y, acc, u, dy, alpha, sat):  # type: ignore[no-untyped-def]
+    return _linear_rates if _linear(P) else _nonlinear_rates
+
+
+# --- what the controllers see ----------------------------------------------------------------
+@register_jitable
+def gather_current(P: Any, y: Any, ws: Any) -> None:
+    """Rows 0 (accelerations) and 2–4 (own x, v, a) from the current state ``y``."""
+    n = P.n
+    for j in range(n):
+        ws[0, j] = state_acceleration(P, j, y)
+        ws[2, j] = y[j]
+        ws[3, j] = y[n + j]
+        ws[4, j] = ws[0, j]
+
+
+@register_jitable
+def gather_delayed(P: Any, z: Any, ws: Any) -> None:
+    """Rows 1 (delayed accelerations) and 5–7 (each link's sender) from the delayed state
+    ``z``, and 2–4 too if the own states are delayed (``[delay] states = "all"``)."""
+    n = P.n
+    for j in range(n):
+        ws[1, j] = state_acceleration(P, j, z)
+        if P.delay.own_delayed:
+            ws[2, j] = z[j]
+            ws[3, j] = z[n + j]
+            ws[4, j] = ws[1, j]
+    indices = P.links.indices
+    for q in range(indices.size):
+        j = indices[q]
+        ws[5, q] = z[j]
+        ws[6, q] = z[n + j]
+        ws[7, q] = ws[1, j]
+
+
+@register_jitable
+def gather_packets(P: Any, t: float, held: Any, ws: Any) -> None:
+    """Rows 5–7 (and 2–4 for own packets, states = all) from the held packets.
+
+    ``held`` rows: x, v, a of the newest packet per link and its send time. With
+    compensation, a packet of age ``t − s`` is extrapolated: x + v·age + a·age²/2, v + a·age.
+    """
+    n_csr = P.links.indices.size
+    for q in range(held.shape[1]):
+        age = t - held[3, q] if P.packets.compensate else 0.0
+        x = held[0, q] + age * (held[1, q] + 0.5 * age * held[2, q])
+        v = held[1, q] + age * held[2, q]
+        if q < n_csr:
+            ws[5, q] = x
+            ws[6, q] = v
+            ws[7, q] = held[2, q]
+        else:  # a follower's own packet (delay.states = "all")
+            i = q - n_csr + 1
+            ws[2, i] = x
+            ws[3, i] = v
+            ws[4, i] = held[2, q]
+
+
+@register_jitable
+def closed_loop_rhs(P: Any, t: float, left: bool, y: Any, z: Any, held: Any, ws: Any,
+                    dy: Any, sig: Any) -> None:
+    """Right-hand side of the closed loop at time ``t`` (s).
+
+    ``y`` is the current state, ``z`` the state at t − τ(t) (continuous delay) and ``held``
+    the newest packets (sampled communication); ``left`` selects left limits at a switch.
+    Fills ``dy`` and the rows of ``sig``: 0 the commanded jerk u (m/s³, eq. 13), 1 the applied
+    input α (N, eq. 10 within the actuator limits), 2 the saturation flags.
+    """
+    u = sig[0]
+    gather_current(P, y, ws)
+    if P.packets.sampled:
+        gather_packets(P, t, held, ws)
+    else:
+        gather_delayed(P, z, ws)
+    n = P.n
+    u[0] = leader_command(P.leader, t, left, y[n], ws[0, 0])
+    segment = segment_index(P.links.starts, t, left)
+    for i in range(1, n):
+        u[i] = consensus_command(P.law, P.links, segment, i, ws[2, i], ws[3, i], ws[4, i],
+                                 ws[5], ws[6], ws[7])
+    vehicle_rates(P, y, ws[0], u, dy, sig[1], sig[2])
+
+
+@register_jitable
+def history_state(P: Any, theta: float, out: Any) -> None:
+    """The state y(θ) before t = 0 (θ ≤ 0, s) into ``out``: the initial state held, with the
+    leader extrapolated at its speed, or the sampled table."""
+    h = P.history
+    if h.kind == 2:  # sampled table, linear interpolation
+        ht = h.times
+        if theta <= ht[0]:
+            out[:] = h.values[0]
+            return
+        k = bisect(ht, theta, True) - 1
+        if k >= ht.size - 1:
+            out[:] = h.values[ht.size - 1]
+            return
+        w = (theta - ht[k]) / (ht[k + 1] - ht[k])
+        out[:] = h.values[k] + w * (h.values[k + 1] - h.values[k])
+        return
+    out[:] = h.y0
+    if h.kind == 1:
+        out[0] = h.y0[0] + h.y0[P.n] * theta

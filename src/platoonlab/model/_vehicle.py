@@ -1,0 +1,82 @@
+r"""The nonlinear longitudinal vehicle model of the seed (eq. 8) and its exact feedback
+linearisation (eq. 10), written once.
+
+Every function takes the :class:`~platoonlab.model.VehicleArrays` of the platoon and a vehicle
+index ``j``. They are plain Python and NumPy — ``speed`` and the other signals may be floats or
+arrays — and are compiled inline into the kernel wherever it calls them
+(:func:`numba.extending.register_jitable`), so the readable path and the compiled one run the
+same lines. Eq. (8):
+
+.. math::
+
+    \dot x = v,\qquad
+    \dot v = \xi - g\sin\theta - \frac{d_m}{m} - \frac{k_a}{m}(v + w)\,|v + w|,\qquad
+    \dot\xi = -\frac{\xi}{\mu(v)} + \frac{\alpha}{m\,\mu(v)},
+
+and eq. (10), the throttle that makes :math:`\dot a = u` under the parameters it is given:
+:math:`\alpha = m\mu u + m\xi + 2k_a\mu|v+w|\,a` with :math:`\xi = a + r(v)`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numba.extending import register_jitable
+
+GRAVITY = 9.81
+"""Acceleration of gravity, m/s²."""
+
+
+@register_jitable
+def resistance(p: Any, j: Any, speed: Any) -> Any:
+    """Resisting specific force r(v) = g sinθ + d_m/m + (k_a/m)(v+w)|v+w| of vehicle ``j``
+    (an index, or in Python an array of indices), m/s² (eq. 8); ``speed`` in m/s."""
+    rel = speed + p.wind[j]
+    return (GRAVITY * p.sin_grade[j] + p.mech[j] / p.mass[j]
+            + p.aero[j] / p.mass[j] * rel * np.abs(rel))
+
+
+@register_jitable
+def engine_time_constant(p: Any, j: int, speed: Any) -> Any:
+    """μ(v) of vehicle ``j``, s: its table interpolated linearly, held beyond the ends."""
+    m = p.mu_len[j]
+    if m == 1:
+        return p.mu_values[j, 0]
+    return np.interp(speed, p.mu_speeds[j, :m], p.mu_values[j, :m])
+
+
+@register_jitable
+def acceleration(p: Any, j: int, speed: Any, engine_force: Any) -> Any:
+    """a = ξ − r(v) (eq. 8), m/s²; ``engine_force`` ξ in m/s²."""
+    return engine_force - resistance(p, j, speed)
+
+
+@register_jitable
+def engine_rate(p: Any, j: int, speed: Any, engine_force: Any, drive: Any) -> Any:
+    """dξ/dt = −ξ/μ(v) + α/(m μ(v)) (eq. 8), m/s³; ``drive`` α in N."""
+    mu = engine_time_constant(p, j, speed)
+    return -engine_force / mu + drive / (p.mass[j] * mu)
+
+
+@register_jitable
+def throttle_for_jerk(p: Any, j: int, speed: Any, accel: Any, jerk: Any) -> Any:
+    """Throttle α (N) that makes ȧ = ``jerk`` (m/s³) under the parameters ``p`` (eq. 10), for
+    the measured speed (m/s) and acceleration (m/s²): α = m μ u + m ξ̂ + 2 k_a μ |v + w| a with
+    ξ̂ = a + r(v)."""
+    mu = engine_time_constant(p, j, speed)
+    rel = speed + p.wind[j]
+    return (p.mass[j] * mu * jerk + p.mass[j] * (accel + resistance(p, j, speed))
+            + 2.0 * p.aero[j] * mu * np.abs(rel) * accel)
+
+
+@register_jitable
+def throttle_limits(act: Any, nominal: Any, j: int, speed: Any) -> tuple[Any, Any]:
+    """Range (lo, hi) of vehicle ``j``'s input α at ``speed`` (N; infinite: no limit), from its
+    :class:`~platoonlab.model.Actuators`: hi = min(F_max, m̂ (a_max + r̂(v))), lo = max(−B_max,
+    m̂ (r̂(v) − d_max)), lo ≤ hi, with the nominal mass and resistance (so that at a steady
+    engine force the acceleration stays in [−d_max, a_max])."""
+    res = resistance(nominal, j, speed)
+    hi = min(act.max_force[j], nominal.mass[j] * (act.max_acc[j] + res))
+    lo = max(-act.max_brake[j], nominal.mass[j] * (res - act.max_dec[j]))
+    return min(lo, hi), hi

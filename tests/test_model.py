@@ -1,0 +1,111 @@
+"""The platoon model's single home (:mod:`platoonlab.model`): its compiled twin evaluates the
+same lines as the readable path, op for op, and the delay forms' compiled twin agrees with the
+forms themselves, left limits at jumps included."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba import njit
+
+import platoonlab
+from platoonlab import model
+from platoonlab.delays import ConstantDelay, RandomDelay, SawtoothDelay, SineDelay, TableDelay
+from platoonlab.delays._compiled import delay_value
+from platoonlab.simulation import compile_problem
+from platoonlab.simulation._linear import linear_model
+from platoonlab.simulation._problem import delay_code
+
+
+@njit
+def _compiled_rhs(P, t, left, y, z, held, ws, dy, sig):  # type: ignore[no-untyped-def]
+    model.closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig)
+
+
+@njit
+def _compiled_delay(t, left, code):  # type: ignore[no-untyped-def]
+    return delay_value(t, left, code)
+
+
+def _evaluate(rhs, P, t, left, y, z):  # type: ignore[no-untyped-def]
+    n_links = P.packets.link_sender.size
+    ws = np.zeros((model.WORKSPACE_ROWS, P.n + P.links.indices.size + n_links))
+    held = np.zeros((4, n_links))
+    held[3] = -1.0
+    held[:3] = np.arange(3 * n_links, dtype=float).reshape(3, n_links) * 0.1
+    dy = np.empty_like(y)
+    sig = np.zeros((3, P.n))
+    rhs(P, t, left, y, z, held, ws, dy, sig)
+    return dy, sig
+
+
+@pytest.mark.parametrize("name", platoonlab.builtin_names())
+@pytest.mark.parametrize("linear", [False, True])
+def test_compiled_rhs_equals_the_readable_one(name: str, linear: bool) -> None:
+    """At random states and times (either side of switches), the compiled right-hand side and
+    the plain-Python one give the same derivative and signals to round-off."""
+    problem = compile_problem(platoonlab.load_scenario(name))
+    P = linear_model(problem) if linear else problem.model
+    rng = np.random.default_rng(7)
+    y0 = P.history.y0
+    for t in rng.uniform(0.0, problem.scenario.duration, 5):
+        y = y0 + rng.normal(0.0, 1.0, y0.size)
+        z = y0 + rng.normal(0.0, 1.0, y0.size)
+        for left in (False, True):
+            dy_c, sig_c = _evaluate(_compiled_rhs, P, float(t), left, y, z)
+            dy_p, sig_p = _evaluate(model.closed_loop_rhs, P, float(t), left, y, z)
+            np.testing.assert_allclose(dy_c, dy_p, rtol=1e-13, atol=1e-12)
+            np.testing.assert_allclose(sig_c, sig_p, rtol=1e-13, atol=1e-9)
+
+
+def test_linear_model_is_the_nonlinear_one_with_exact_linearisation() -> None:
+    """With nominal = true parameters the nonlinear model's v̇ and ȧ (from ξ̇ and eq. 8) equal
+    the linear model's a and u: eq. (10) cancels the dynamics exactly."""
+    problem = compile_problem(platoonlab.load_scenario("paper-varying"))
+    P, L = problem.model, linear_model(problem)
+    n = P.n
+    rng = np.random.default_rng(3)
+    y = P.history.y0 + rng.normal(0.0, 1.0, 3 * n)
+    z = P.history.y0 + rng.normal(0.0, 1.0, 3 * n)
+    to_linear = np.concatenate([np.ones(2 * n), np.zeros(n)])
+
+    def linear_state(s: np.ndarray) -> np.ndarray:
+        a = np.array([model.acceleration(P.vehicles, j, s[n + j], s[2 * n + j])
+                      for j in range(n)])
+        return np.concatenate([s[:2 * n] * to_linear[:2 * n], a])
+
+    dy_nl, sig_nl = _evaluate(_compiled_rhs, P, 1.3, False, y, z)
+    dy_l, sig_l = _evaluate(_compiled_rhs, L, 1.3, False, linear_state(y), linear_state(z))
+    np.testing.assert_allclose(sig_nl[0], sig_l[0], rtol=1e-12, atol=1e-12)  # same commands
+    np.testing.assert_allclose(dy_nl[:2 * n], dy_l[:2 * n], rtol=1e-12, atol=1e-12)
+    # ȧ = ξ̇ − r'(v) v̇ with r'(v) = 2 (k_a/m) |v + w|
+    v = y[n:2 * n]
+    r_prime = 2.0 * P.vehicles.aero / P.vehicles.mass * np.abs(v + P.vehicles.wind)
+    jerk = dy_nl[2 * n:] - r_prime * dy_nl[n:2 * n]
+    np.testing.assert_allclose(jerk, sig_l[0], rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("delay", [
+    ConstantDelay(0.085), SineDelay(0.085, 1.0), SawtoothDelay(0.2, 1.5),
+    RandomDelay(0.01, 0.1, 0.5, 10.0, seed=3),
+    TableDelay(np.array([0.0, 1.0, 2.5]), np.array([0.0, 0.1, 0.05])),
+    TableDelay(np.array([0.0, 1.0, 2.5]), np.array([0.02, 0.1, 0.05]), "step"),
+])
+def test_compiled_delay_equals_the_form(delay) -> None:  # type: ignore[no-untyped-def]
+    """τ(t) of the compiled twin equals the form's value on a grid, and its left limits at
+    the form's own jumps equal the form's ``left_limit``."""
+    code = delay_code(delay, True, False)
+    grid = np.linspace(0.0, 10.0, 1001)
+    compiled = np.array([_compiled_delay(t, False, code) for t in grid])
+    np.testing.assert_allclose(compiled, delay.value(grid), rtol=1e-14, atol=1e-15)
+    for t, order in delay.breakpoints(10.0):
+        assert _compiled_delay(t, False, code) == pytest.approx(float(delay.value(t)), abs=1e-15)
+        if order == 1:
+            assert _compiled_delay(t, True, code) == pytest.approx(delay.left_limit(t),
+                                                                   abs=1e-15)
+
+
+def test_consensus_gains_are_validated() -> None:
+    assert model.ConsensusGains(1.0, 1.0, 4.0).as_tuple() == (1.0, 1.0, 4.0)
+    with pytest.raises(platoonlab.PlatoonlabInputError, match="acceleration"):
+        model.ConsensusGains(1.0, 1.0, -1.0)
