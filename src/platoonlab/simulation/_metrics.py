@@ -1,8 +1,11 @@
-"""From raw integrator output to a :class:`SimulationResult`: derived signals, events, metrics.
+"""From raw integrator output to a :class:`SimulationResult`: derived signals, events, status.
 
-Shared by every integrator, so they all report in the same way. The safety/comfort metrics are
-computed in :mod:`platoonlab.simulation._safety`, the energy and fuel estimate in
-:mod:`platoonlab.simulation._energy`; definitions and sources are in ``docs/metrics.md``.
+Shared by every integrator, so they all report in the same way. :func:`finalize` computes what
+the result holds when the run ends (the sampled signals, collisions, the status and its
+reasons); the metrics (:mod:`platoonlab.simulation._run_metrics`, with the safety/comfort parts
+in :mod:`platoonlab.simulation._safety`) and the energy and fuel estimate
+(:mod:`platoonlab.simulation._energy`) are computed by the result on first access. Definitions
+and sources are in ``docs/metrics.md``.
 """
 
 from __future__ import annotations
@@ -10,20 +13,9 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab.simulation._energy import energy_report
 from platoonlab.simulation._problem import Problem
-from platoonlab.simulation._result import (
-    CollisionEvent,
-    Metrics,
-    SimulationResult,
-    SolverStats,
-)
-from platoonlab.simulation._safety import (
-    central_jerk,
-    min_time_to_collision,
-    saturation_time,
-    string_amplification,
-)
+from platoonlab.simulation._result import CollisionEvent, SimulationResult, SolverStats
+from platoonlab.simulation._run_metrics import row_max_abs
 from platoonlab.vehicles._model import _resistance
 
 FloatArray = npt.NDArray[np.float64]
@@ -73,21 +65,43 @@ def _collisions(time: FloatArray, gap: FloatArray) -> tuple[CollisionEvent, ...]
 
 def _envelope(position_error: FloatArray, speed_error: FloatArray) -> FloatArray:
     """max_i |position error| (m) + max_i |speed error| (m/s × 1 s): the size of the error."""
-    return np.abs(position_error).max(axis=1) + np.abs(speed_error).max(axis=1)
+    return row_max_abs(position_error) + row_max_abs(speed_error)
 
 
 def _window_peaks(time: FloatArray, envelope: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Peaks of the envelope and window centres over 6 windows of the second half."""
-    half = time.size // 2
-    windows = np.array_split(np.arange(half, time.size), 6)
-    peaks = np.array([envelope[w].max() for w in windows])
-    centres = np.array([time[w].mean() for w in windows])
+    """Window centres and peaks of the envelope over 6 consecutive windows of ``time`` (the
+    second half of the run), split as ``np.array_split`` splits: the first ``size % 6`` windows
+    one sample longer."""
+    q, r = divmod(time.size, 6)
+    ends = np.cumsum([q + 1] * r + [q] * (6 - r))
+    bounds = list(zip(ends - np.diff(ends, prepend=0), ends, strict=True))
+    centres = np.array([time[a:b].mean() for a, b in bounds])
+    peaks = np.array([envelope[a:b].max() for a, b in bounds])
     return centres, peaks
 
 
 def _growth_rate(centres: FloatArray, peaks: FloatArray) -> float:
     """Least-squares slope of log(window peaks) (1/s)."""
     return float(np.polyfit(centres, np.log(np.maximum(peaks, 1e-300)), 1)[0])
+
+
+def _divergence(time: FloatArray, position_error: FloatArray, speed: FloatArray
+                ) -> tuple[float, str | None]:
+    """Growth rate of the error envelope over the second half of the run (1/s; NaN with < 24
+    samples) and, if it grows steadily, why the run counts as diverged (else ``None``)."""
+    if time.size < 24:
+        return float("nan"), None
+    half = time.size // 2
+    t = time[half:]
+    envelope = _envelope(position_error[half:], speed[half:, 1:] - speed[half:, :1])
+    centres, peaks = _window_peaks(t, envelope)
+    growth = _growth_rate(centres, peaks)
+    long_enough = time[-1] - time[0] >= GROWTH_MIN_DURATION
+    # growing in every window of the second half: not a transient passing through
+    sustained = bool(np.all(np.diff(peaks) >= 0)) and peaks[-1] > GROWTH_FLOOR
+    if long_enough and sustained and growth > GROWTH_RATE_THRESHOLD:
+        return growth, f"error envelope growing at {growth:.3g} 1/s at the end of the run"
+    return growth, None
 
 
 def spacing_signals(problem: Problem, pos: FloatArray, spd: FloatArray
@@ -114,14 +128,12 @@ def spacing_signals(problem: Problem, pos: FloatArray, spd: FloatArray
     return gap, spacing_error, position_error
 
 
-def _saturation_flags(problem: Problem, saturated: BoolArray | None, n_samples: int
-                      ) -> BoolArray | None:
-    """The validated (time, vehicle) flag array, all False for an unlimited actuator, or None."""
-    n = problem.n_vehicles
+def _check_flags(problem: Problem, saturated: BoolArray | None, n_samples: int
+                 ) -> BoolArray | None:
+    """The (time, vehicle) flag array as bool, checked for its shape (``None`` stays ``None``)."""
     if saturated is None:
-        if not problem.scenario.actuator.limited:
-            return np.zeros((n_samples, n), dtype=bool)
         return None
+    n = problem.n_vehicles
     flags = np.asarray(saturated, dtype=bool)
     if flags.shape != (n_samples, n):
         raise ValueError(f"finalize: saturated has shape {flags.shape}, expected "
@@ -129,10 +141,23 @@ def _saturation_flags(problem: Problem, saturated: BoolArray | None, n_samples: 
     return flags
 
 
+def _acceleration(problem: Problem, speed: FloatArray, engine_force: FloatArray) -> FloatArray:
+    """a = ξ − resistance(v) of each vehicle (eq. 8), shape (time, vehicle), m/s²."""
+    acc = np.empty_like(engine_force)
+    for j, p in enumerate(problem.vehicles):
+        np.subtract(engine_force[:, j], _resistance(p, speed[:, j]), out=acc[:, j])
+    return acc
+
+
+KERNEL_FAILURES = {1: "spacing or speed error beyond the blow-up threshold",
+                   2: "step size underflow", 3: "maximum number of steps reached"}
+"""``divergence_reason`` of a run the integrator stopped, by its status code."""
+
+
 def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
              ALPHA: FloatArray, kernel_status: int, t_stop: float,
              stats: SolverStats, saturated: BoolArray | None = None) -> SimulationResult:
-    """Build the result: signals, collisions, status, metrics and the energy estimate.
+    """Build the result: signals, collisions and status (metrics and energy on demand).
 
     Parameters
     ----------
@@ -169,34 +194,24 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
     if Y.ndim != 2 or Y.shape[1] < 3 * n:
         raise ValueError(f"finalize: Y has shape {Y.shape}, expected (time, >= {3 * n})")
     pos, spd, xi = Y[:, :n], Y[:, n:2 * n], Y[:, 2 * n:3 * n]
-    flags = _saturation_flags(problem, saturated, Y.shape[0])
-    acc = np.column_stack([xi[:, j] - _resistance(problem.vehicles[j], spd[:, j])
-                           for j in range(n)])
+    flags = _check_flags(problem, saturated, Y.shape[0])
+    acc = _acceleration(problem, spd, xi)
     gap, spacing_error, position_error = spacing_signals(problem, pos, spd)
 
     collisions = _collisions(time, gap)
+    growth, growing = _divergence(time, position_error, spd)
     status = "ok"
     diverged_time: float | None = None
     reason = ""
     if kernel_status != 0:
         status = "diverged"
         diverged_time = float(t_stop)
-        reason = {1: "spacing or speed error beyond the blow-up threshold",
-                  2: "step size underflow", 3: "maximum number of steps reached"}.get(
-                      kernel_status, "integrator failure")
-    envelope = _envelope(position_error, spd[:, 1:] - spd[:, :1])
-    growth = float("nan")
-    if time.size >= 24 and envelope.size:
-        centres, peaks = _window_peaks(time, envelope)
-        growth = _growth_rate(centres, peaks)
-        long_enough = time[-1] - time[0] >= GROWTH_MIN_DURATION
-        # growing in every window of the second half: not a transient passing through
-        sustained = bool(np.all(np.diff(peaks) >= 0)) and peaks[-1] > GROWTH_FLOOR
-        if status == "ok" and long_enough and sustained and growth > GROWTH_RATE_THRESHOLD:
-            status = "diverged"
-            diverged_time = float(time[-1])
-            reason = f"error envelope growing at {growth:.3g} 1/s at the end of the run"
-    if status == "ok" and collisions:
+        reason = KERNEL_FAILURES.get(kernel_status, "integrator failure")
+    elif growing is not None:
+        status = "diverged"
+        diverged_time = float(time[-1])
+        reason = growing
+    elif collisions:
         status = "collision"
     if sc.stop_on_collision and collisions:
         cut = int(np.searchsorted(time, collisions[0].time, side="right")) + 1
@@ -206,64 +221,10 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
         if flags is not None:
             flags = flags[:cut]
         collisions = collisions[:1]
-
-    metrics = _metrics(time, gap, spacing_error, acc, U, sc.settling_tolerance, growth, spd,
-                       flags)
-    energy = energy_report(time, pos, spd, acc, xi, problem.vehicles)
     return SimulationResult(
         scenario=sc, time=time, position=pos, speed=spd, acceleration=acc, command=U,
         throttle=ALPHA, engine_force=xi, gap=gap, spacing_error=spacing_error,
         position_error=position_error, status=status,  # type: ignore[arg-type]
         collisions=collisions, diverged_time=diverged_time, divergence_reason=reason,
-        metrics=metrics, stats=stats, energy=energy,
-        saturated=None if saturated is None else flags,
-    )
-
-
-def _peak(values: FloatArray) -> float:
-    return float(values.max()) if values.size else float("nan")
-
-
-def _metrics(time: FloatArray, gap: FloatArray, spacing_error: FloatArray, acc: FloatArray,
-             command: FloatArray, tol: float, growth: float,
-             speed: FloatArray | None = None, saturated: BoolArray | None = None) -> Metrics:
-    abs_err = np.abs(spacing_error)
-    worst = abs_err.max(axis=1)
-    k_min = np.unravel_index(int(np.argmin(gap)), gap.shape)
-    above = np.flatnonzero(worst > tol)
-    if above.size == 0:
-        settling: float | None = float(time[0])
-    elif above[-1] == time.size - 1:
-        settling = None
-    else:
-        settling = float(time[above[-1] + 1])
-    u = command[:, 1:]
-    effort = float(np.trapezoid((u ** 2).sum(axis=1), time)) if time.size > 1 else 0.0
-    a_f = acc[:, 1:]
-    ttc = (min_time_to_collision(time, gap, speed) if speed is not None
-           else None)
-    string = string_amplification(time, spacing_error)
-    sat = saturation_time(time, saturated) if saturated is not None else None
-    return Metrics(
-        final_max_abs_spacing_error=float(worst[-1]),
-        max_abs_spacing_error=float(worst.max()),
-        min_gap=float(gap[k_min]),
-        min_gap_pair=(int(k_min[1]), int(k_min[1]) + 1),
-        min_gap_time=float(time[k_min[0]]),
-        settling_time=settling,
-        max_abs_acceleration=float(np.abs(a_f).max()),
-        control_effort=effort,
-        growth_rate=growth,
-        min_ttc=ttc.value if ttc is not None else float("nan"),
-        min_ttc_pair=ttc.pair if ttc is not None else None,
-        min_ttc_time=ttc.time if ttc is not None else None,
-        max_abs_jerk=_peak(np.abs(central_jerk(time, a_f))),
-        max_abs_command=_peak(np.abs(u)),
-        max_acceleration=_peak(a_f),
-        max_deceleration=max(0.0, _peak(-a_f)),
-        max_string_amplification=string.max_ratio_inf,
-        max_string_amplification_l2=string.max_ratio_l2,
-        string_amplification=string,
-        saturation_time=tuple(float(s) for s in sat) if sat is not None else None,
-        max_saturation_time=float(sat.max()) if sat is not None and sat.size else None,
+        stats=stats, growth_rate=growth, vehicles=problem.vehicles, saturated=flags,
     )

@@ -1,28 +1,39 @@
-"""Typed results of a simulation, their metrics and export (CSV, NetCDF)."""
+"""Typed results of a simulation, their metrics and export (CSV, NetCDF).
+
+A :class:`SimulationResult` holds the sampled signals and the run's outcome (status, collisions,
+divergence); its ``metrics`` and ``energy`` are derived from those samples on first access and
+kept (:class:`_Lazy`), so that :func:`platoonlab.simulate` costs about its integration.
+"""
 
 from __future__ import annotations
 
+import html
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Generic, Literal, TypeVar, overload
 
 import numpy as np
 import numpy.typing as npt
 
 from platoonlab._io import atomic_path
-from platoonlab.simulation._energy import EnergyReport, _clean
-from platoonlab.simulation._safety import StringAmplification
+from platoonlab.simulation._energy import EnergyReport, energy_report
+from platoonlab.simulation._run_metrics import Metrics, compute_metrics
 
 if TYPE_CHECKING:
     import pandas as pd
     import xarray as xr
 
     from platoonlab.scenarios import Scenario
+    from platoonlab.vehicles import VehicleParameters
+
+__all__ = ["CSV_COLUMNS", "CollisionEvent", "Metrics", "SimulationResult", "SolverStats"]
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 Status = Literal["ok", "collision", "diverged"]
+T = TypeVar("T")
 
 CSV_COLUMNS = ("time", "vehicle", "position", "speed", "acceleration", "command", "throttle",
                "gap")
@@ -50,89 +61,6 @@ class CollisionEvent:
 
 
 @dataclass(frozen=True)
-class Metrics:
-    """Summary numbers of a run (SI units). Definitions and sources: ``docs/metrics.md``.
-
-    The desired gap of follower i is R (constant spacing) or R + h v_i with the scenario's
-    ``spacing_headway`` h > 0 (constant time headway); "spacing error" is gap minus that.
-
-    Attributes
-    ----------
-    final_max_abs_spacing_error : float
-        max_i |spacing error_i| at the last sample, m.
-    max_abs_spacing_error : float
-        Over the whole run, m.
-    min_gap : float
-        Smallest bumper-to-bumper gap, m; ``min_gap_pair`` (front, rear) and ``min_gap_time`` s.
-    settling_time : float or None
-        First time after which every |spacing error_i| stays below the settling tolerance, s
-        (``None`` if it never settles).
-    max_abs_acceleration : float
-        Over all followers, m/s².
-    control_effort : float
-        ∫ Σ_i u_i² dt over followers, m²/s⁵.
-    growth_rate : float
-        Exponential rate of the error envelope (max |position error| in m plus max |speed
-        error| in m/s) over the second half of the run, 1/s (negative: converging).
-    min_ttc : float
-        Smallest time-to-collision over samples and consecutive pairs, s: gap / closing speed
-        where the rear vehicle is faster, ``inf`` where it is not, **0 while the vehicles
-        overlap** (gap < 0). ``min_ttc_pair`` (front, rear) and ``min_ttc_time`` (s) say where
-        (``None`` if no pair ever closes in).
-    max_abs_jerk : float
-        Peak |jerk| of the followers, m/s³, from the sampled acceleration by central differences
-        (a[k+1] − a[k−1]) / (t[k+1] − t[k−1]) at interior samples (NaN with < 3 samples).
-    max_abs_command : float
-        Peak |u| commanded to the followers: m/s³ for the consensus controller (u = ȧ), m/s² for
-        the desired-acceleration baselines.
-    max_acceleration, max_deceleration : float
-        Peak acceleration and peak deceleration (−a, ≥ 0) of the followers, m/s².
-    max_string_amplification : float
-        max over followers i = 2 … n of ‖e_i‖∞ / ‖e_{i−1}‖∞ (spacing errors e), dimensionless;
-        ≤ 1 means the peak error does not grow along the string (NaN with one follower).
-    max_string_amplification_l2 : float
-        The same with ‖e‖₂ = (∫ e² dt)^½.
-    string_amplification : StringAmplification or None
-        Peak and L2 errors per follower and every ratio.
-    saturation_time : tuple of float or None
-        Time each vehicle's actuator spent at a limit, s (trapezoidal rule on the sampled flag;
-        zeros without limits; ``None`` if the integrator did not report the flag although the
-        actuator has limits).
-    max_saturation_time : float or None
-        max over vehicles of ``saturation_time``, s.
-    """
-
-    final_max_abs_spacing_error: float
-    max_abs_spacing_error: float
-    min_gap: float
-    min_gap_pair: tuple[int, int]
-    min_gap_time: float
-    settling_time: float | None
-    max_abs_acceleration: float
-    control_effort: float
-    growth_rate: float
-    min_ttc: float = math.inf
-    min_ttc_pair: tuple[int, int] | None = None
-    min_ttc_time: float | None = None
-    max_abs_jerk: float = math.nan
-    max_abs_command: float = math.nan
-    max_acceleration: float = math.nan
-    max_deceleration: float = math.nan
-    max_string_amplification: float = math.nan
-    max_string_amplification_l2: float = math.nan
-    string_amplification: StringAmplification | None = None
-    saturation_time: tuple[float, ...] | None = None
-    max_saturation_time: float | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready mapping (tuples become lists, non-finite values become ``None``)."""
-        out: dict[str, Any] = _clean(asdict(self))
-        if self.string_amplification is not None:
-            out["string_amplification"]["string_stable"] = self.string_amplification.string_stable
-        return out
-
-
-@dataclass(frozen=True)
 class SolverStats:
     """What the integrator did."""
 
@@ -145,6 +73,42 @@ class SolverStats:
     atol: float
 
 
+class _Lazy(Generic[T]):
+    """A value derived from an instance on first access and kept in its ``__dict__``.
+
+    Like :class:`functools.cached_property` (a non-data descriptor: once computed, the stored
+    value shadows it), without 3.11's lock shared by all instances. It writes ``__dict__``
+    directly, so it works on frozen dataclasses; the stored value is pickled and copied with the
+    instance, and :func:`dataclasses.replace` (which builds a new instance from the fields)
+    derives it afresh. Computing is deterministic: two threads racing compute the same value.
+    """
+
+    def __init__(self, func: Callable[[Any], T]) -> None:
+        self.func = func
+        self.name = func.__name__
+        self.__doc__ = func.__doc__
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    @overload
+    def __get__(self, instance: None, owner: type | None = None) -> _Lazy[T]: ...
+
+    @overload
+    def __get__(self, instance: object, owner: type | None = None) -> T: ...
+
+    def __get__(self, instance: object | None, owner: type | None = None) -> T | _Lazy[T]:
+        if instance is None:
+            return self
+        value = self.func(instance)
+        instance.__dict__[self.name] = value
+        return value
+
+    def evaluated(self, instance: object) -> bool:
+        """Whether ``instance`` already holds the value."""
+        return self.name in vars(instance)
+
+
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
     """The outcome of :func:`platoonlab.simulate`.
@@ -152,6 +116,9 @@ class SimulationResult:
     Arrays have shape (time, vehicle) with vehicle 0 the leader, except ``gap``,
     ``spacing_error`` and ``position_error`` which have shape (time, follower): column ``i − 1``
     belongs to follower ``i``.
+
+    ``metrics`` and ``energy`` are computed from the stored samples on first access and then
+    kept; everything else is set when the run ends.
 
     Attributes
     ----------
@@ -179,15 +146,21 @@ class SimulationResult:
     diverged_time : float or None
         When the run was declared diverged, s.
     divergence_reason : str
-    metrics : Metrics
     stats : SolverStats
-    energy : EnergyReport or None
-        Tractive, braking and aerodynamic energy and the fuel estimate per vehicle and for the
-        platoon (post-processing, ``simulation/_energy.py``); ``None`` only for results built
-        without it.
+    growth_rate : float
+        Growth rate of the error envelope over the second half of the run, 1/s, as the
+        divergence classification measured it (``metrics.growth_rate``; NaN for < 24 samples).
+    vehicles : tuple of VehicleParameters
+        The true parameters of each vehicle (vehicle 0 the leader), which ``energy`` uses.
     saturated : ndarray of bool or None
         Shape (time, vehicle): whether the vehicle's actuator was at a limit at the sample, as
         reported by the integrator (``None`` if it did not report it).
+    metrics : Metrics
+        Summary numbers (``docs/metrics.md``); computed on first access.
+    energy : EnergyReport or None
+        Tractive, braking and aerodynamic energy and the fuel estimate per vehicle and for the
+        platoon (post-processing, ``simulation/_energy.py``), computed on first access;
+        ``None`` only for a result built without ``vehicles``.
     """
 
     scenario: Scenario
@@ -205,15 +178,76 @@ class SimulationResult:
     collisions: tuple[CollisionEvent, ...]
     diverged_time: float | None
     divergence_reason: str
-    metrics: Metrics
     stats: SolverStats
-    energy: EnergyReport | None = None
+    growth_rate: float = math.nan
+    vehicles: tuple[VehicleParameters, ...] = ()
     saturated: BoolArray | None = None
+
+    @_Lazy
+    def metrics(self) -> Metrics:
+        """Summary numbers of the run (``docs/metrics.md``), computed on first access."""
+        return compute_metrics(self.time, self.gap, self.spacing_error, self.acceleration,
+                               self.command, tol=self.scenario.settling_tolerance,
+                               growth=self.growth_rate, speed=self.speed,
+                               saturated=self._saturation_flags())
+
+    @_Lazy
+    def energy(self) -> EnergyReport | None:
+        """Energy and fuel estimate (``docs/metrics.md``), computed on first access; ``None``
+        without ``vehicles``."""
+        if not self.vehicles:
+            return None
+        return energy_report(self.time, self.position, self.speed, self.acceleration,
+                             self.engine_force, self.vehicles)
+
+    def _saturation_flags(self) -> BoolArray | None:
+        """The flags the saturation times integrate: as reported, all False for an unlimited
+        actuator that did not report them, ``None`` (unknown) for a limited one."""
+        if self.saturated is not None:
+            return self.saturated
+        if self.scenario.actuator.limited:
+            return None
+        return np.zeros(self.position.shape, dtype=bool)
 
     @property
     def n_vehicles(self) -> int:
         """Leader plus followers."""
         return int(self.position.shape[1])
+
+    def _headline(self) -> list[tuple[str, str]]:
+        """(label, value) pairs of the outcome, without computing any metric."""
+        t = self.time
+        span = f"{t[0]:g}–{t[-1]:g} s" if t.size else "empty"
+        rows = [("scenario", self.scenario.name), ("status", self.status),
+                ("vehicles", str(self.n_vehicles)), ("time", span),
+                ("samples", str(t.size)), ("method", self.stats.method)]
+        if self.collisions:
+            rows.append(("collisions", str(len(self.collisions))))
+        if self.diverged_time is not None:
+            rows.append(("diverged at", f"{self.diverged_time:g} s"))
+        return rows
+
+    def __repr__(self) -> str:
+        """``<SimulationResult 'name': status, n vehicles, t0–t1 s (samples), method>``."""
+        head = dict(self._headline())
+        extra = "".join(f", {k} {head[k]}" for k in ("collisions", "diverged at") if k in head)
+        return (f"<SimulationResult {head['scenario']!r}: {head['status']}, "
+                f"{head['vehicles']} vehicles, {head['time']} ({head['samples']} samples), "
+                f"{head['method']}{extra}>")
+
+    def _repr_html_(self) -> str:
+        """A small table for Jupyter: the outcome and a few headline metrics."""
+        m = self.metrics
+        rows = [*self._headline(), ("min gap", f"{m.min_gap:.4g} m"),
+                ("max |spacing error|", f"{m.max_abs_spacing_error:.4g} m"),
+                ("settling time", "never" if m.settling_time is None
+                 else f"{m.settling_time:.4g} s")]
+        if self.energy is not None:
+            rows.append(("platoon fuel", f"{self.energy.platoon_fuel:.4g} L"))
+        body = "".join(f"<tr><th style='text-align:left'>{html.escape(k)}</th>"
+                       f"<td style='text-align:left'>{html.escape(v)}</td></tr>"
+                       for k, v in rows)
+        return f"<table><caption>SimulationResult</caption>{body}</table>"
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary: status, events, metrics, solver statistics and the scenario."""
