@@ -65,7 +65,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -74,55 +74,65 @@ from platoonlab.vehicles import VehicleParameters
 
 FloatArray = npt.NDArray[np.float64]
 
+PerVehicle: TypeAlias = tuple[float, ...]
+"""One value per vehicle, vehicle 0 the leader."""
+
 GASOLINE_DENSITY = 747.5
 """Assumed gasoline density, kg/m³: the middle of the EN 228 range 720–775 kg/m³ at 15 °C."""
 
 
 @dataclass(frozen=True)
 class CirclesFuelModel:
-    """Parameters of a CIRCLES simplified fuel model (names as in the MATLAB file).
+    """Parameters of a CIRCLES simplified fuel model, grouped by the letter they carry in the
+    MATLAB file: ``b = (b1, …, b6)``, ``c = (c0, …, c3)``, ``p = (p0, p1, p2)``,
+    ``q = (q0, q1)``, ``z = (z0, z1, z2)``, ``a = (a0, …, a4)``.
 
     Units: fuel rates in g/s, speeds in m/s, accelerations in m/s², grade in rad; each
-    coefficient has the unit that makes its term a rate in g/s (or, for ``b*``/``a*``, an
+    coefficient has the unit that makes its term a rate in g/s (or, for ``b``/``a``, an
     acceleration in m/s²). ``gs2kw`` is the energy content used by the file, kJ/g.
+
+    Attributes
+    ----------
+    name, vehicle : str
+        The model and the vehicle it was fitted on.
+    f_idle : float
+        Idle fuel rate, g/s.
+    b : tuple of 6 floats
+        Feasible-acceleration boundary a_max(v, θ).
+    c : tuple of 4 floats
+        Cruise polynomial in v.
+    p, q : tuple of 3 and 2 floats
+        Acceleration terms (p: linear in a, q: quadratic in a⁺).
+    z : tuple of 3 floats
+        Grade terms.
+    vc, beta0 : float
+        Speed (m/s) below which the rate is floored at ``beta0`` (g/s).
+    a : tuple of 5 floats
+        Fuel-cut boundary.
+    gs2kw : float
+        kJ/g.
     """
 
     name: str
     vehicle: str
     f_idle: float
-    b1: float
-    b2: float
-    b3: float
-    b4: float
-    b5: float
-    b6: float
-    c0: float
-    c1: float
-    c2: float
-    c3: float
-    p0: float
-    p1: float
-    p2: float
-    q0: float
-    q1: float
-    z0: float
-    z1: float
-    z2: float
+    b: tuple[float, float, float, float, float, float]
+    c: tuple[float, float, float, float]
+    p: tuple[float, float, float]
+    q: tuple[float, float]
+    z: tuple[float, float, float]
     vc: float
     beta0: float
-    a0: float
-    a1: float
-    a2: float
-    a3: float
-    a4: float
+    a: tuple[float, float, float, float, float]
     gs2kw: float
 
     def max_acceleration(self, speed: Any, grade: Any) -> Any:
         """Boundary a_max(v, θ) of the fitted feasible region, m/s²."""
+        b1, b2, b3, b4, b5, b6 = self.b
         v = np.asarray(speed, dtype=float)
         vp = np.maximum(v, 0.0)
-        return (np.minimum(self.b1, self.b2 / np.maximum(v, 1e-12) - self.b3 * vp ** 2)
-                - np.minimum(self.b4, self.b5 + self.b6 * vp) * np.asarray(grade, dtype=float))
+        return (np.minimum(b1, b2 / np.maximum(v, 1e-12) - b3 * vp ** 2)
+                - np.minimum(b4, b5 + b6 * vp) * np.asarray(grade, dtype=float))
 
     def rate(self, speed: Any, accel: Any, grade: Any, project: bool = True) -> tuple[Any, Any]:
         """Fuel rate (g/s) and the infeasibility flag, elementwise.
@@ -141,6 +151,11 @@ class CirclesFuelModel:
         infeasible : ndarray of bool
             Where v ≥ 0 and a > a_max(v, θ) (the file's ``input_issue == 1``).
         """
+        c0, c1, c2, c3 = self.c
+        p0, p1, p2 = self.p
+        q0, q1 = self.q
+        z0, z1, z2 = self.z
+        a0, a1, a2, a3, a4 = self.a
         v, a, g = np.broadcast_arrays(np.asarray(speed, dtype=float),
                                       np.asarray(accel, dtype=float),
                                       np.asarray(grade, dtype=float))
@@ -149,14 +164,14 @@ class CirclesFuelModel:
         if project:
             a = np.minimum(a, ma)
         v = np.maximum(v, 0.0)
-        aplus = np.maximum(a, -(self.p0 + self.p1 * v + self.p2 * v ** 2)
-                           / (2.0 * (self.q0 + self.q1 * np.maximum(v, 1e-12))))
-        f = (self.c0 + self.c1 * v + self.c2 * v ** 2 + self.c3 * v ** 3
-             + self.p0 * a + self.p1 * a * v + self.p2 * a * v ** 2
-             + self.q0 * aplus ** 2 + self.q1 * aplus ** 2 * v
-             + self.z0 * g + self.z1 * g * v + self.z2 * g * v ** 2)
+        v2 = v ** 2
+        aplus = np.maximum(a, -(p0 + p1 * v + p2 * v2) / (2.0 * (q0 + q1 * np.maximum(v, 1e-12))))
+        f = (c0 + c1 * v + c2 * v2 + c3 * v ** 3
+             + p0 * a + p1 * a * v + p2 * a * v2
+             + q0 * aplus ** 2 + q1 * aplus ** 2 * v
+             + z0 * g + z1 * g * v + z2 * g * v2)
         f = np.maximum(f, np.where(v <= self.vc, self.beta0, 0.0))
-        a_brake = self.a0 + self.a1 * v + self.a2 * g + self.a3 * v ** 2 + self.a4 * v * g
+        a_brake = a0 + a1 * v + a2 * g + a3 * v2 + a4 * v * g
         f = np.where((v > self.vc) & (a <= a_brake), 0.0, f)
         f = np.where((v < 0.1) & (np.abs(a) < 0.01), self.f_idle, f)
         return f, infeasible
@@ -165,12 +180,14 @@ class CirclesFuelModel:
 CIRCLES_MIDSIZE_SEDAN = CirclesFuelModel(
     name="CIRCLES midBase simplified v1.0 (Khoudari et al. 2023)",
     vehicle="midsize sedan, 1743 kg",
-    f_idle=0.1271, b1=3.9218, b2=48.9891, b3=0.00013964, b4=8.9036, b5=6.1892, b6=0.10048,
-    c0=0.19829, c1=0.021122, c2=0.0, c3=2.7801e-05,
-    p0=0.23956, p1=0.0080592, p2=0.0027737, q0=0.0, q1=0.050556,
-    z0=2.5227, z1=0.76464, z2=0.0060213,
+    f_idle=0.1271,
+    b=(3.9218, 48.9891, 0.00013964, 8.9036, 6.1892, 0.10048),
+    c=(0.19829, 0.021122, 0.0, 2.7801e-05),
+    p=(0.23956, 0.0080592, 0.0027737),
+    q=(0.0, 0.050556),
+    z=(2.5227, 0.76464, 0.0060213),
     vc=5.07, beta0=0.1271,
-    a0=-0.15742, a1=-0.00037876, a2=-9.1124, a3=-0.00022957, a4=-0.011559,
+    a=(-0.15742, -0.00037876, -9.1124, -0.00022957, -0.011559),
     gs2kw=42.36,
 )
 """The midsize-sedan model of ``fuel_model_midBase_simplified.m`` v1.0 (2023-09-30)."""
@@ -222,15 +239,15 @@ class EnergyReport:
         kg/m³ (assumed, see module docstring).
     """
 
-    tractive_energy: tuple[float, ...]
-    braking_energy: tuple[float, ...]
-    aero_energy: tuple[float, ...]
-    distance: tuple[float, ...]
-    fuel_mass: tuple[float, ...]
-    fuel_energy: tuple[float, ...]
-    fuel_volume: tuple[float, ...]
-    fuel_per_100km: tuple[float, ...]
-    fuel_infeasible_time: tuple[float, ...]
+    tractive_energy: PerVehicle
+    braking_energy: PerVehicle
+    aero_energy: PerVehicle
+    distance: PerVehicle
+    fuel_mass: PerVehicle
+    fuel_energy: PerVehicle
+    fuel_volume: PerVehicle
+    fuel_per_100km: PerVehicle
+    fuel_infeasible_time: PerVehicle
     platoon_fuel: float
     platoon_fuel_per_100km: float
     fuel_model: str
