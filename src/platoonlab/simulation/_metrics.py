@@ -43,23 +43,20 @@ def divergence_thresholds(problem: Problem) -> tuple[float, float]:
 
 
 def _collisions(time: FloatArray, gap: FloatArray) -> tuple[CollisionEvent, ...]:
+    """Every overlap (a run of samples with gap < 0) of every pair, in order of time."""
+    negative = gap < 0
     events = []
-    for col in range(gap.shape[1]):
+    for col in np.flatnonzero(negative.any(axis=0)):
         g = gap[:, col]
-        neg = g < 0
-        if not neg.any():
-            continue
-        starts = np.flatnonzero(neg & ~np.concatenate([[False], neg[:-1]]))
-        for s in starts:
-            end = s
-            while end + 1 < g.size and neg[end + 1]:
-                end += 1
+        edges = np.diff(negative[:, col].astype(np.int8), prepend=0, append=0)
+        starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        for s, stop in zip(starts, stops, strict=True):
             if s == 0:
                 t_hit = float(time[0])
             else:
                 g0, g1 = g[s - 1], g[s]
                 t_hit = float(time[s - 1] + (time[s] - time[s - 1]) * g0 / (g0 - g1))
-            events.append(CollisionEvent(col, col + 1, t_hit, float(g[s:end + 1].min())))
+            events.append(CollisionEvent(int(col), int(col) + 1, t_hit, float(g[s:stop].min())))
     return tuple(sorted(events, key=lambda e: e.time))
 
 
@@ -73,8 +70,9 @@ def _window_peaks(time: FloatArray, envelope: FloatArray) -> tuple[FloatArray, F
     second half of the run), split as ``np.array_split`` splits: the first ``size % 6`` windows
     one sample longer."""
     q, r = divmod(time.size, 6)
-    ends = np.cumsum([q + 1] * r + [q] * (6 - r))
-    bounds = list(zip(ends - np.diff(ends, prepend=0), ends, strict=True))
+    sizes = np.array([q + 1] * r + [q] * (6 - r))
+    ends = np.cumsum(sizes)
+    bounds = list(zip(ends - sizes, ends, strict=True))
     centres = np.array([time[a:b].mean() for a, b in bounds])
     peaks = np.array([envelope[a:b].max() for a, b in bounds])
     return centres, peaks
