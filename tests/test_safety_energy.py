@@ -23,7 +23,7 @@ from platoonlab.simulation import (
     string_amplification,
     time_to_collision,
 )
-from platoonlab.simulation._metrics import finalize
+from platoonlab.simulation._metrics import _collisions, finalize
 from platoonlab.simulation._problem import compile_problem
 from platoonlab.simulation._safety import min_time_to_collision
 from platoonlab.sweep import result_row
@@ -271,6 +271,20 @@ def test_finalize_saturation_flags(problem, paper_varying) -> None:  # type: ign
     assert r.metrics.saturation_time is None and r.metrics.max_saturation_time is None
     assert math.isnan(result_row(r)["max_saturation_time"])
     json.dumps(r.summary(), allow_nan=False)
+
+
+def test_collision_events_hand_computed() -> None:
+    t = np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0])
+    gap = np.array([[-1.0, 2.0],      # pair (0, 1) overlaps from the first sample
+                    [-3.0, 1.0],
+                    [1.0, -1.0],      # pair (1, 2): 1 → −1 between t = 1 and 2: t = 1.5
+                    [2.0, -4.0],
+                    [-2.0, 3.0],      # pair (0, 1) again: 2 → −2 between t = 3 and 4: t = 3.5
+                    [-1.0, -0.5]])    # pair (1, 2) again: 3 → −0.5, t = 4 + 3/3.5, to the end
+    events = [(e.front, e.rear, e.time, e.min_gap) for e in _collisions(t, gap)]
+    assert events == [(0, 1, 0.0, -3.0), (1, 2, 1.5, -4.0), (0, 1, 3.5, -2.0),
+                      (1, 2, pytest.approx(4.0 + 3.0 / 3.5, rel=1e-15), -0.5)]
+    assert _collisions(t, np.abs(gap)) == ()
 
 
 def test_to_dict_turns_infinite_ttc_into_none(problem) -> None:  # type: ignore[no-untyped-def]
