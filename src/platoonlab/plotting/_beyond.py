@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import textwrap
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -18,7 +18,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from platoonlab.plotting._trajectories import SIGNALS, _labels
-from platoonlab.simulation import SimulationResult
+
+if TYPE_CHECKING:
+    from platoonlab.simulation import SimulationResult
 
 _SPAN_COLOURS = ("orange", "red", "tab:blue")
 

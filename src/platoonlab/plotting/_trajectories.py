@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import textwrap
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -13,7 +13,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from platoonlab._io import atomic_path
-from platoonlab.simulation import SimulationResult
+
+if TYPE_CHECKING:
+    from platoonlab.simulation import SimulationResult
 
 # signal name -> (attribute, y label, per-follower?)
 SIGNALS: dict[str, tuple[str, str, bool]] = {
