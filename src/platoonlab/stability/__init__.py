@@ -21,11 +21,8 @@ from platoonlab.stability._margin import (
 from platoonlab.stability._matrices import mode_matrices, platoon_matrices
 from platoonlab.stability._modal import modal_max_delay
 from platoonlab.stability._offset import SampledOffset, mean_age, sampled_offset, steady_offset
-from platoonlab.stability._scenario_certificate import (
-    ScenarioCertificate,
-    certify_scenario,
-    delay_bounds,
-)
+from platoonlab.stability._scenario_certificate import ScenarioCertificate, certify_scenario
+from platoonlab.stability._scenario_delay import delay_bounds
 from platoonlab.stability._spectral import CharacteristicRoots, rightmost_roots
 from platoonlab.stability._string import (
     StringInstabilityWarning,

@@ -245,6 +245,21 @@ def _sel(k: int, n: int, m: int) -> FloatArray:
     return E
 
 
+def theorem2_lambda(L11: Any, L12: Any, L22: Any, L14: Any, G: Any, R: Any, tau: Any,
+                    bmat: Callable[..., Any]) -> Any:
+    """The symmetrised ``Lambda`` of eq. (36) from its distinct blocks.
+
+    ``[[L11, L12, G, L14], [L12ᵀ, L22, 0, 0], [G, 0, −R, 0], [L14ᵀ, 0, 0, −τR]]`` (``G`` is
+    symmetric); shared by the full program (:func:`theorem2_program`) and the per-mode one of
+    :mod:`platoonlab.stability._theorem2`.
+    """
+    Z = np.zeros(G.shape)
+    return bmat([[L11, L12, G, L14],
+                 [L12.T, L22, Z, Z],
+                 [G, Z, -R, Z],
+                 [L14.T, Z, Z, -tau * R]])
+
+
 def theorem2_program(A0: FloatArray, A1: FloatArray) -> LmiProgram:
     """Seed Theorem 2 (eq. 36) with the symmetric part of ``Lambda_12``.
 
@@ -258,7 +273,6 @@ def theorem2_program(A0: FloatArray, A1: FloatArray) -> LmiProgram:
     Ac = np.asarray(A0 + A1, dtype=float)
     tau = cp.Parameter(nonneg=True, name="tau")
     omh = cp.Parameter(name="omh")
-    Z = np.zeros((n, n))
 
     def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
         G, R, E, ta, om = v["G"], v["R"], v["E"], v["tau"], v["omh"]
@@ -266,11 +280,7 @@ def theorem2_program(A0: FloatArray, A1: FloatArray) -> LmiProgram:
         L12 = om * E - ta * (Ac.T @ R @ C1)
         L22 = ta * (C1.T @ R @ C1) - om * E
         L14 = ta * (G @ C1)
-        M = bmat([[L11, L12, G, L14],
-                  [L12.T, L22, Z, Z],
-                  [G, Z, -R, Z],
-                  [L14.T, Z, Z, -ta * R]])
-        return [M], [G, R, E]
+        return [theorem2_lambda(L11, L12, L22, L14, G, R, ta, bmat)], [G, R, E]
 
     shapes = {k: ((n, n), True) for k in ("G", "R", "E")}
     return LmiProgram(builder, shapes, {"tau": tau, "omh": omh}, "theorem2")
@@ -322,6 +332,37 @@ def bessel_legendre_program(A0: FloatArray, A1: FloatArray, order: int) -> LmiPr
                       "bessel-legendre" if N >= 2 else ("jensen", "wirtinger")[N])
 
 
+def _reciprocally_convex_program(A0: FloatArray, A1: FloatArray, wirtinger: bool) -> LmiProgram:
+    """The LMI of :func:`jensen_tv_program` (``wirtinger=False``) or
+    :func:`wirtinger_tv_program` (``wirtinger=True``): one LKF, two bounding inequalities."""
+    n = A0.shape[0]
+    m = 5 if wirtinger else 3
+    e = [_sel(k, n, m) for k in range(m)]
+    es = A0 @ e[0] + A1 @ e[1]
+    if wirtinger:
+        V = np.vstack([e[0] - e[1], e[0] + e[1] - 2 * e[3], e[1] - e[2], e[1] + e[2] - 2 * e[4]])
+    else:
+        V = np.vstack([e[0] - e[1], e[1] - e[2]])
+    tau2 = cp.Parameter(nonneg=True, name="tau2")
+    omh = cp.Parameter(name="omh")
+    Z = np.zeros((n, n))
+
+    def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
+        P, Q, S, R, X, ta2, om = v["P"], v["Q"], v["S"], v["R"], v["X"], v["tau2"], v["omh"]
+        Rt = bmat([[R, Z], [Z, 3 * R]]) if wirtinger else R
+        RX = bmat([[Rt, X], [X.T, Rt]])
+        He = e[0].T @ P @ es
+        Phi = (He + He.T + e[0].T @ (Q + S) @ e[0] - om * (e[1].T @ Q @ e[1])
+               - e[2].T @ S @ e[2] + ta2 * (es.T @ R @ es) - V.T @ RX @ V)
+        return [Phi], [P, Q, S, R, RX]
+
+    nx = 2 * n if wirtinger else n
+    shapes = {"P": ((n, n), True), "Q": ((n, n), True), "S": ((n, n), True),
+              "R": ((n, n), True), "X": ((nx, nx), False)}
+    return LmiProgram(builder, shapes, {"tau2": tau2, "omh": omh},
+                      "wirtinger" if wirtinger else "jensen")
+
+
 def jensen_tv_program(A0: FloatArray, A1: FloatArray) -> LmiProgram:
     """Time-varying delay ``0 <= tau(t) <= tau_M``, ``tau' <= h < 1``: Jensen + RCC.
 
@@ -330,24 +371,7 @@ def jensen_tv_program(A0: FloatArray, A1: FloatArray) -> LmiProgram:
     ``[t-tau(t), t]`` and ``[t-tau_M, t-tau(t)]`` combined by the reciprocally convex lemma of
     Park, Ko, Jeong, Automatica 47 (2011) 235-238 (matrix ``X`` with ``[[R, X],[X^T, R]] > 0``).
     """
-    n = A0.shape[0]
-    e1, e2, e3 = (_sel(k, n, 3) for k in range(3))
-    es = A0 @ e1 + A1 @ e2
-    V = np.vstack([e1 - e2, e2 - e3])
-    tau2 = cp.Parameter(nonneg=True, name="tau2")
-    omh = cp.Parameter(name="omh")
-
-    def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
-        P, Q, S, R, X, ta2, om = v["P"], v["Q"], v["S"], v["R"], v["X"], v["tau2"], v["omh"]
-        RX = bmat([[R, X], [X.T, R]])
-        He = e1.T @ P @ es
-        Phi = (He + He.T + e1.T @ (Q + S) @ e1 - om * (e2.T @ Q @ e2) - e3.T @ S @ e3
-               + ta2 * (es.T @ R @ es) - V.T @ RX @ V)
-        return [Phi], [P, Q, S, R, RX]
-
-    shapes = {"P": ((n, n), True), "Q": ((n, n), True), "S": ((n, n), True),
-              "R": ((n, n), True), "X": ((n, n), False)}
-    return LmiProgram(builder, shapes, {"tau2": tau2, "omh": omh}, "jensen")
+    return _reciprocally_convex_program(A0, A1, wirtinger=False)
 
 
 def wirtinger_tv_program(A0: FloatArray, A1: FloatArray) -> LmiProgram:
@@ -359,26 +383,7 @@ def wirtinger_tv_program(A0: FloatArray, A1: FloatArray) -> LmiProgram:
     ``[x - x_d; x + x_d - 2 nu1]`` and ``[x_d - x_M; x_d + x_M - 2 nu2]``, combined by the
     lemma of Park, Ko, Jeong (2011) with ``[[R~, X],[X^T, R~]] > 0``.
     """
-    n = A0.shape[0]
-    e1, e2, e3, e4, e5 = (_sel(k, n, 5) for k in range(5))
-    es = A0 @ e1 + A1 @ e2
-    V = np.vstack([e1 - e2, e1 + e2 - 2 * e4, e2 - e3, e2 + e3 - 2 * e5])
-    tau2 = cp.Parameter(nonneg=True, name="tau2")
-    omh = cp.Parameter(name="omh")
-    Z = np.zeros((n, n))
-
-    def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
-        P, Q, S, R, X, ta2, om = v["P"], v["Q"], v["S"], v["R"], v["X"], v["tau2"], v["omh"]
-        Rt = bmat([[R, Z], [Z, 3 * R]])
-        RX = bmat([[Rt, X], [X.T, Rt]])
-        He = e1.T @ P @ es
-        Phi = (He + He.T + e1.T @ (Q + S) @ e1 - om * (e2.T @ Q @ e2) - e3.T @ S @ e3
-               + ta2 * (es.T @ R @ es) - V.T @ RX @ V)
-        return [Phi], [P, Q, S, R, RX]
-
-    shapes = {"P": ((n, n), True), "Q": ((n, n), True), "S": ((n, n), True),
-              "R": ((n, n), True), "X": ((2 * n, 2 * n), False)}
-    return LmiProgram(builder, shapes, {"tau2": tau2, "omh": omh}, "wirtinger")
+    return _reciprocally_convex_program(A0, A1, wirtinger=True)
 
 
 def make_program(A0: FloatArray, A1: FloatArray, criterion: str, h: float,
@@ -411,6 +416,29 @@ def lmi_feasibility(prog: LmiProgram, values: dict[str, float], solver: str, tau
     for name, val in values.items():
         prog.params[name].value = val
     return prog.solve(solver, tau, h, values, threshold)
+
+
+def delay_test(prog: LmiProgram, values: Callable[[float], dict[str, float]], solver: str,
+               h: float, threshold: float = DEFAULT_THRESHOLD) -> Callable[[float], LmiResult]:
+    """``tau -> lmi_feasibility(prog, values(tau), ...)``: the test :func:`bisect_max_delay`
+    bisects, and the single test of ``DelaySystem.lmi`` / ``common_lyapunov``."""
+    def test(tau: float) -> LmiResult:
+        return lmi_feasibility(prog, values(float(tau)), solver, float(tau), float(h), threshold)
+
+    return test
+
+
+def not_hurwitz(criterion: str, h: float, solver: str, order: int | None,
+                note: str) -> MaxDelayResult:
+    """The :class:`MaxDelayResult` of a system unstable without delay (no delay certified)."""
+    return MaxDelayResult(0.0, criterion, float(h), "infeasible", 0, None, solver, order, 0.0, 0,
+                          note)
+
+
+def start_delay(systems: Sequence[tuple[FloatArray, FloatArray]]) -> float:
+    """First delay of the bracketing: ``0.5 / max_k(‖A0_k‖₂ + ‖A1_k‖₂)`` (s)."""
+    rho = max(float(np.linalg.norm(A0, 2) + np.linalg.norm(A1, 2)) for A0, A1 in systems)
+    return 0.5 / max(rho, 1e-9)
 
 
 def bisect_max_delay(

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from platoonlab.stability._certificate import Coverage, PlatoonCertificate, certify_platoon
+from platoonlab.stability._scenario_delay import MAX_RATE_BOUND, delay_bounds, has_switching
+from platoonlab.stability._switching import SwitchingCertificate, certify_switching
 
-if TYPE_CHECKING:
-    from platoonlab.stability._switching import SwitchingCertificate
-
-__all__ = ["ScenarioCertificate", "certify_scenario", "delay_bounds"]
+__all__ = ["ScenarioCertificate", "certify_scenario"]
 
 
 @dataclass(frozen=True)
@@ -41,21 +40,6 @@ class ScenarioCertificate(PlatoonCertificate):
         if self.switching is not None:
             lines += self.switching.summary_lines()
         return lines
-
-
-def delay_bounds(scenario: Any) -> tuple[float, float, bool, str]:
-    """(τ_max s, rate bound h, constant?, note) of a scenario's delay.
-
-    For ``amplitude·|sin(ω t)|`` the rate bound is h = amplitude·ω (the seed's §5.2 reads
-    h = 0.085 from 0.085|sin t|). A delay that jumps (sawtooth drops, random or step tables)
-    is not continuously differentiable, as Theorem 2 assumes: the note says so.
-    """
-    delay = scenario.build_delay()
-    note = ""
-    if not delay.is_continuous:
-        note = (f"the {scenario.delay.kind} delay jumps; Theorem 2 assumes a continuously "
-                "differentiable τ(t), so it does not cover this delay")
-    return float(delay.max_value), float(delay.rate_bound), bool(delay.is_constant), note
 
 
 def _beyond_the_model(scenario: Any, cert: PlatoonCertificate) -> PlatoonCertificate:
@@ -120,7 +104,7 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
     tau, h, constant, note = delay_bounds(scenario)
     c = scenario.controller
     cert = certify_platoon(scenario.build_topology(), kx=c.position_gain, kv=c.speed_gain,
-                           ka=c.acceleration_gain, tau=tau, h=min(h, 0.999), constant=constant,
+                           ka=c.acceleration_gain, tau=tau, h=min(h, MAX_RATE_BOUND), constant=constant,
                            states=scenario.delay.states, r=r, solver=solver)
     if note:
         cov = cert.covered
@@ -129,9 +113,7 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
     cert = _beyond_the_model(scenario, cert)
     sw = None
     if switching:
-        from platoonlab.stability._switching import _has_switching, certify_switching
-
-        if any(_has_switching(scenario)):
+        if any(has_switching(scenario)):
             sw = certify_switching(scenario, solver=solver, criterion=criterion,
                                    failure_modes=failure_modes, r=r, base=cert)
     fields = {k: getattr(cert, k) for k in PlatoonCertificate.__dataclass_fields__}

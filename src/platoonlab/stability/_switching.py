@@ -50,12 +50,15 @@ from platoonlab.stability._lmi import (
     MaxDelayResult,
     bisect_max_delay,
     check_solver,
-    lmi_feasibility,
+    delay_test,
     make_program,
+    not_hurwitz,
+    start_delay,
 )
 from platoonlab.stability._margin import factorised_delay_margin
 from platoonlab.stability._matrices import platoon_matrices
 from platoonlab.stability._modal import modal_max_delay
+from platoonlab.stability._scenario_delay import delay_bounds, has_switching, lmi_rate_bound
 from platoonlab.stability._system import DelaySystem
 
 FloatArray = npt.NDArray[np.float64]
@@ -193,9 +196,8 @@ def common_lyapunov(systems: Sequence[tuple[npt.ArrayLike, npt.ArrayLike]], tau:
     For ``A1 = 0`` (delay-free modes) the Jensen test reduces to a common quadratic Lyapunov
     function: evaluating its LMI at ``ξ = [x; x]`` gives ``A_kᵀP + P A_k < 0``.
     """
-    name = check_solver(solver)
     prog, values = common_program(systems, criterion, h, order)
-    return lmi_feasibility(prog, values(float(tau)), name, float(tau), float(h), threshold)
+    return delay_test(prog, values, check_solver(solver), h, threshold)(tau)
 
 
 def common_max_delay(systems: Sequence[tuple[npt.ArrayLike, npt.ArrayLike]], h: float = 0.0,
@@ -210,18 +212,11 @@ def common_max_delay(systems: Sequence[tuple[npt.ArrayLike, npt.ArrayLike]], h: 
     name = check_solver(solver)
     mats = _systems(systems)
     if not all(DelaySystem(A0, A1).delay_free_stable for A0, A1 in mats):
-        return MaxDelayResult(0.0, criterion, float(h), "infeasible", 0, None, name, order, 0.0,
-                              0, "a mode is not Hurwitz without delay")
+        return not_hurwitz(criterion, h, name, order, "a mode is not Hurwitz without delay")
     prog, values = common_program(mats, criterion, h, order)
-
-    def test(tau: float) -> LmiResult:
-        return lmi_feasibility(prog, values(tau), name, tau, float(h), threshold)
-
-    if tau_start is None:
-        rho = max(float(np.linalg.norm(A0, 2) + np.linalg.norm(A1, 2)) for A0, A1 in mats)
-        tau_start = 0.5 / max(rho, 1e-9)
-    return bisect_max_delay(test, criterion, float(h), name, tau_start=float(tau_start),
-                            rtol=rtol, order=order)
+    start = start_delay(mats) if tau_start is None else float(tau_start)
+    return bisect_max_delay(delay_test(prog, values, name, h, threshold), criterion, float(h),
+                            name, tau_start=start, rtol=rtol, order=order)
 
 
 # --------------------------------------------------------------------------- dwell time
@@ -683,14 +678,6 @@ class SwitchingCertificate:
         return lines
 
 
-def _has_switching(scenario: Any) -> tuple[bool, bool]:
-    """(has a schedule, has random link failures)."""
-    spec = scenario.topology
-    sched = bool(getattr(spec, "schedule", ()))
-    fail = getattr(spec, "failures", None)
-    return sched, bool(fail is not None and getattr(fail, "rate", 0.0) > 0.0)
-
-
 def certify_switching(scenario: Any, solver: str = "CLARABEL", criterion: str = "jensen",
                       *, failure_modes: int = 2, mode_bounds: bool = False,
                       max_delay: bool = False, dwell_time: bool = True, r: float = 2.0,
@@ -733,15 +720,13 @@ def certify_switching(scenario: Any, solver: str = "CLARABEL", criterion: str = 
     Full (non-modal) LMIs are used for the common test and the dwell-time SDPs, so they are run
     only for ``n ≤ 8`` followers (as the full Theorem 2 LMI); above that they are skipped.
     """
-    from platoonlab.stability._scenario_certificate import delay_bounds
-
     tau, h_raw, constant, delay_note = delay_bounds(scenario)
-    h = 0.0 if constant else min(float(h_raw), 0.999)
+    h = lmi_rate_bound(h_raw, constant)
     c = scenario.controller
     kx, kv, ka = c.position_gain, c.speed_gain, c.acceleration_gain
     states = scenario.delay.states
     n = scenario.n_followers
-    sched, fail = _has_switching(scenario)
+    sched, fail = has_switching(scenario)
     kind = "+".join(k for k, on in (("schedule", sched), ("link-failures", fail)) if on) or "fixed"
     notes: list[str] = []
     if delay_note:

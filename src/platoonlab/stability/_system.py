@@ -17,8 +17,10 @@ from platoonlab.stability._lmi import (
     MaxDelayResult,
     bisect_max_delay,
     check_solver,
-    lmi_feasibility,
+    delay_test,
     make_program,
+    not_hurwitz,
+    start_delay,
 )
 from platoonlab.stability._margin import DelayMargin
 from platoonlab.stability._spectral import CharacteristicRoots, rightmost_roots
@@ -137,9 +139,8 @@ class DelaySystem:
         See :meth:`max_delay` for the criteria and :mod:`platoonlab.stability._lmi` for the
         definition of feasible / infeasible / inconclusive.
         """
-        name = check_solver(solver)
         prog, values = make_program(self.A0, self.A1, criterion, h, order)
-        return lmi_feasibility(prog, values(float(tau)), name, float(tau), float(h), threshold)
+        return delay_test(prog, values, check_solver(solver), h, threshold)(tau)
 
     def max_delay(self, criterion: str, h: float = 0.0, order: int | None = None,
                   solver: str = "CLARABEL", rtol: float = 1e-4,
@@ -173,13 +174,8 @@ class DelaySystem:
         """
         name = check_solver(solver)
         prog, values = make_program(self.A0, self.A1, criterion, h, order)
-
-        def test(tau: float) -> LmiResult:
-            return lmi_feasibility(prog, values(tau), name, tau, float(h), threshold)
-
-        rho = float(np.linalg.norm(self.A0, 2) + np.linalg.norm(self.A1, 2))
         if not self.delay_free_stable:
-            return MaxDelayResult(0.0, criterion, float(h), "infeasible", 0, None, name, order,
-                                  0.0, 0, "A0 + A1 is not Hurwitz")
-        return bisect_max_delay(test, criterion, float(h), name, tau_start=0.5 / max(rho, 1e-9),
-                                rtol=rtol, order=order)
+            return not_hurwitz(criterion, h, name, order, "A0 + A1 is not Hurwitz")
+        return bisect_max_delay(delay_test(prog, values, name, h, threshold), criterion, float(h),
+                                name, tau_start=start_delay([(self.A0, self.A1)]), rtol=rtol,
+                                order=order)

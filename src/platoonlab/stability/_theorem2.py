@@ -34,6 +34,7 @@ from platoonlab.stability._lmi import (
     bisect_max_delay,
     check_solver,
     lmi_feasibility,
+    theorem2_lambda,
 )
 from platoonlab.stability._margin import _delay_free_stable, h_eigenvalues
 from platoonlab.stability._matrices import platoon_matrices
@@ -97,7 +98,6 @@ def theorem2_mode_program(kx: float, kv: float, ka: float) -> LmiProgram:
     """
     C0 = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
     B = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [-kx, -kv, -ka]])
-    Z = np.zeros((3, 3))
     params = {"lam": cp.Parameter(name="lam"), "tau": cp.Parameter(nonneg=True, name="tau"),
               "tl": cp.Parameter(name="tl"), "tl2": cp.Parameter(nonneg=True, name="tl2"),
               "omh": cp.Parameter(name="omh")}
@@ -112,11 +112,7 @@ def theorem2_mode_program(kx: float, kv: float, ka: float) -> LmiProgram:
         L12 = om * E - tl * C0RB - tl2 * BRB
         L22 = tl2 * BRB - om * E
         L14 = tl * (G @ B)
-        M = bmat([[L11, L12, G, L14],
-                  [L12.T, L22, Z, Z],
-                  [G, Z, -R, Z],
-                  [L14.T, Z, Z, -ta * R]])
-        return [M], [G, R, E]
+        return [theorem2_lambda(L11, L12, L22, L14, G, R, ta, bmat)], [G, R, E]
 
     shapes = {k: ((3, 3), True) for k in ("G", "R", "E")}
     return LmiProgram(builder, shapes, params, "theorem2")
