@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from platoonlab.cli import main
+from test_reproduce_report import check_markdown_tables, markdown_tables
 
 
 @pytest.mark.slow
@@ -18,6 +19,11 @@ def test_reproduce_end_to_end(tmp_path: Path) -> None:
     assert rep.html_path is not None and rep.html_path.stat().st_size > 100_000  # figures inline
     md = (out / "report.md").read_text()
     assert "the seed says / we get" in md.lower()
+    # every table row has as many cells as its header (cells such as max |v_i − v_L| escaped)
+    assert check_markdown_tables(md) >= 5
+    claims = markdown_tables(md)[0]
+    assert len(claims) == 2 + len(rep.rows)
+    assert [row[3] for row in claims[2:]] == [r.we_get for r in rep.rows]
     for k in range(2, 16):
         assert (out / f"fig{k:02d}.png").stat().st_size > 10_000, f"fig{k:02d}.png"
     # every row is computed: a value, and an agreement flag that is a bool or n/a

@@ -14,7 +14,9 @@ import pytest
 
 import platoonlab
 from platoonlab.reproduce import _beyond
-from platoonlab.reproduce._beyond import num, nums
+from platoonlab.reproduce._format import num, nums
+from platoonlab.reproduce._records import Bullets, Paragraph, Table
+from test_reproduce_report import check_markdown_tables
 
 TITLES = ["Actuator saturation", "Lossy 10 Hz communication", "Switching topology",
           "Heterogeneous platoon", "Leader manoeuvres", "Safety and comfort", "Energy"]
@@ -24,8 +26,8 @@ TITLES = ["Actuator saturation", "Lossy 10 Hz communication", "Switching topolog
 def section(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Any], str, str]:
     """The features computed once, their figures drawn and the report written."""
     from platoonlab.reproduce._figures import beyond_figures
+    from platoonlab.reproduce._records import ReproductionReport
     from platoonlab.reproduce._report import write_reports
-    from platoonlab.reproduce._run import ReproductionReport
 
     out = tmp_path_factory.mktemp("beyond")
     with warnings.catch_warnings():
@@ -40,6 +42,14 @@ def section(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Any], 
 
 def _feature(features: list[Any], key: str) -> Any:
     return next(f for f in features if f.key == key)
+
+
+def _table(feature: Any) -> Table:
+    return next(b for b in feature.blocks if isinstance(b, Table))
+
+
+def _items(feature: Any) -> list[str]:
+    return [i for b in feature.blocks if isinstance(b, Bullets) for i in b.items]
 
 
 def _sim(name: str, **changes: Any) -> platoonlab.SimulationResult:
@@ -65,24 +75,25 @@ def test_section_and_figures(section: tuple[Path, list[Any], str, str]) -> None:
         # embedded in the HTML, byte for byte
         assert base64.b64encode(png).decode("ascii") in html
         assert f.figure.caption.startswith(f"Fig. {f.figure.file[3:5].lstrip('0')}.")
-    # markdown tables are well formed: every row has as many cells as the header
+    # tables are well formed: every row has as many cells as the header
+    assert check_markdown_tables(md) >= 4  # claims (empty here), lossy, safety, energy
     for f in features:
-        table = [ln for ln in f.lines if ln.startswith("|")]
-        if table:
-            widths = {ln.count("|") for ln in table}
-            assert len(widths) == 1, (f.key, widths)
+        for b in f.blocks:
+            if isinstance(b, Table):
+                assert all(len(row) == len(b.header) for row in b.rows), f.key
     assert "<table>" in html.split("<h3>2.", 1)[1]
 
 
 def test_computation_does_not_import_matplotlib() -> None:
-    tree = ast.parse(Path(_beyond.__file__).read_text(encoding="utf-8"))
     names = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names |= {a.name for a in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            names.add(node.module)
-    assert not any(n.startswith(("matplotlib", "platoonlab.plotting")) for n in names), names
+    for path in Path(_beyond.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                names |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names.add(node.module)
+    assert names and not any(n.startswith(("matplotlib", "platoonlab.plotting",
+                                           "platoonlab.reproduce._figures")) for n in names), names
 
 
 def test_saturation_numbers(section: tuple[Path, list[Any], str, str]) -> None:
@@ -136,8 +147,9 @@ def test_lossy_offsets(section: tuple[Path, list[Any], str, str]) -> None:
     assert got["tau_bar"] == pytest.approx(tau_bar, rel=1e-12)
     assert got["analytic_half"] == pytest.approx(list(analytic), rel=1e-9)
     assert np.allclose(sim, analytic, rtol=0.02)  # the first-order formula holds without loss
-    row = next(ln for ln in f.lines if ln.startswith("| lossy-10hz, p = 0 |"))
-    assert all(num(float(v)) in row for v in sim) and num(float(analytic[0])) in row
+    row = next(r for r in _table(f).rows if r[0] == "lossy-10hz, p = 0")
+    assert all(num(float(v)) in row for v in sim)
+    assert any(cell.startswith(num(float(analytic[0]))) for cell in row[-2:])
     for label, name in (("lossy-10hz", "lossy-10hz"), ("bursty-10hz", "bursty-10hz")):
         rr = _sim(name)
         assert f.numbers[label]["status"] == rr.status
@@ -197,14 +209,14 @@ def test_manoeuvres_and_safety(section: tuple[Path, list[Any], str, str]) -> Non
         assert f"`{name}`: status `{r.status}`" in md
         assert f"min gap {num(r.metrics.min_gap, 'm')}" in md
     eb = f.numbers["emergency-braking"]
-    bullet = next(ln for ln in f.lines if ln.startswith("- `emergency-braking`"))
+    bullet = next(i for i in _items(f) if i.startswith("`emergency-braking`"))
     assert ("collision(s)" if eb["n_collisions"] else "no collision") in bullet
     s = _feature(features, "safety")
     assert set(s.numbers) == set(platoonlab.builtin_names())
     for name in ("paper-constant", "saturation"):
         r = _sim(name)
-        row = next(ln for ln in s.lines if ln.startswith(f"| {name} |"))
-        assert f"| {r.status} | {num(r.metrics.min_gap)} |" in row
+        row = next(r for r in _table(s).rows if r[0] == name)
+        assert row[1:3] == [r.status, num(r.metrics.min_gap)]
         assert s.numbers[name]["min_ttc"] == r.metrics.min_ttc
 
 
@@ -233,7 +245,8 @@ def test_failing_builtin_is_reported(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(_beyond, "FEATURES", (_beyond.heterogeneous,))
     (f,) = _beyond.compute_beyond()
     assert f.figure is None
-    assert "`heterogeneous` failed to load: ValueError: broken on purpose" in f.lines[0]
+    assert isinstance(f.blocks[0], Paragraph)
+    assert "`heterogeneous` failed to load: ValueError: broken on purpose" in f.blocks[0].text
 
 
 @pytest.mark.slow

@@ -2,19 +2,40 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from platoonlab.scenarios import Scenario
+from platoonlab.reproduce._format import num
+from platoonlab.reproduce._records import Discrepancy
+from platoonlab.stability import platoon_matrices
+from platoonlab.vehicles import VehicleParameters, acceleration
+
+if TYPE_CHECKING:
+    from platoonlab.scenarios import Scenario
+    from platoonlab.simulation import SimulationResult
+    from platoonlab.stability import ScenarioCertificate
 
 
-def find_discrepancies(sc: Scenario, state: dict[str, Any]) -> list[Any]:
-    """Compute the evidence for each discrepancy found in the seed."""
-    from platoonlab.reproduce._run import Discrepancy, _fmt
-    from platoonlab.stability import platoon_matrices
-    from platoonlab.vehicles import VehicleParameters, acceleration
+def find_discrepancies(sc: Scenario, r51: SimulationResult | None = None,
+                       c51: ScenarioCertificate | None = None,
+                       c52: ScenarioCertificate | None = None) -> list[Discrepancy]:
+    """Compute the evidence for each discrepancy found in the seed.
 
+    Parameters
+    ----------
+    sc : Scenario
+        ``paper-varying`` (topology of the Λ check).
+    r51 : SimulationResult, optional
+        The §5.1 run (its minimum gap is quoted).
+    c51, c52 : ScenarioCertificate, optional
+        Certificates of §5.1 and §5.2 (their bounds and margins are quoted).
+
+    Returns
+    -------
+    list of Discrepancy
+        ``—`` stands for a number whose run or certificate was not given.
+    """
     out = []
     v = VehicleParameters()
     coef_045 = v.air_density * v.frontal_area * 0.45 / (2 * v.mass)
@@ -28,7 +49,6 @@ def find_discrepancies(sc: Scenario, state: dict[str, Any]) -> list[Any]:
         "exact linearisation the closed loop is the same either way (the throttle cancels "
         "the drag), only the throttle differs.",
         "use C_d = 0.45 (the parameter list)."))
-    r51 = state.get("r51")
     out.append(Discrepancy(
         "Initial positions and follower numbering",
         "x_i(0) = [0; 10; 30; 50] m with the leader at 70 m and followers numbered from the "
@@ -36,7 +56,7 @@ def find_discrepancies(sc: Scenario, state: dict[str, Any]) -> list[Any]:
         "Read in order, follower 1 would start at 0 m behind followers 2–4, and the platoon "
         "would have to pass through itself. With follower 1 at 50 m (the order reversed) no "
         "collision occurs: min gap "
-        + (_fmt(r51.metrics.min_gap, "m") if r51 is not None else "—") + " in §5.1.",
+        + (num(r51.metrics.min_gap, "m") if r51 is not None else "—") + " in §5.1.",
         "followers.positions = [50, 30, 10, 0] (follower 1 first)."))
     h = sc.build_topology().H
     c0, c1 = platoon_matrices(h, 1.0, 1.0, 1.5)
@@ -53,25 +73,23 @@ def find_discrepancies(sc: Scenario, state: dict[str, Any]) -> list[Any]:
         "of eq. (39) depends only on the symmetric part, so (Λ12 + Λ21ᵀ)/2 is the matrix the "
         "proof actually needs.",
         "platoonlab uses the symmetric part in both places."))
-    c52 = state.get("c52")
     out.append(Discrepancy(
         "Theorem 2 is not feasible at τ* = h = 0.085 for β = 1.5",
         "§5.2: 'τ* = 0.085 s together with h = 0.085 … the feasible solutions of G, E, R can "
         "also be given by solving the LMIs'.",
         "largest feasible τ* at h = 0.085: "
-        + (_fmt(c52.theorem2_tau, "s") if c52 is not None else "—")
+        + (num(c52.theorem2_tau, "s") if c52 is not None else "—")
         + " (Clarabel, margin maximised, numpy eigenvalue check). The simulation still "
         "converges: the certificate is conservative, not the platoon unstable (exact "
-        "constant-delay margin " + (_fmt(c52.exact_margin, "s") if c52 is not None else "—")
+        "constant-delay margin " + (num(c52.exact_margin, "s") if c52 is not None else "—")
         + ").",
         "report the certificate's own τ*; do not claim 0.085 is certified."))
-    c51 = state.get("c51")
     out.append(Discrepancy(
         "Theorem 1's τ* = 3.345e-7 s",
         "§5.1: r = 2, τ* = 3.345 × 10⁻⁷ s (P from the LMI toolbox, not given).",
         "with P from the Lyapunov equation and from an SDP that maximises eq. (18): "
-        + (_fmt(c51.theorem1_tau, "s") if c51 is not None else "—")
-        + "; the exact margin is " + (_fmt(c51.exact_margin, "s") if c51 is not None else "—")
+        + (num(c51.theorem1_tau, "s") if c51 is not None else "—")
+        + "; the exact margin is " + (num(c51.exact_margin, "s") if c51 is not None else "—")
         + ", so eq. (18) is conservative by orders of magnitude.",
         "report our bound with the P that gives it."))
     out.append(Discrepancy(

@@ -1,0 +1,51 @@
+"""The claims every simulation of the seed's §5 makes (§5.1 and §5.2 alike)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from platoonlab.reproduce._format import num
+from platoonlab.reproduce._records import ClaimRow
+
+if TYPE_CHECKING:
+    from platoonlab.simulation import SimulationResult
+
+END_TOLERANCE = 0.1
+"""|v_i − v_L| (m/s) and |a_i| (m/s²) below this at the end of a run count as converged."""
+
+
+def run_claims(section: str, r: SimulationResult) -> list[ClaimRow]:
+    """No collision, speeds and accelerations converged at the end, peak acceleration.
+
+    Parameters
+    ----------
+    section : str
+        ``"§5.1"`` or ``"§5.2"``.
+    r : SimulationResult
+
+    Returns
+    -------
+    list of ClaimRow
+    """
+    v_err = float(np.abs(r.speed[-1, 1:] - r.speed[-1, 0]).max())
+    a_end = float(np.abs(r.acceleration[-1, 1:]).max())
+    t_end = float(r.time[-1])
+    peak = float(np.abs(r.acceleration[:, 1:]).max())
+    m = r.metrics
+    return [
+        ClaimRow(section, "no collision between consecutive vehicles", "no collision (Figs. 3/7)",
+                 f"min gap {num(m.min_gap, 'm')} (vehicles {m.min_gap_pair[0]}–"
+                 f"{m.min_gap_pair[1]} at {num(m.min_gap_time, 's')}), "
+                 f"{len(r.collisions)} collisions", not r.collisions),
+        ClaimRow(section, "followers' speed converges to the leader's", "v → 20 m/s",
+                 f"max |v_i − v_L| at {t_end:g} s = {num(v_err, 'm/s')}", v_err < END_TOLERANCE,
+                 f"criterion: < {END_TOLERANCE:g} m/s at the end of the run"),
+        ClaimRow(section, "accelerations converge to zero", "a → 0",
+                 f"max |a_i| at {t_end:g} s = {num(a_end, 'm/s²')}", a_end < END_TOLERANCE,
+                 f"criterion: < {END_TOLERANCE:g} m/s² at the end of the run"),
+        ClaimRow(section, "peak follower acceleration (not stated by the seed)", "—",
+                 num(peak, "m/s²"), None,
+                 "a real car gives 2–3 m/s² comfortably; see issue on saturation"),
+    ]

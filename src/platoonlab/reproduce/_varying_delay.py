@@ -1,0 +1,62 @@
+"""§5.2 of the seed: time-varying delay 0.085|sin t| (``paper-varying``), Figs. 6–9."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+import platoonlab
+from platoonlab.reproduce._figures import seed_figures
+from platoonlab.reproduce._format import num
+from platoonlab.reproduce._records import ClaimRow, FigureEntry
+from platoonlab.reproduce._seed_runs import run_claims
+
+if TYPE_CHECKING:
+    from platoonlab.scenarios import Scenario
+    from platoonlab.simulation import SimulationResult
+
+SEED_SETTLE_TIME = 40.0
+"""s, seed §5.2 ("stable state after 40 s")."""
+SETTLE_CRITERION = 1.0
+"""m: |gap − R| below this counts as "maintains the distance"."""
+
+
+def max_error_after(result: SimulationResult, t0: float) -> float:
+    """max |gap − R| (m) over ``t ≥ t0``; NaN if the run ends before ``t0``."""
+    k = int(np.searchsorted(result.time, t0))
+    return float(np.abs(result.spacing_error[k:]).max()) if k < result.time.size else math.nan
+
+
+def settled_claim(r: SimulationResult) -> ClaimRow:
+    """"Stable state after 40 s": max |gap − R| from min(40 s, half the run) on."""
+    t0 = min(SEED_SETTLE_TIME, float(r.time[-1]) / 2)
+    after = max_error_after(r, t0)
+    return ClaimRow("§5.2", "platoon in the stable state after 40 s", "stable after 40 s",
+                    f"max |gap − R| after {t0:g} s = {num(after, 'm')}; settling time (0.1 m) "
+                    f"{num(r.metrics.settling_time, 's')}", after < SETTLE_CRITERION,
+                    f"criterion: |gap − R| < {SETTLE_CRITERION:g} m (2.5 % of Fig. 7's axis)")
+
+
+def varying_delay(sc: Scenario, out_dir: Path
+                  ) -> tuple[SimulationResult, list[FigureEntry], list[ClaimRow]]:
+    """Simulate §5.2, draw Figs. 6–9 and check the section's claims.
+
+    Parameters
+    ----------
+    sc : Scenario
+        ``paper-varying`` (with the run's duration).
+    out_dir : Path
+        Where the figures go.
+
+    Returns
+    -------
+    result : SimulationResult
+    figures : list of FigureEntry
+    rows : list of ClaimRow
+    """
+    r = platoonlab.simulate(sc)
+    figures = seed_figures(r, out_dir, first=6, case="time-varying delay")
+    return r, figures, [*run_claims("§5.2", r), settled_claim(r)]

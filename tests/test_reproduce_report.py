@@ -1,0 +1,106 @@
+"""The reproduction's one renderer: Markdown tables stay tables, HTML is escaped."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from platoonlab.reproduce._records import (
+    BeyondFeature,
+    Bullets,
+    ClaimRow,
+    Discrepancy,
+    FigureEntry,
+    FigureSpec,
+    Paragraph,
+    ReproductionReport,
+    Table,
+)
+from platoonlab.reproduce._report import md_cell, render_html, render_markdown, write_reports
+
+_PNG = (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\x00\x00\x00\x01\x00\x00\x00\x01\x08\x06\x00\x00"
+        b"\x00\x1f\x15\xc4\x89\x00\x00\x00\rIDATx\x9cc\xf8\x0f\x00\x00\x01\x01\x00\x05\x18\xd8N"
+        b"\x00\x00\x00\x00IEND\xaeB`\x82")
+
+
+def markdown_tables(md: str) -> list[list[list[str]]]:
+    """Every table of a Markdown text: rows of cells, split on unescaped ``|``."""
+    tables: list[list[list[str]]] = []
+    current: list[list[str]] = []
+    for line in [*md.splitlines(), ""]:
+        if line.startswith("|"):
+            body = line.strip()[1:-1]
+            current.append([c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", body)])
+        elif current:
+            tables.append(current)
+            current = []
+    return tables
+
+
+def check_markdown_tables(md: str) -> int:
+    """Assert every row of every table has as many cells as its header; return the count."""
+    tables = markdown_tables(md)
+    for table in tables:
+        widths = [len(row) for row in table]
+        assert len(set(widths)) == 1, (table[0], widths)
+        assert set("".join(table[1])) <= set("-"), table[1]  # the separator line
+    return len(tables)
+
+
+@pytest.fixture
+def report(tmp_path: Path) -> ReproductionReport:
+    (tmp_path / "fig02.png").write_bytes(_PNG)
+    (tmp_path / "fig16.png").write_bytes(_PNG)
+    rep = ReproductionReport(out_dir=tmp_path, quick=True, date="today",
+                             versions={"platoonlab": "0"})
+    rep.rows = [
+        ClaimRow("§5.1", "speed", "v → 20 m/s", "max |v_i − v_L| at 60 s = 0.01 m/s", True,
+                 "criterion: < 0.1 m/s"),
+        ClaimRow("§5.3", "baseline under τ = 0.085|sin t|", "<b>fails</b> & more", "ok", None),
+        ClaimRow("§5.2", "a | b | c", "x", "y", False, "back\\slash"),
+    ]
+    rep.figures = [FigureEntry("fig02.png", "Fig. 2. <Positions>", "the seed's 'words'")]
+    rep.baselines = [Paragraph("these are **not** [27]"), Bullets(["`ok` |gap|"])]
+    rep.margins = [Table(["case", "bound | margin"], [["β = 4", "0.9|1.1"]])]
+    rep.beyond = [BeyondFeature("k", "Title & co", [Table(["a", "b"], [["|x|", "<y>"]])],
+                                FigureSpec("fig16.png", "Fig. 16. cap", "bar_panels", {}))]
+    rep.discrepancies = [Discrepancy("T<1>", "seed", "evidence", "what")]
+    return rep
+
+
+def test_markdown_cells_are_escaped(report: ReproductionReport) -> None:
+    md = render_markdown(report)
+    assert check_markdown_tables(md) == 3  # claims, margins, the feature's table
+    claims = markdown_tables(md)[0]
+    assert claims[0] == ["section", "claim", "the seed says", "we get", "agrees?", "note"]
+    assert claims[2][3] == "max |v_i − v_L| at 60 s = 0.01 m/s"
+    assert claims[3][1] == "baseline under τ = 0.085|sin t|"
+    assert claims[4][1:2] == ["a | b | c"] and claims[4][4] == "**no**"
+    assert md_cell("a|b") == "a\\|b"
+    # prose is not a table: no escaping there
+    assert "- `ok` |gap|" in md and "these are **not** [27]" in md
+    assert "### 1. Title & co" in md and "![Fig. 16. cap](fig16.png)" in md
+    assert md.endswith("1. **T<1>.** The seed: seed Evidence: evidence What we do: what\n\n")
+
+
+def test_html_is_escaped(report: ReproductionReport) -> None:
+    html = render_html(report, report.out_dir)
+    assert "<b>fails</b>" not in html and "&lt;b&gt;fails&lt;/b&gt; &amp; more" in html
+    assert "Fig. 2. &lt;Positions&gt;" in html and "&lt;y&gt;" in html
+    assert "these are <b>not</b> [27]" in html and "<code>ok</code> |gap|" in html
+    assert "<h3>1. Title &amp; co</h3>" in html and "<b>T&lt;1&gt;.</b>" in html
+    assert html.count("data:image/png;base64,") == 2
+    assert "<tr class='no'>" in html and "<td><b>no</b></td>" in html
+
+
+def test_write_reports(report: ReproductionReport) -> None:
+    html_path, md_path = write_reports(report)
+    assert (html_path.name, md_path.name) == ("report.html", "report.md")
+    assert md_path.read_text(encoding="utf-8") == render_markdown(report)
+
+
+def test_table_rejects_ragged_rows() -> None:
+    with pytest.raises(ValueError, match="2 cells"):
+        Table(["a", "b", "c"], [["x", "y"]])
