@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from platoonlab.reproduce._records import (
@@ -104,3 +106,22 @@ def test_write_reports(report: ReproductionReport) -> None:
 def test_table_rejects_ragged_rows() -> None:
     with pytest.raises(ValueError, match="2 cells"):
         Table(["a", "b", "c"], [["x", "y"]])
+
+
+def _run(duration: float, late_error: float) -> SimpleNamespace:
+    """A stand-in result: |gap − R| = 1.2 m until 40 s, then ``late_error``."""
+    t = np.linspace(0.0, duration, int(duration * 10) + 1)
+    err = np.where(t < 40.0, 1.2, late_error)[:, None] * np.ones((1, 4))
+    return SimpleNamespace(time=t, spacing_error=err, metrics=SimpleNamespace(settling_time=None))
+
+
+def test_settled_claim_is_measured_from_40_s() -> None:
+    from platoonlab.reproduce._varying_delay import settled_claim
+
+    row = settled_claim(_run(60.0, 0.5))  # type: ignore[arg-type]
+    assert row.agrees is True and "after 40 s = 0.5 m" in row.we_get
+    row = settled_claim(_run(60.0, 1.5))  # type: ignore[arg-type]
+    assert row.agrees is False and "after 40 s = 1.5 m" in row.we_get
+    short = settled_claim(_run(20.0, 0.5))  # type: ignore[arg-type]
+    assert short.agrees is None and "the run ends at 20 s" in short.we_get
+    assert "not checked" in short.evidence

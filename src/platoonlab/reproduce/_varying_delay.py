@@ -31,13 +31,25 @@ def max_error_after(result: SimulationResult, t0: float) -> float:
 
 
 def settled_claim(r: SimulationResult) -> ClaimRow:
-    """"Stable state after 40 s": max |gap − R| from min(40 s, half the run) on."""
-    t0 = min(SEED_SETTLE_TIME, float(r.time[-1]) / 2)
+    """"Stable state after 40 s", measured over t ≥ 40 s (the window the seed states).
+
+    A run that ends before 40 s (quick mode) cannot check the claim: the row then reports
+    the error over the second half of the run, with no agreement flag.
+    """
+    t_end = float(r.time[-1])
+    settling = f"settling time (0.1 m) {num(r.metrics.settling_time, 's')}"
+    criterion = f"criterion: |gap − R| < {SETTLE_CRITERION:g} m (2.5 % of Fig. 7's axis)"
+    if t_end > SEED_SETTLE_TIME:
+        after = max_error_after(r, SEED_SETTLE_TIME)
+        return ClaimRow("§5.2", "platoon in the stable state after 40 s", "stable after 40 s",
+                        f"max |gap − R| after {SEED_SETTLE_TIME:g} s = {num(after, 'm')}; "
+                        + settling, after < SETTLE_CRITERION, criterion)
+    t0 = t_end / 2
     after = max_error_after(r, t0)
     return ClaimRow("§5.2", "platoon in the stable state after 40 s", "stable after 40 s",
-                    f"max |gap − R| after {t0:g} s = {num(after, 'm')}; settling time (0.1 m) "
-                    f"{num(r.metrics.settling_time, 's')}", after < SETTLE_CRITERION,
-                    f"criterion: |gap − R| < {SETTLE_CRITERION:g} m (2.5 % of Fig. 7's axis)")
+                    f"the run ends at {t_end:g} s; max |gap − R| after {t0:g} s = "
+                    f"{num(after, 'm')}; " + settling, None,
+                    criterion + "; not checked: the run is shorter than 40 s")
 
 
 def varying_delay(sc: Scenario, out_dir: Path
