@@ -5,6 +5,7 @@ every "we get" value is computed by this run. One module per chapter:
 
 * §5.1 constant delay — :mod:`platoonlab.reproduce._constant_delay`
 * §5.2 time-varying delay — :mod:`platoonlab.reproduce._varying_delay`
+  (both simulated by :func:`platoonlab.reproduce._seed_runs.seed_case`)
 * Theorems 1 and 2, Remarks 8 and 9, conservatism — :mod:`platoonlab.reproduce._certificates`
 * §5.3 baseline comparison — :mod:`platoonlab.reproduce._baselines`
 * runs at the exact margin — :mod:`platoonlab.reproduce._margins`
@@ -25,6 +26,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 import platoonlab
+from platoonlab.reproduce import _constant_delay, _varying_delay
 from platoonlab.reproduce._baselines import baseline_section
 from platoonlab.reproduce._beyond import compute_beyond
 from platoonlab.reproduce._certificates import (
@@ -33,13 +35,12 @@ from platoonlab.reproduce._certificates import (
     certify_seed,
     conservatism,
 )
-from platoonlab.reproduce._constant_delay import constant_delay
 from platoonlab.reproduce._discrepancies import find_discrepancies
 from platoonlab.reproduce._figures import beyond_figures
 from platoonlab.reproduce._margins import margin_runs
 from platoonlab.reproduce._records import ReproductionReport
 from platoonlab.reproduce._report import write_reports
-from platoonlab.reproduce._varying_delay import varying_delay
+from platoonlab.reproduce._seed_runs import seed_case
 from platoonlab.scenarios import Scenario
 from platoonlab.simulation import SimulationResult
 
@@ -87,19 +88,19 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True) -> Repr
     def load(name: str) -> Scenario:
         return platoonlab.load_scenario(name).replace(duration=duration)
 
-    sc51, sc52 = load("paper-constant"), load("paper-varying")
+    sc51, sc52 = load(_constant_delay.CASE.scenario), load(_varying_delay.CASE.scenario)
     runs: dict[str, SimulationResult] = {}
     certs: list[SeedCertificates] = []
 
     def s51() -> None:
-        runs["5.1"], figures, rows = constant_delay(sc51, out_dir)
+        runs["5.1"], figures, rows = seed_case(_constant_delay.CASE, sc51, out_dir)
         rep.figures += figures
         rep.rows += rows
 
     def s52() -> None:
-        runs["5.2"], figures, rows = varying_delay(sc52, out_dir)
+        runs["5.2"], figures, rows = seed_case(_varying_delay.CASE, sc52, out_dir)
         rep.figures += figures
-        rep.rows += rows
+        rep.rows += [*rows, _varying_delay.settled_claim(runs["5.2"])]
 
     def certificates() -> None:
         certs.append(certify_seed(sc51, sc52))

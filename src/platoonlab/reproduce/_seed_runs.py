@@ -1,15 +1,20 @@
-"""The claims every simulation of the seed's §5 makes (§5.1 and §5.2 alike)."""
+"""A simulation of the seed's §5 (§5.1 and §5.2 alike): the run, its four figures, its claims."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+import platoonlab
+from platoonlab.reproduce._figures import seed_figures
 from platoonlab.reproduce._format import num
-from platoonlab.reproduce._records import ClaimRow
+from platoonlab.reproduce._records import ClaimRow, FigureEntry
 
 if TYPE_CHECKING:
+    from platoonlab.scenarios import Scenario
     from platoonlab.simulation import SimulationResult
 
 END_TOLERANCE = 0.1
@@ -49,3 +54,40 @@ def run_claims(section: str, r: SimulationResult) -> list[ClaimRow]:
                  num(peak, "m/s²"), None,
                  "a real car gives 2–3 m/s² comfortably; see issue on saturation"),
     ]
+
+
+@dataclass(frozen=True)
+class SeedCase:
+    """One of the seed's simulated cases (§5.1 or §5.2)."""
+
+    section: str
+    """``"§5.1"`` or ``"§5.2"``."""
+    scenario: str
+    """Built-in scenario of the case."""
+    first_figure: int
+    """Number of its first figure (four: positions, gaps, speeds, accelerations)."""
+    caption: str
+    """End of the figure captions."""
+
+
+def seed_case(case: SeedCase, sc: Scenario, out_dir: Path
+              ) -> tuple[SimulationResult, list[FigureEntry], list[ClaimRow]]:
+    """Simulate one of the seed's cases, draw its four figures and check :func:`run_claims`.
+
+    Parameters
+    ----------
+    case : SeedCase
+    sc : Scenario
+        ``case.scenario`` with the run's duration.
+    out_dir : Path
+        Where the figures go.
+
+    Returns
+    -------
+    result : SimulationResult
+    figures : list of FigureEntry
+    rows : list of ClaimRow
+    """
+    r = platoonlab.simulate(sc)
+    figures = seed_figures(r, out_dir, first=case.first_figure, case=case.caption)
+    return r, figures, run_claims(case.section, r)

@@ -1,23 +1,26 @@
-"""§5.2 of the seed: time-varying delay 0.085|sin t| (``paper-varying``), Figs. 6–9."""
+"""§5.2 of the seed: time-varying delay 0.085|sin t| (``paper-varying``), Figs. 6–9.
+
+Besides the claims of every seed case (:func:`~._seed_runs.run_claims`) the section states
+that the platoon is in the stable state after 40 s (:func:`settled_claim`); its certificate
+(Theorem 2) is in :mod:`platoonlab.reproduce._certificates`.
+"""
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-import platoonlab
-from platoonlab.reproduce._figures import seed_figures
 from platoonlab.reproduce._format import num
-from platoonlab.reproduce._records import ClaimRow, FigureEntry
-from platoonlab.reproduce._seed_runs import run_claims
+from platoonlab.reproduce._records import ClaimRow
+from platoonlab.reproduce._seed_runs import SeedCase
 
 if TYPE_CHECKING:
-    from platoonlab.scenarios import Scenario
     from platoonlab.simulation import SimulationResult
 
+CASE = SeedCase("§5.2", "paper-varying", first_figure=6, caption="time-varying delay")
+"""The seed's §5.2: τ(t) = 0.085|sin t|, β = 1.5."""
 SEED_SETTLE_TIME = 40.0
 """s, seed §5.2 ("stable state after 40 s")."""
 SETTLE_CRITERION = 1.0
@@ -50,25 +53,3 @@ def settled_claim(r: SimulationResult) -> ClaimRow:
                     f"the run ends at {t_end:g} s; max |gap − R| after {t0:g} s = "
                     f"{num(after, 'm')}; " + settling, None,
                     criterion + "; not checked: the run is shorter than 40 s")
-
-
-def varying_delay(sc: Scenario, out_dir: Path
-                  ) -> tuple[SimulationResult, list[FigureEntry], list[ClaimRow]]:
-    """Simulate §5.2, draw Figs. 6–9 and check the section's claims.
-
-    Parameters
-    ----------
-    sc : Scenario
-        ``paper-varying`` (with the run's duration).
-    out_dir : Path
-        Where the figures go.
-
-    Returns
-    -------
-    result : SimulationResult
-    figures : list of FigureEntry
-    rows : list of ClaimRow
-    """
-    r = platoonlab.simulate(sc)
-    figures = seed_figures(r, out_dir, first=6, case="time-varying delay")
-    return r, figures, [*run_claims("§5.2", r), settled_claim(r)]

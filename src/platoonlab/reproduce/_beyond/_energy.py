@@ -4,18 +4,9 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from platoonlab.reproduce._beyond._runs import (
-    Runs,
-    follower_labels,
-)
+from platoonlab.reproduce._beyond._runs import Runs, follower_labels
 from platoonlab.reproduce._format import num, nums
-from platoonlab.reproduce._records import (
-    BeyondFeature,
-    Bullets,
-    FigureSpec,
-    Paragraph,
-    Table,
-)
+from platoonlab.reproduce._records import BeyondFeature, Bullets, FigureSpec, Paragraph, Table
 
 if TYPE_CHECKING:
     pass

@@ -6,19 +6,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from platoonlab.reproduce._beyond._runs import (
-    TAIL,
-    Runs,
-    collisions_text,
-    tail_index,
-)
+from platoonlab.reproduce._beyond._runs import TAIL, Runs, collisions_text, tail_index
 from platoonlab.reproduce._format import num, nums
-from platoonlab.reproduce._records import (
-    BeyondFeature,
-    Bullets,
-    FigureSpec,
-    Paragraph,
-)
+from platoonlab.reproduce._records import BeyondFeature, Bullets, FigureSpec, Paragraph
 
 if TYPE_CHECKING:
     pass

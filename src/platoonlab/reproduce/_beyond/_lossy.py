@@ -6,20 +6,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from platoonlab.reproduce._beyond._runs import (
-    TAIL,
-    Runs,
-    collisions_text,
-    tail_index,
-)
+from platoonlab.reproduce._beyond._runs import TAIL, Runs, collisions_text, tail_index
 from platoonlab.reproduce._format import num, per_follower
-from platoonlab.reproduce._records import (
-    BeyondFeature,
-    Block,
-    FigureSpec,
-    Paragraph,
-    Table,
-)
+from platoonlab.reproduce._records import BeyondFeature, Block, FigureSpec, Paragraph, Table
 from platoonlab.stability import steady_offset
 
 if TYPE_CHECKING:

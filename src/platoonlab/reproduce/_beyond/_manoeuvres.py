@@ -6,19 +6,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from platoonlab.reproduce._beyond._runs import (
-    Runs,
-    collisions_text,
-    tail_index,
-)
+from platoonlab.reproduce._beyond._runs import Runs, collisions_text, tail_index
 from platoonlab.reproduce._format import num, nums
-from platoonlab.reproduce._records import (
-    BeyondFeature,
-    Block,
-    Bullets,
-    FigureSpec,
-    Paragraph,
-)
+from platoonlab.reproduce._records import BeyondFeature, Block, Bullets, FigureSpec, Paragraph
 
 if TYPE_CHECKING:
     pass

@@ -8,11 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 import platoonlab
-from platoonlab.reproduce._beyond._runs import (
-    RunFailure,
-    Runs,
-    metric,
-)
+from platoonlab.reproduce._beyond._runs import RunFailure, Runs, metric
 from platoonlab.reproduce._format import num
 from platoonlab.reproduce._records import (
     BeyondFeature,

@@ -8,16 +8,9 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from platoonlab.errors import TopologyError
-from platoonlab.reproduce._beyond._runs import (
-    Runs,
-)
+from platoonlab.reproduce._beyond._runs import Runs
 from platoonlab.reproduce._format import num
-from platoonlab.reproduce._records import (
-    BeyondFeature,
-    Bullets,
-    FigureSpec,
-    Paragraph,
-)
+from platoonlab.reproduce._records import BeyondFeature, Bullets, FigureSpec, Paragraph
 from platoonlab.simulation import compile_problem
 from platoonlab.stability import (
     DelaySystem,
