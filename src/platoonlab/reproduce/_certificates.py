@@ -65,7 +65,8 @@ def certificate_claims(certs: SeedCertificates) -> list[ClaimRow]:
             + ", ".join(f"{k}: {num(v, 's')}" for k, v in t1.taus.items()),
             None if c51.theorem1_tau is None else
             bool(abs(c51.theorem1_tau - SEED_THEOREM1_TAU) <= 0.01 * SEED_THEOREM1_TAU),
-            "the seed's P is not given; any P > 0 with F > 0 gives a valid bound"),
+            "the seed's P is not given; any P > 0 with F > 0 gives a valid bound; criterion: "
+            "within 1 % of the seed's τ*"),
         ClaimRow(
             "§5.1", "τ = 3e-7 s is below the exact margin (stable)", "stable",
             f"exact margin {num(c51.exact_margin, 's')} at "
@@ -82,7 +83,7 @@ def certificate_claims(certs: SeedCertificates) -> list[ClaimRow]:
             f"{num(c51.theorem1_tau, 's')} (β = 4)",
             None if (c52.theorem2_tau is None or c51.theorem1_tau is None)
             else bool(c52.theorem2_tau > 10 * c51.theorem1_tau),
-            "the seed compares bounds at different gains β"),
+            "the seed compares bounds at different gains β; criterion: T2 > 10 × T1"),
         ClaimRow(
             "Remark 9", "[27]'s 20 ms bound is smaller than Theorem 2's", "20 ms < τ*(T2)",
             f"Theorem 2 gives {num(c52.theorem2_tau, 's')} at h = 0.085",
