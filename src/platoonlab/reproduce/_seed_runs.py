@@ -1,0 +1,93 @@
+"""A simulation of the seed's §5 (§5.1 and §5.2 alike): the run, its four figures, its claims."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+import platoonlab
+from platoonlab.reproduce._figures import seed_figures
+from platoonlab.reproduce._format import num
+from platoonlab.reproduce._records import ClaimRow, FigureEntry
+
+if TYPE_CHECKING:
+    from platoonlab.scenarios import Scenario
+    from platoonlab.simulation import SimulationResult
+
+END_TOLERANCE = 0.1
+"""|v_i − v_L| (m/s) and |a_i| (m/s²) below this at the end of a run count as converged."""
+
+
+def run_claims(section: str, r: SimulationResult) -> list[ClaimRow]:
+    """No collision, speeds and accelerations converged at the end, peak acceleration.
+
+    Parameters
+    ----------
+    section : str
+        ``"§5.1"`` or ``"§5.2"``.
+    r : SimulationResult
+
+    Returns
+    -------
+    list of ClaimRow
+    """
+    v_err = float(np.abs(r.speed[-1, 1:] - r.speed[-1, 0]).max())
+    a_end = float(np.abs(r.acceleration[-1, 1:]).max())
+    t_end = float(r.time[-1])
+    peak = float(np.abs(r.acceleration[:, 1:]).max())
+    m = r.metrics
+    return [
+        ClaimRow(section, "no collision between consecutive vehicles", "no collision (Figs. 3/7)",
+                 f"min gap {num(m.min_gap, 'm')} (vehicles {m.min_gap_pair[0]}–"
+                 f"{m.min_gap_pair[1]} at {num(m.min_gap_time, 's')}), "
+                 f"{len(r.collisions)} collisions", not r.collisions),
+        ClaimRow(section, "followers' speed converges to the leader's", "v → 20 m/s",
+                 f"max |v_i − v_L| at {t_end:g} s = {num(v_err, 'm/s')}", v_err < END_TOLERANCE,
+                 f"criterion: < {END_TOLERANCE:g} m/s at the end of the run"),
+        ClaimRow(section, "accelerations converge to zero", "a → 0",
+                 f"max |a_i| at {t_end:g} s = {num(a_end, 'm/s²')}", a_end < END_TOLERANCE,
+                 f"criterion: < {END_TOLERANCE:g} m/s² at the end of the run"),
+        ClaimRow(section, "peak follower acceleration (not stated by the seed)", "—",
+                 num(peak, "m/s²"), None,
+                 "a real car gives 2–3 m/s² comfortably; see issue on saturation"),
+    ]
+
+
+@dataclass(frozen=True)
+class SeedCase:
+    """One of the seed's simulated cases (§5.1 or §5.2)."""
+
+    section: str
+    """``"§5.1"`` or ``"§5.2"``."""
+    scenario: str
+    """Built-in scenario of the case."""
+    first_figure: int
+    """Number of its first figure (four: positions, gaps, speeds, accelerations)."""
+    caption: str
+    """End of the figure captions."""
+
+
+def seed_case(case: SeedCase, sc: Scenario, out_dir: Path
+              ) -> tuple[SimulationResult, list[FigureEntry], list[ClaimRow]]:
+    """Simulate one of the seed's cases, draw its four figures and check :func:`run_claims`.
+
+    Parameters
+    ----------
+    case : SeedCase
+    sc : Scenario
+        ``case.scenario`` with the run's duration.
+    out_dir : Path
+        Where the figures go.
+
+    Returns
+    -------
+    result : SimulationResult
+    figures : list of FigureEntry
+    rows : list of ClaimRow
+    """
+    r = platoonlab.simulate(sc)
+    figures = seed_figures(r, out_dir, first=case.first_figure, case=case.caption)
+    return r, figures, run_claims(case.section, r)
