@@ -1,17 +1,21 @@
 """Delay forms τ(t) ≥ 0, in seconds.
 
-Each form knows its value, its largest value, a bound on its rate τ̇ (the ``h`` of the seed's
-Theorem 2), and its *breakpoints*: instants where τ jumps (order 1: the state's first derivative
-jumps there) or has a kink (order 2). The integrator steps exactly onto them and onto their
-propagations (see :mod:`platoonlab.simulation`). Values are right-continuous at jumps.
+This module is the one home of the delay: its forms, their validation, their parameters as
+named in a scenario's ``[delay]`` table (:meth:`Delay.parameters`) and the codes the compiled
+kernels use for them (``CODE_*``). Each form knows its value, its largest value, a bound on
+its rate τ̇ (the ``h`` of the seed's Theorem 2), and its *breakpoints*: instants where τ
+jumps (order 1: the state's first derivative jumps there) or has a kink (order 2). The
+integrator steps exactly onto them and onto their propagations (see
+:mod:`platoonlab.simulation`). Values are right-continuous at jumps.
 No form evaluates user text: every form is a closed formula or a table.
 """
 
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -20,47 +24,84 @@ from platoonlab.errors import PlatoonlabInputError
 
 FloatArray = npt.NDArray[np.float64]
 
-# Codes shared with the compiled kernel (platoonlab.simulation._kernel).
-CODE_CONSTANT, CODE_SINE, CODE_SAWTOOTH, CODE_TABLE_LINEAR, CODE_TABLE_STEP = range(5)
+CODE_CONSTANT = 0
+"""Kernel code of :class:`ConstantDelay` (params: value, 0)."""
+CODE_SINE = 1
+"""Kernel code of :class:`SineDelay` (params: amplitude, omega)."""
+CODE_SAWTOOTH = 2
+"""Kernel code of :class:`SawtoothDelay` (params: amplitude, period)."""
+CODE_TABLE_LINEAR = 3
+"""Kernel code of a linear :class:`TableDelay` (and its table)."""
+CODE_TABLE_STEP = 4
+"""Kernel code of a step :class:`TableDelay` (a realised random delay)."""
+
+
+class DelayError(PlatoonlabInputError):
+    """An invalid parameter of a delay form.
+
+    Parameters
+    ----------
+    parameter : str
+        The parameter's name as in a scenario's ``[delay]`` table (``"amplitude"``).
+    reason : str
+        What is wrong, in a few words (``"must be >= 0, got -0.1"``).
+    """
+
+    def __init__(self, parameter: str, reason: str) -> None:
+        self.parameter = parameter
+        self.reason = reason
+        super().__init__(f"delay: {parameter} {reason}")
+
+
+def _finite(name: str, value: float) -> float:
+    value = float(value)
+    if not math.isfinite(value):
+        raise DelayError(name, f"must be finite, got {value}")
+    return value
 
 
 def _nonneg(name: str, value: float) -> float:
-    value = float(value)
-    if not math.isfinite(value) or value < 0:
-        raise PlatoonlabInputError(f"delay: {name} must be a finite number >= 0, got {value}")
+    value = _finite(name, value)
+    if value < 0:
+        raise DelayError(name, f"must be >= 0, got {value}")
     return value
 
 
 def _positive(name: str, value: float) -> float:
-    value = float(value)
-    if not math.isfinite(value) or value <= 0:
-        raise PlatoonlabInputError(f"delay: {name} must be a finite number > 0, got {value}")
+    value = _finite(name, value)
+    if value <= 0:
+        raise DelayError(name, f"must be > 0, got {value}")
     return value
 
 
 @dataclass(frozen=True)
-class Delay:
-    """Base class of the delay forms."""
+class Delay(ABC):
+    """Base class of the delay forms.
+
+    ``kind`` names the form as ``delay.kind`` does in a scenario, ``PARAMETERS`` its
+    parameters as the ``[delay]`` table names them (see :meth:`parameters`).
+    """
 
     kind: ClassVar[str] = ""
+    PARAMETERS: ClassVar[tuple[str, ...]] = ()
 
+    @abstractmethod
     def value(self, t: Any) -> Any:
         """τ(t) in s (vectorised over ``t``)."""
-        raise NotImplementedError
 
     def left_limit(self, t: float) -> float:
         """τ(t⁻), s: differs from :meth:`value` only at a jump (values are right-continuous)."""
         return float(self.value(t))
 
     @property
+    @abstractmethod
     def max_value(self) -> float:
         """sup τ(t), s."""
-        raise NotImplementedError
 
     @property
+    @abstractmethod
     def rate_bound(self) -> float:
         """sup τ̇(t) (dimensionless) over the pieces where τ is differentiable."""
-        raise NotImplementedError
 
     @property
     def is_constant(self) -> bool:
@@ -76,9 +117,24 @@ class Delay:
         """Own discontinuities of τ in (0, t_end]: (time s, order) with order 1 (jump) or 2 (kink)."""
         return []
 
+    @abstractmethod
     def kernel_code(self) -> tuple[int, FloatArray, FloatArray, FloatArray]:
         """(code, params, table times, table values) for the compiled kernel."""
-        raise NotImplementedError
+
+    def parameters(self) -> dict[str, Any]:
+        """The form's parameters by their ``[delay]`` names, in the order of ``PARAMETERS``.
+
+        Returns
+        -------
+        dict
+            Floats (tuples of floats for a table's ``times`` and ``values``) and strings.
+        """
+        return {name: getattr(self, name) for name in self.PARAMETERS}
+
+    def realise(self, duration: float, seed: int = 0) -> Delay:
+        """The delay of a run of ``duration`` s with default seed ``seed``: the form itself
+        (only a :class:`RandomDelayForm` is drawn anew)."""
+        return self
 
 
 @dataclass(frozen=True)
@@ -87,9 +143,13 @@ class ConstantDelay(Delay):
 
     value_s: float = 0.0
     kind: ClassVar[str] = "constant"
+    PARAMETERS: ClassVar[tuple[str, ...]] = ("value",)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "value_s", _nonneg("value", self.value_s))
+
+    def parameters(self) -> dict[str, Any]:
+        return {"value": self.value_s}
 
     def value(self, t: Any) -> Any:
         return self.value_s + 0.0 * np.asarray(t, dtype=float)
@@ -114,16 +174,20 @@ class ConstantDelay(Delay):
 class SineDelay(Delay):
     """τ(t) = ``amplitude`` · |sin(``omega`` t)| (s), the seed's §5.2 form of eq. (33).
 
-    Its rate bound is ``amplitude·omega`` and it has kinks where sin(ω t) = 0.
+    Its rate bound is ``amplitude·omega``, which must be < 1 (so that t − τ(t) increases),
+    and it has kinks where sin(ω t) = 0.
     """
 
     amplitude: float = 0.085
     omega: float = 1.0
     kind: ClassVar[str] = "sine"
+    PARAMETERS: ClassVar[tuple[str, ...]] = ("amplitude", "omega")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", _nonneg("amplitude", self.amplitude))
         object.__setattr__(self, "omega", _positive("omega", self.omega))
+        if self.amplitude * self.omega >= 1:
+            raise DelayError("amplitude", "amplitude·omega (the rate bound of τ) must be < 1")
 
     def value(self, t: Any) -> Any:
         return self.amplitude * np.abs(np.sin(self.omega * np.asarray(t, dtype=float)))
@@ -156,13 +220,13 @@ class SawtoothDelay(Delay):
     amplitude: float = 0.1
     period: float = 1.0
     kind: ClassVar[str] = "sawtooth"
+    PARAMETERS: ClassVar[tuple[str, ...]] = ("amplitude", "period")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", _nonneg("amplitude", self.amplitude))
         object.__setattr__(self, "period", _positive("period", self.period))
         if self.amplitude >= self.period:
-            raise PlatoonlabInputError(
-                "delay: amplitude must be < period for a sawtooth (τ̇ = amplitude/period < 1)")
+            raise DelayError("amplitude", "must be < period (τ̇ = amplitude/period < 1)")
 
     def value(self, t: Any) -> Any:
         q = np.asarray(t, dtype=float) / self.period
@@ -202,6 +266,8 @@ class SawtoothDelay(Delay):
 class TableDelay(Delay):
     """τ(t) sampled at ``times`` (s, increasing) with ``values`` (s); held beyond the ends.
 
+    Two tables are equal when their samples and interpolation are.
+
     Parameters
     ----------
     times, values : array_like
@@ -215,29 +281,50 @@ class TableDelay(Delay):
     values: FloatArray
     interpolation: str = "linear"
     kind: ClassVar[str] = "table"
+    PARAMETERS: ClassVar[tuple[str, ...]] = ("times", "values", "interpolation")
+    INTERPOLATIONS: ClassVar[tuple[str, ...]] = ("linear", "step")
 
     def __post_init__(self) -> None:
         times = np.array(self.times, dtype=float).reshape(-1)
         values = np.array(self.values, dtype=float).reshape(-1)
-        if times.size == 0 or times.size != values.size:
-            raise PlatoonlabInputError("delay: times and values must be non-empty, equal length")
-        if not (np.all(np.isfinite(times)) and np.all(np.isfinite(values))):
-            raise PlatoonlabInputError("delay: table entries must be finite")
+        if times.size == 0:
+            raise DelayError("times", "needs at least one entry")
+        if values.size != times.size:
+            raise DelayError("values", f"must have as many entries as times ({times.size}), "
+                                       f"got {values.size}")
+        for name, array in (("times", times), ("values", values)):
+            if not np.all(np.isfinite(array)):
+                raise DelayError(name, "entries must be finite")
         if np.any(np.diff(times) <= 0):
-            raise PlatoonlabInputError("delay: table times must increase strictly")
+            raise DelayError("times", "must increase strictly")
         if np.any(values < 0):
-            raise PlatoonlabInputError("delay: table values must be >= 0 s")
-        if self.interpolation not in ("linear", "step"):
-            raise PlatoonlabInputError(
-                f"delay: interpolation must be 'linear' or 'step', got {self.interpolation!r}")
+            raise DelayError("values", "entries must be >= 0 s")
+        if self.interpolation not in self.INTERPOLATIONS:
+            raise DelayError("interpolation", f"must be one of {', '.join(self.INTERPOLATIONS)}; "
+                                              f"got {self.interpolation!r}")
         if self.interpolation == "linear" and times.size > 1:
             slopes = np.diff(values) / np.diff(times)
             if np.any(slopes >= 1):
-                raise PlatoonlabInputError("delay: table slope dτ/dt must stay below 1")
+                raise DelayError("values", "the slope dτ/dt of the table must stay below 1")
         times.setflags(write=False)
         values.setflags(write=False)
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "values", values)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, TableDelay):
+            return NotImplemented
+        return (self.interpolation == other.interpolation
+                and np.array_equal(self.times, other.times)
+                and np.array_equal(self.values, other.values))
+
+    def __hash__(self) -> int:
+        return hash((self.interpolation, self.times.tobytes(), self.values.tobytes()))
+
+    def parameters(self) -> dict[str, Any]:
+        return {"times": tuple(float(t) for t in self.times),
+                "values": tuple(float(v) for v in self.values),
+                "interpolation": self.interpolation}
 
     def value(self, t: Any) -> Any:
         t = np.asarray(t, dtype=float)
@@ -276,23 +363,66 @@ class TableDelay(Delay):
         return code, np.zeros(2), np.asarray(self.times), np.asarray(self.values)
 
 
+@dataclass(frozen=True)
+class RandomDelayForm:
+    """The random delay before a run fixes it: a new value, uniform in [``low``, ``high``] s,
+    every ``interval`` s, from ``seed`` (``None``: the run's seed).
+
+    It is not a :class:`Delay` yet (its table depends on the run's duration and seed):
+    :meth:`realise` draws it.
+    """
+
+    low: float = 0.0
+    high: float = 0.0
+    interval: float = 1.0
+    seed: int | None = None
+    kind: ClassVar[str] = "random"
+    PARAMETERS: ClassVar[tuple[str, ...]] = ("low", "high", "interval", "seed")
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "low", _nonneg("low", self.low))
+        object.__setattr__(self, "high", _nonneg("high", self.high))
+        object.__setattr__(self, "interval", _positive("interval", self.interval))
+        if self.high < self.low:
+            raise DelayError("high", f"must be >= low ({self.low}), got {self.high}")
+        if self.seed is not None:
+            if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
+                raise DelayError("seed", f"must be an integer >= 0, got {self.seed!r}")
+            object.__setattr__(self, "seed", int(self.seed))
+
+    def parameters(self) -> dict[str, Any]:
+        """The form's parameters by their ``[delay]`` names (``seed`` may be ``None``)."""
+        return {name: getattr(self, name) for name in self.PARAMETERS}
+
+    def realise(self, duration: float, seed: int = 0) -> TableDelay:
+        """The step :class:`TableDelay` covering [0, ``duration``] s, drawn with
+        ``numpy.random.default_rng(self.seed)``, or ``seed`` if the form has none."""
+        own = seed if self.seed is None else self.seed
+        count = int(math.ceil(max(duration, self.interval) / self.interval)) + 1
+        rng = np.random.default_rng(int(own))
+        times = np.arange(count) * self.interval
+        values = np.asarray(rng.uniform(self.low, self.high, size=count), dtype=np.float64)
+        return TableDelay(times.astype(np.float64), values, interpolation="step")
+
+
 def RandomDelay(low: float, high: float, interval: float, duration: float,
                 seed: int = 0) -> TableDelay:
     """Piecewise-constant random delay: a new value, uniform in [low, high] s, every ``interval`` s.
 
     Seeded (``numpy.random.default_rng(seed)``), so a run is repeatable. Returns a step
-    :class:`TableDelay` covering [0, duration].
+    :class:`TableDelay` covering [0, duration] (``RandomDelayForm(...).realise(duration)``).
     """
-    low = _nonneg("low", low)
-    high = _nonneg("high", high)
-    interval = _positive("interval", interval)
-    if high < low:
-        raise PlatoonlabInputError("delay: high must be >= low")
-    count = int(math.ceil(max(duration, interval) / interval)) + 1
-    rng = np.random.default_rng(seed)
-    times = np.arange(count) * interval
-    values = np.asarray(rng.uniform(low, high, size=count), dtype=np.float64)
-    return TableDelay(times.astype(np.float64), values, interpolation="step")
+    return RandomDelayForm(low, high, interval, seed).realise(duration)
 
 
-DELAY_KINDS: tuple[str, ...] = ("constant", "sine", "sawtooth", "random", "table")
+DelayForm: TypeAlias = Delay | RandomDelayForm
+"""What a scenario's ``[delay]`` describes: a delay, or a random one still to be drawn."""
+
+DELAY_FORMS: dict[str, type[ConstantDelay | SineDelay | SawtoothDelay | RandomDelayForm
+                         | TableDelay]] = {
+    cls.kind: cls for cls in (ConstantDelay, SineDelay, SawtoothDelay, RandomDelayForm,
+                              TableDelay)}
+"""The class of each ``delay.kind``."""
+
+DELAY_KINDS: tuple[str, ...] = tuple(DELAY_FORMS)
+"""Values of ``delay.kind``: constant, sine, sawtooth, random, table."""
