@@ -207,3 +207,22 @@ class Reader:
         for name in self.data:
             if name not in self.used:
                 raise self.error(name, "unknown key")
+
+    def finish_kind(self, kind: str, params: Mapping[str, Iterable[str]]) -> None:
+        """Like :meth:`finish`, saying so when a leftover key is a parameter of another kind.
+
+        Parameters
+        ----------
+        kind : str
+            The table's ``kind``.
+        params : Mapping
+            The parameter names of every kind.
+        """
+        for name in self.data:
+            if name in self.used:
+                continue
+            owners = [k for k, names in params.items() if name in names]
+            if owners:
+                raise self.error(name, f"is not a parameter of kind {kind!r} (it is one of "
+                                       f"{', '.join(repr(k) for k in owners)})")
+            raise self.error(name, "unknown key")

@@ -1,0 +1,101 @@
+"""``[followers]`` (required): the initial states of followers 1..n and their vehicles."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from platoonlab.scenarios._reader import Reader
+from platoonlab.scenarios._tables._base import Fields, ReadContext, subtable
+from platoonlab.scenarios._tables.vehicle import read_vehicle, vehicle_to_dict
+from platoonlab.vehicles import VehicleParameters
+
+if TYPE_CHECKING:
+    from platoonlab.scenarios._scenario import Scenario
+
+
+@dataclass(frozen=True)
+class FollowersSpec:
+    """Initial states of followers 1..n (follower 1 nearest the leader) and their vehicles.
+
+    Positions in m, speeds in m/s, accelerations in m/s²; one vehicle per follower.
+    """
+
+    positions: tuple[float, ...]
+    speeds: tuple[float, ...]
+    accelerations: tuple[float, ...]
+    vehicles: tuple[VehicleParameters, ...]
+
+    @property
+    def count(self) -> int:
+        """Number of followers n."""
+        return len(self.positions)
+
+
+def _count(r: Reader) -> int:
+    """n from ``positions`` or ``count`` (which must agree when both are given)."""
+    count = r.integer("count", 0, minimum=0) if r.has("count") else None
+    if r.has("positions"):
+        n = len(r.numbers("positions"))
+        if count is not None and count != n:
+            raise r.error("count", f"is {count} but positions has {n} entries")
+    elif count:
+        n = count
+    else:
+        raise r.error("positions", "is required (or give count)")
+    if n == 0:
+        raise r.error("positions", "needs at least one follower")
+    return n
+
+
+def read(r: Reader, ctx: ReadContext) -> Fields:
+    """Read ``[followers]``; without ``positions`` the followers start in their slots behind
+    the leader (bumper-to-bumper gaps R + h v_i, vehicles of the default length)."""
+    n = _count(r)
+    speeds = r.numbers("speeds", [0.0] * n, length=n)
+    vehicle = ctx.vehicle
+    if r.has("positions"):
+        positions = r.numbers("positions")
+    else:
+        gap, headway = ctx.fields["spacing_gap"], ctx.fields["spacing_headway"]
+        lead = ctx.fields["leader"].position
+        positions = tuple(lead - i * (gap + vehicle.length) - headway * sum(speeds[:i])
+                          for i in range(1, n + 1))
+    accelerations = r.numbers("accelerations", [0.0] * n, length=n)
+    overrides = r.raw("vehicle", [])
+    if not isinstance(overrides, list) or len(overrides) not in (0, n):
+        raise r.error("vehicle", f"must be a list of {n} tables (one per follower) or absent")
+    vehicles = []
+    for idx in range(n):
+        if overrides:
+            sub = Reader(r.source, overrides[idx], r.key(f"vehicle[{idx}]"))
+            vehicles.append(read_vehicle(sub, vehicle))
+            sub.finish()
+        else:
+            vehicles.append(vehicle)
+    return {"followers": FollowersSpec(positions, speeds, accelerations, tuple(vehicles))}
+
+
+def write(s: Scenario) -> dict[str, Any]:
+    """``[followers]`` (``vehicle`` only when some follower differs from ``[vehicle]``)."""
+    f = s.followers
+    out: dict[str, Any] = {"positions": list(f.positions), "speeds": list(f.speeds),
+                           "accelerations": list(f.accelerations)}
+    base = vehicle_to_dict(s.vehicle)
+    overrides = [{k: v for k, v in vehicle_to_dict(p).items() if v != base[k]}
+                 for p in f.vehicles]
+    if any(overrides):
+        out["vehicle"] = overrides
+    return out
+
+
+def prepare(data: dict[str, Any], dotted: Mapping[str, Any]) -> None:
+    """Replace rules: a new ``count`` (or ``positions``) drops the per-follower lists that are
+    not given anew."""
+    followers = subtable(data, "followers")
+    if followers is None or not ("followers.count" in dotted or "followers.positions" in dotted):
+        return
+    for name in ("positions", "speeds", "accelerations", "vehicle"):
+        if f"followers.{name}" not in dotted:
+            followers.pop(name, None)
