@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from platoonlab.delays import Delay
+from platoonlab.scenarios import _toml
 from platoonlab.scenarios._reader import Reader
 from platoonlab.scenarios._tables import TABLES, ReadContext
 from platoonlab.scenarios._tables.actuator import ActuatorSpec
@@ -161,6 +162,21 @@ class Scenario:
             if value is not None:
                 out[table.key] = value
         return out
+
+    def to_toml(self) -> str:
+        """The scenario as the text of a TOML file: ``load_scenario`` of it is equal.
+
+        The file is self-contained: a ``csv`` leader profile carries the table read from its
+        file (``times`` and ``speeds`` next to ``file``), so the written file does not need the
+        CSV file (the name is kept; a later ``replace(**{"leader.profile.file": ...})`` reads a
+        file relative to the new scenario file).
+
+        Returns
+        -------
+        str
+            TOML text of :meth:`to_dict`, with the scenario's name in a first comment line.
+        """
+        return f"# {' '.join(self.name.split())}\n" + _toml.dumps(self.to_dict())
 
 
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
