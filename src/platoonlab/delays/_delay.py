@@ -74,6 +74,14 @@ def _positive(name: str, value: float) -> float:
     return value
 
 
+def _check(form: Any, nonneg: tuple[str, ...] = (), positive: tuple[str, ...] = ()) -> None:
+    """Replace the fields ``nonneg`` (>= 0) and ``positive`` (> 0) of a frozen ``form`` by
+    their checked floats."""
+    for names, check in ((nonneg, _nonneg), (positive, _positive)):
+        for name in names:
+            object.__setattr__(form, name, check(name, getattr(form, name)))
+
+
 @dataclass(frozen=True)
 class Delay(ABC):
     """Base class of the delay forms.
@@ -184,8 +192,7 @@ class SineDelay(Delay):
     PARAMETERS: ClassVar[tuple[str, ...]] = ("amplitude", "omega")
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "amplitude", _nonneg("amplitude", self.amplitude))
-        object.__setattr__(self, "omega", _positive("omega", self.omega))
+        _check(self, nonneg=("amplitude",), positive=("omega",))
         if self.amplitude * self.omega >= 1:
             raise DelayError("amplitude", "amplitude·omega (the rate bound of τ) must be < 1")
 
@@ -223,8 +230,7 @@ class SawtoothDelay(Delay):
     PARAMETERS: ClassVar[tuple[str, ...]] = ("amplitude", "period")
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "amplitude", _nonneg("amplitude", self.amplitude))
-        object.__setattr__(self, "period", _positive("period", self.period))
+        _check(self, nonneg=("amplitude",), positive=("period",))
         if self.amplitude >= self.period:
             raise DelayError("amplitude", "must be < period (τ̇ = amplitude/period < 1)")
 
@@ -380,9 +386,7 @@ class RandomDelayForm:
     PARAMETERS: ClassVar[tuple[str, ...]] = ("low", "high", "interval", "seed")
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "low", _nonneg("low", self.low))
-        object.__setattr__(self, "high", _nonneg("high", self.high))
-        object.__setattr__(self, "interval", _positive("interval", self.interval))
+        _check(self, nonneg=("low", "high"), positive=("interval",))
         if self.high < self.low:
             raise DelayError("high", f"must be >= low ({self.low}), got {self.high}")
         if self.seed is not None:

@@ -123,6 +123,7 @@ class Scenario:
         Returns
         -------
         Scenario
+            The changed copy, validated like a file.
 
         Raises
         ------
@@ -209,6 +210,7 @@ def from_mapping(data: Any, source: str = "<scenario>",
     Returns
     -------
     Scenario
+        The scenario the mapping describes.
 
     Raises
     ------

@@ -7,24 +7,11 @@ and writes it back.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from platoonlab.delays import (
-    DELAY_FORMS,
-    DELAY_KINDS,
-    ConstantDelay,
-    Delay,
-    DelayError,
-    DelayForm,
-    RandomDelayForm,
-    SawtoothDelay,
-    SineDelay,
-    TableDelay,
-)
+from platoonlab.delays import DELAY_FORMS, DELAY_KINDS, ConstantDelay, Delay, DelayError, DelayForm
 from platoonlab.scenarios._reader import Reader
 from platoonlab.scenarios._tables._base import Fields, ReadContext, as_data, reset_kind
 
@@ -79,26 +66,25 @@ class DelaySpec:
         return self.form.realise(duration, seed)
 
 
-def _read_form(r: Reader, kind: str) -> DelayForm:
-    """The delay form ``kind`` from its parameters in ``r`` (file defaults; the form checks)."""
-    if kind == "constant":
-        return ConstantDelay(r.number("value", 0.0))
-    if kind == "sine":
-        return SineDelay(r.number("amplitude"), r.number("omega", 1.0))
-    if kind == "sawtooth":
-        return SawtoothDelay(r.number("amplitude"), r.number("period"))
-    if kind == "random":
-        return RandomDelayForm(r.number("low", 0.0), r.number("high"), r.number("interval"),
-                               r.optional_integer("seed"))
-    return TableDelay(np.asarray(r.numbers("times")), np.asarray(r.numbers("values")),
-                      r.string("interpolation", "linear"))
+_PARAMETER_READERS: dict[str, Callable[[Reader], tuple[Any, ...]]] = {
+    "constant": lambda r: (r.number("value", 0.0),),
+    "sine": lambda r: (r.number("amplitude"), r.number("omega", 1.0)),
+    "sawtooth": lambda r: (r.number("amplitude"), r.number("period")),
+    "random": lambda r: (r.number("low", 0.0), r.number("high"), r.number("interval"),
+                         r.optional_integer("seed")),
+    "table": lambda r: (r.numbers("times"), r.numbers("values"),
+                        r.string("interpolation", "linear")),
+}
+"""How each kind's parameters are read, with the file's defaults, in the order of its
+``PARAMETERS``; the form (:data:`~platoonlab.delays.DELAY_FORMS`) then checks them."""
 
 
 def read(r: Reader, ctx: ReadContext) -> Fields:
     """Read ``[delay]`` (format in ``docs/scenarios.md``)."""
     kind = r.string("kind", "constant", choices=DELAY_KINDS)
     try:
-        spec = DelaySpec(_read_form(r, kind), r.string("states", "all"))
+        form = DELAY_FORMS[kind](*_PARAMETER_READERS[kind](r))
+        spec = DelaySpec(form, r.string("states", "all"))
     except DelayError as exc:
         raise r.error(exc.parameter, exc.reason) from None
     r.finish_kind(kind, _PARAMETERS)
