@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import platoonlab
-from platoonlab.scenarios._extensions import ActuatorSpec
+from platoonlab.scenarios import ActuatorSpec
 from platoonlab.simulation import (
     CIRCLES_MIDSIZE_SEDAN,
     SolverStats,

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -61,16 +60,41 @@ def test_delay_system_validation():
         DelaySystem(np.array([[np.nan]]), np.array([[1.0]]))
 
 
+def _scalar_mode_margin(lam, kx, kv, ka):
+    """Margin of one mode s³ + λ(k_a s² + k_v s + k_x) e^{−sτ} = 0 from its crossing
+    frequency (ω⁶ = λ²((k_x − k_a ω²)² + k_v² ω²)) and phase, by hand."""
+    from scipy.optimize import brentq
+
+    w = brentq(lambda w: w**6 - lam**2 * ((kx - ka * w * w) ** 2 + (kv * w) ** 2),
+               1e-6, 100.0, xtol=1e-15, rtol=1e-15)
+    z = 1j * w**3 / (lam * (kx - ka * w * w + 1j * kv * w))
+    return (-np.angle(z) % (2 * np.pi)) / w, w
+
+
 @pytest.mark.parametrize("kind", BUILDERS)
 def test_factorised_matches_full_system(kind):
+    """The factorised margin equals the full 3n system's. Where H is defective (predecessor
+    chains: a repeated real eigenvalue with a Jordan block, so the 3n system has Jordan blocks
+    too) the full system's crossing is ill-conditioned: a perturbation of size ε moves such
+    roots by O(ε^(1/m)), and LAPACK builds differ there by ~2e-7 relative. For those the
+    factorised margin is checked against the smallest mode margin computed by hand instead,
+    and the full system to 1e-5."""
     top = T.build(kind, 4)
     gains = STABLE_GAINS
     fac = factorised_delay_margin(top, *gains)
     full = DelaySystem(*platoon_matrices(top.H, *gains)).exact_margin()
     assert fac.delay_free_stable and full.delay_free_stable
-    assert fac.tau == pytest.approx(full.tau, rel=1e-7)
-    assert fac.critical_frequency == pytest.approx(full.critical_frequency, rel=1e-6)
     assert full.verified is True
+    eig, vec = np.linalg.eig(top.H)
+    if np.linalg.cond(vec) < 1e8:
+        assert fac.tau == pytest.approx(full.tau, rel=1e-7)
+        assert fac.critical_frequency == pytest.approx(full.critical_frequency, rel=1e-6)
+    else:
+        assert np.allclose(eig.imag, 0.0)
+        tau, w = min(_scalar_mode_margin(lam, *gains) for lam in np.unique(eig.real.round(9)))
+        assert fac.tau == pytest.approx(tau, rel=1e-12)
+        assert fac.critical_frequency == pytest.approx(w, rel=1e-12)
+        assert fac.tau == pytest.approx(full.tau, rel=1e-5)
 
 
 @pytest.mark.parametrize("kind", ["complete", "bidirectional-leader", "predecessor"])
@@ -121,12 +145,11 @@ def test_received_mode_matrices():
     assert np.allclose(A1[6:, :3], 1.0 * top.adjacency)
 
 
-def test_large_platoon_fast():
+def test_large_platoon():
+    """100,000 followers through the vectorised per-mode margins (its speed is a benchmark
+    row, ``benchmarks/bench_stability.py``, not asserted here)."""
     ev = closed_form_eigenvalues("bidirectional-leader", 100_000)
-    t0 = time.perf_counter()
     m = mode_delay_margins(ev, 1.0, 1.0, 1.5)
-    elapsed = time.perf_counter() - t0
-    assert elapsed < 1.0
     # all modes lie in [1, 5); the per-mode margin for lambda -> 5 is the complete-graph
     # critical mode (computed independently on the full 3n system in
     # test_factorised_matches_full_system style):

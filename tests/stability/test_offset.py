@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 import platoonlab
 import platoonlab.topology as T
 from platoonlab.errors import PlatoonlabInputError
-from platoonlab.scenarios._extensions import CommunicationSpec
+from platoonlab.scenarios import CommunicationSpec
 from platoonlab.stability import (
     mean_age,
     platoon_matrices,

@@ -14,7 +14,7 @@ import scipy.linalg as sla
 
 import platoonlab
 import platoonlab.topology as T
-from platoonlab.scenarios._extensions import LinkFailureSpec, ScheduledTopology
+from platoonlab.scenarios import LinkFailureSpec, ScheduledTopology
 from platoonlab.stability import (
     DelaySystem,
     certify_scenario,

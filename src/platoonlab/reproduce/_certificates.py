@@ -108,8 +108,7 @@ def conservatism(sc51: Scenario, sc52: Scenario, certs: SeedCertificates
         c = sc.controller
         bounds: list[tuple[str, float | None]] = [("Theorem 1 (r = 2)", cert.theorem1_tau)]
         for crit in ("theorem2", "jensen", "wirtinger"):
-            tau = modal_max_delay(sc.build_topology().H, c.position_gain, c.speed_gain,
-                                  c.acceleration_gain, crit)
+            tau = modal_max_delay(sc.build_topology().H, *c.gains.as_tuple(), crit)
             bounds.append((f"{crit} (h = 0, modal)", tau if tau > 0 else None))
         for name, value in bounds:
             ratio = (value / cert.exact_margin) if value else None

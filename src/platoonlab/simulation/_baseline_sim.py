@@ -35,8 +35,7 @@ import numpy.typing as npt
 
 from platoonlab import model
 from platoonlab.controllers._baselines import BaselineController, Signals
-from platoonlab.scenarios import Scenario
-from platoonlab.scenarios._extensions import require_seed_model
+from platoonlab.scenarios import Scenario, require_seed_model
 from platoonlab.simulation._problem import Problem, compile_problem
 from platoonlab.simulation._reference import ReferenceRK4
 from platoonlab.simulation._result import SimulationResult

@@ -17,8 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab.delays import Delay
-from platoonlab.scenarios import Scenario
-from platoonlab.scenarios._extensions import LossSpec
+from platoonlab.scenarios import LossSpec, Scenario
 from platoonlab.simulation._links import LinkSchedule
 
 FloatArray = npt.NDArray[np.float64]

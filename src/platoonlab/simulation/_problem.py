@@ -20,7 +20,6 @@ from platoonlab.model import (
     Packets,
     resistance,
 )
-from platoonlab.model._consensus import ConsensusGains
 from platoonlab.scenarios import Scenario
 from platoonlab.simulation._links import LinkSchedule, link_schedule
 from platoonlab.simulation._packets import PacketPlan, packet_plan
@@ -195,8 +194,7 @@ def delay_code(delay: Delay, own_delayed: bool, sampled: bool) -> DelayCode:
 def consensus_law(scenario: Scenario, offsets: FloatArray) -> ConsensusLaw:
     """Eq. (13)'s gains per vehicle, the slot offsets (m) and the time headway (s)."""
     n = offsets.size
-    c = scenario.controller
-    gains = ConsensusGains(c.position_gain, c.speed_gain, c.acceleration_gain)
+    gains = scenario.controller.gains
     position, speed, acceleration = (np.full(n, g) for g in gains.as_tuple())
     return ConsensusLaw(position, speed, acceleration, offsets, float(scenario.spacing_headway))
 

@@ -37,23 +37,12 @@ import numpy.typing as npt
 import scipy.linalg as sla
 
 from platoonlab.errors import PlatoonlabInputError, TopologyError
+from platoonlab.stability import _lmi as lmi
 from platoonlab.stability._certificate import (
     FULL_LMI_MAX_N,
     Coverage,
     PlatoonCertificate,
     certify_platoon,
-)
-from platoonlab.stability._lmi import (
-    DEFAULT_THRESHOLD,
-    LmiProgram,
-    LmiResult,
-    MaxDelayResult,
-    bisect_max_delay,
-    check_solver,
-    delay_test,
-    make_program,
-    not_hurwitz,
-    start_delay,
 )
 from platoonlab.stability._margin import factorised_delay_margin
 from platoonlab.stability._matrices import platoon_matrices
@@ -117,7 +106,7 @@ def _systems(systems: Sequence[tuple[npt.ArrayLike, npt.ArrayLike]]
 
 def common_program(systems: Sequence[tuple[npt.ArrayLike, npt.ArrayLike]], criterion: str,
                    h: float = 0.0, order: int | None = None
-                   ) -> tuple[LmiProgram, Callable[[float], dict[str, float]]]:
+                   ) -> tuple[lmi.LmiProgram, Callable[[float], dict[str, float]]]:
     """One LMI program whose functional is shared by every mode.
 
     The per-mode programs of :func:`platoonlab.stability._lmi.make_program` are reused: their
@@ -129,12 +118,12 @@ def common_program(systems: Sequence[tuple[npt.ArrayLike, npt.ArrayLike]], crite
 
     Returns
     -------
-    program : LmiProgram
+    program : lmi.LmiProgram
     values : callable
-        ``tau -> parameter values`` (as for :func:`make_program`).
+        ``tau -> parameter values`` (as for :func:`lmi.make_program`).
     """
     mats = _systems(systems)
-    progs = [make_program(A0, A1, criterion, h, order) for A0, A1 in mats]
+    progs = [lmi.make_program(A0, A1, criterion, h, order) for A0, A1 in mats]
     first, values = progs[0]
     slacks = _SLACKS.get(criterion, ()) if h > 0.0 else ()
     slacks = tuple(s for s in slacks if s in first.shapes)
@@ -160,12 +149,12 @@ def common_program(systems: Sequence[tuple[npt.ArrayLike, npt.ArrayLike]], crite
                     poss.append(M)
         return negs, poss
 
-    return LmiProgram(builder, shapes, first.params, first.criterion), values
+    return lmi.LmiProgram(builder, shapes, first.params, first.criterion), values
 
 
 def common_lyapunov(systems: Sequence[tuple[npt.ArrayLike, npt.ArrayLike]], tau: float,
                     h: float = 0.0, criterion: str = "jensen", order: int | None = None,
-                    solver: str = "CLARABEL", threshold: float = DEFAULT_THRESHOLD) -> LmiResult:
+                    solver: str = "CLARABEL", threshold: float = lmi.DEFAULT_THRESHOLD) -> lmi.LmiResult:
     """Is there one Lyapunov–Krasovskii functional that certifies every mode at delay ``tau``?
 
     Parameters
@@ -186,7 +175,7 @@ def common_lyapunov(systems: Sequence[tuple[npt.ArrayLike, npt.ArrayLike]], tau:
 
     Returns
     -------
-    LmiResult
+    lmi.LmiResult
         ``feasible``: a common functional exists, so the switched system is uniformly
         asymptotically stable under arbitrary switching among the modes. ``infeasible`` /
         ``inconclusive``: no conclusion about switching (the criterion is only sufficient).
@@ -197,25 +186,25 @@ def common_lyapunov(systems: Sequence[tuple[npt.ArrayLike, npt.ArrayLike]], tau:
     function: evaluating its LMI at ``ξ = [x; x]`` gives ``A_kᵀP + P A_k < 0``.
     """
     prog, values = common_program(systems, criterion, h, order)
-    return delay_test(prog, values, check_solver(solver), h, threshold)(tau)
+    return lmi.delay_test(prog, values, lmi.check_solver(solver), h, threshold)(tau)
 
 
 def common_max_delay(systems: Sequence[tuple[npt.ArrayLike, npt.ArrayLike]], h: float = 0.0,
                      criterion: str = "jensen", order: int | None = None,
                      solver: str = "CLARABEL", rtol: float = 1e-3, tau_start: float | None = None,
-                     threshold: float = DEFAULT_THRESHOLD) -> MaxDelayResult:
+                     threshold: float = lmi.DEFAULT_THRESHOLD) -> lmi.MaxDelayResult:
     """Largest delay (s) for which :func:`common_lyapunov` finds a common functional.
 
     Bracketing and bisection as in :meth:`DelaySystem.max_delay` (inconclusive points count
     as not feasible). ``tau_start`` defaults to ``0.5 / max_k(‖A0_k‖ + ‖A1_k‖)``.
     """
-    name = check_solver(solver)
+    name = lmi.check_solver(solver)
     mats = _systems(systems)
     if not all(DelaySystem(A0, A1).delay_free_stable for A0, A1 in mats):
-        return not_hurwitz(criterion, h, name, order, "a mode is not Hurwitz without delay")
+        return lmi.not_hurwitz(criterion, h, name, order, "a mode is not Hurwitz without delay")
     prog, values = common_program(mats, criterion, h, order)
-    start = start_delay(mats) if tau_start is None else float(tau_start)
-    return bisect_max_delay(delay_test(prog, values, name, h, threshold), criterion, float(h),
+    start = lmi.start_delay(mats) if tau_start is None else float(tau_start)
+    return lmi.bisect_max_delay(lmi.delay_test(prog, values, name, h, threshold), criterion, float(h),
                             name, tau_start=start, rtol=rtol, order=order)
 
 
@@ -337,7 +326,7 @@ def dwell_time_bound(matrices: Sequence[npt.ArrayLike], solver: str = "CLARABEL"
     n = As[0].shape[0]
     best = _bound_from(As, [sla.solve_continuous_lyapunov(A.T, -np.eye(n)) for A in As])
     method = "lyapunov"
-    name = check_solver(solver)
+    name = lmi.check_solver(solver)
     lam = cp.Parameter(nonneg=True)
     Ps = [cp.Variable((n, n), symmetric=True) for _ in As]
     mu = cp.Variable()
@@ -565,7 +554,7 @@ class CommonCertificate:
     max_delay : float or None
         Largest delay (s) with a common functional (only if requested).
     max_delay_status : str or None
-    result : LmiResult or None
+    result : lmi.LmiResult or None
     note : str
     """
 
@@ -577,7 +566,7 @@ class CommonCertificate:
     margin: float = math.nan
     max_delay: float | None = None
     max_delay_status: str | None = None
-    result: LmiResult | None = field(default=None, repr=False)
+    result: lmi.LmiResult | None = field(default=None, repr=False)
     note: str = ""
 
     @property
@@ -723,7 +712,7 @@ def certify_switching(scenario: Any, solver: str = "CLARABEL", criterion: str = 
     tau, h_raw, constant, delay_note = delay_bounds(scenario)
     h = lmi_rate_bound(h_raw, constant)
     c = scenario.controller
-    kx, kv, ka = c.position_gain, c.speed_gain, c.acceleration_gain
+    kx, kv, ka = c.gains.as_tuple()
     states = scenario.delay.states
     n = scenario.n_followers
     sched, fail = has_switching(scenario)
@@ -763,7 +752,7 @@ def certify_switching(scenario: Any, solver: str = "CLARABEL", criterion: str = 
                      "worst are certified; the guarantee is per mode (multiple simultaneous "
                      "failures and a follower cut off from the leader are not covered)")
 
-    name = check_solver(solver)
+    name = lmi.check_solver(solver)
     cache: dict[bytes, PlatoonCertificate] = {}
     if base is not None:
         cache[np.ascontiguousarray(timeline[0][1].H).tobytes()] = base
@@ -807,7 +796,7 @@ def certify_switching(scenario: Any, solver: str = "CLARABEL", criterion: str = 
                                    note="a mode is unstable without delay")
     else:
         res = common_lyapunov(mats, tau, h=h, criterion=criterion, solver=name)
-        md: MaxDelayResult | None = None
+        md: lmi.MaxDelayResult | None = None
         if max_delay:
             md = common_max_delay(mats, h=h, criterion=criterion, solver=name,
                                   tau_start=tau if tau > 0 else None)

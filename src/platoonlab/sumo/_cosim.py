@@ -48,8 +48,7 @@ from platoonlab.model import (
     history_state,
     throttle_for_jerk,
 )
-from platoonlab.scenarios import Scenario
-from platoonlab.scenarios._extensions import require_seed_model
+from platoonlab.scenarios import Scenario, require_seed_model
 from platoonlab.simulation import (
     Problem,
     SimulationResult,

@@ -18,8 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from platoonlab.scenarios import Scenario
-from platoonlab.scenarios._extensions import require_seed_model
+from platoonlab.scenarios import Scenario, require_seed_model
 from platoonlab.simulation import SolverStats, compile_problem
 from platoonlab.simulation._metrics import finalize
 from platoonlab.sumo._cosim import DEFAULT_LANES, DEFAULT_STEP, start_sumo, sumo_command

@@ -32,9 +32,9 @@ def _exact_margin(topology: Any, sc: Scenario) -> tuple[float, bool, complex | N
     (margin s, stable without delay, critical eigenvalue of H or ``None``)."""
     c = sc.controller
     if sc.delay.states == "all":
-        m = factorised_delay_margin(topology.H, c.position_gain, c.speed_gain, c.acceleration_gain)
+        m = factorised_delay_margin(topology.H, *c.gains.as_tuple())
     else:
-        A0, A1 = platoon_matrices(topology.H, c.position_gain, c.speed_gain, c.acceleration_gain,
+        A0, A1 = platoon_matrices(topology.H, *c.gains.as_tuple(),
                                   states="received")
         m = DelaySystem(A0, A1).exact_margin(verify=False)
     eig = None if m.critical_eigenvalue is None else complex(m.critical_eigenvalue)
@@ -107,7 +107,7 @@ def switching(runs: Runs, number: int) -> BeyondFeature:
     c = sw_sc.controller
     states: Literal["all", "received"] = (
         "received" if sw_sc.delay.states == "received" else "all")
-    mats = [platoon_matrices(top.H, c.position_gain, c.speed_gain, c.acceleration_gain,
+    mats = [platoon_matrices(top.H, *c.gains.as_tuple(),
                              states=states) for _t, top in timeline]
     common = common_lyapunov(mats, tau_max, h=h, criterion="jensen")
     numbers["switching.common"] = common.status
@@ -167,8 +167,8 @@ def switching(runs: Runs, number: int) -> BeyondFeature:
                  f"{num(entry['min_margin'], 's')} (links {vis['labels'][kmin] or 'none'} down); "
                  f"time in topologies with 0 < margin ≤ τ_max: {num(entry['time_below'], 's')}; "
                  f"with a follower cut off from the leader: {num(entry['time_cut'], 's')}.")
-    fails, n_bad = single_link_failures(lf_sc.build_topology(), c.position_gain, c.speed_gain,
-                                        c.acceleration_gain, lf_sc.delay.states)
+    fails, n_bad = single_link_failures(lf_sc.build_topology(), *c.gains.as_tuple(),
+                                        lf_sc.delay.states)
     if fails:
         entry["worst_single"] = (fails[0].label, fails[0].exact_margin)
         text += (f" Worst single-link failure of the complete graph "

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from platoonlab.model import ConsensusGains
 from platoonlab.scenarios._reader import Reader
 from platoonlab.scenarios._tables._base import Fields, ReadContext
 
@@ -28,6 +29,11 @@ class ControllerSpec:
     def beta(self) -> float:
         """The seed's β (the acceleration gain)."""
         return self.acceleration_gain
+
+    @property
+    def gains(self) -> ConsensusGains:
+        """The gains (k_x, k_v, k_a) of eq. (13) as one typed object."""
+        return ConsensusGains(self.position_gain, self.speed_gain, self.acceleration_gain)
 
 
 def read(r: Reader, ctx: ReadContext) -> Fields:
