@@ -5,6 +5,9 @@ Run: ``python benchmarks/bench_simulate.py [--quick]`` (or through ``benchmarks/
 Figures (each a dict with ``benchmark, value, unit`` and optional ``baseline, ratio, note``):
 
 * ``simulate/paper-varying``: the seed's §5.2 scenario, 60 s, default accuracy.
+* ``simulate/paper-constant-default``: ``simulate(load_scenario("paper-constant"))`` exactly
+  as a user calls it (default tolerance and output step, 6,001 samples) vs jitcdde on the same
+  platoon at matched accuracy, sampled at the same times.
 * ``simulate/constant-n{N}``: the seed's platoon, constant τ = 0.085 s, 60 s, N = 4, 32, 256
   followers; platoonlab at its default tolerance vs jitcdde at the loosest tolerance of a
   scan whose max position error against a fine platoonlab reference (rtol = atol = 1e-13)
@@ -102,22 +105,26 @@ def bench_paper_varying(repeats: int) -> list[dict[str, Any]]:
     ]
 
 
-def bench_matched(n: int, topology: str, repeats: int, cache_dir: str,
-                  tols: tuple[float, ...] = JITCDDE_TOLS,
-                  baseline_repeats: int | None = None) -> list[dict[str, Any]]:
-    """platoonlab (default tolerance) vs jitcdde (matched error) on the constant-delay platoon."""
+def bench_matched(sc: platoonlab.Scenario, label: str, repeats: int, cache_dir: str,
+                  tols: tuple[float, ...] = JITCDDE_TOLS, baseline_repeats: int | None = None,
+                  output_step: float | None = OUTPUT_STEP) -> list[dict[str, Any]]:
+    """platoonlab (its default tolerance) vs jitcdde (matched error) on ``sc``, both sampled
+    every ``output_step`` s (None: the scenario's own ``solver.output_step``)."""
     from baselines import jitcdde_platoon as jp
 
-    sc = seed_platoon(n, topology)
+    def call() -> platoonlab.SimulationResult:
+        return platoonlab.simulate(sc, output_step=output_step)
+
     fine = platoonlab.simulate(sc.replace(**{"solver.rtol": 1e-13, "solver.atol": 1e-13}),
-                               output_step=OUTPUT_STEP)
+                               output_step=output_step)
     if fine.status != "ok":
-        raise RuntimeError(f"n={n} {topology}: reference {fine.status}")
+        raise RuntimeError(f"{label}: reference {fine.status}")
     t_out = fine.time
-    platoonlab.simulate(sc, output_step=OUTPUT_STEP)  # warm
-    t_pl, r_pl = best_of(lambda: platoonlab.simulate(sc, output_step=OUTPUT_STEP), repeats)
+    call()  # warm
+    t_pl, r_pl = best_of(call, repeats)
     err_pl = _max_err(r_pl.position, fine.position)
     t_nl = _nonlinear_time(sc, repeats)
+    topology = sc.topology.kind
 
     built = jp.build(sc, cache_dir=cache_dir, force=True)
     chosen = None
@@ -135,14 +142,14 @@ def bench_matched(n: int, topology: str, repeats: int, cache_dir: str,
     tol_j, err_j, steps_j = chosen
     t_j, _ = best_of(lambda: jp.integrate(built, t_out, rtol=tol_j, atol=tol_j,
                                           shift_ratio=1e-6), baseline_repeats or repeats)
-    label = f"simulate/constant-n{n}"
     return [{
         "benchmark": label, "value": t_pl, "unit": "s", "baseline": t_j, "ratio": t_pl / t_j,
         "platoonlab_error_m": err_pl, "jitcdde_error_m": err_j, "jitcdde_tol": tol_j,
         "jitcdde_compile_s": built.compile_seconds, "jitcdde_steps": steps_j,
         "platoonlab_steps": r_pl.stats.n_steps, "topology": topology,
         "nonlinear_kernel_s": t_nl,
-        "note": f"{topology}, τ=0.085 s, 60 s; platoonlab ({r_pl.stats.method}; "
+        "note": f"{topology}, τ={sc.delay.param('value')} s, {sc.duration:g} s, "
+                f"{t_out.size} samples; platoonlab ({r_pl.stats.method}; "
                 f"dopri5-nonlinear {t_nl:.4f} s) rtol=atol=1e-9 (err {err_pl:.1e} m) vs "
                 f"jitcdde rtol=atol={tol_j:.0e} (err {err_j:.1e} m, {steps_j} steps); "
                 f"jitcdde compile {built.compile_seconds:.1f} s (excluded)",
@@ -174,15 +181,21 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
                     "note": "jitcdde not installed: matched-accuracy comparison skipped"})
     else:
         with tempfile.TemporaryDirectory(prefix="platoonlab-jitcdde-bench-") as cache:
-            out += bench_matched(4, "complete", repeats, cache)
-            out += bench_matched(32, "bidirectional-leader", repeats, cache,
+            out += bench_matched(platoonlab.load_scenario("paper-constant"),
+                                 "simulate/paper-constant-default", repeats, cache,
+                                 output_step=None)
+            out += bench_matched(seed_platoon(4, "complete"), "simulate/constant-n4", repeats,
+                                 cache)
+            out += bench_matched(seed_platoon(32, "bidirectional-leader"),
+                                 "simulate/constant-n32", repeats, cache,
                                  baseline_repeats=2 if quick else 5)
             if not quick:
                 # jitcdde costs ~6 ms per step at n = 256 (see RESULTS.md): start the scan at
                 # the tolerance matched for n = 32 (same error behaviour), one timed repeat.
                 tol32 = out[-1]["jitcdde_tol"]
                 tols = tuple(t for t in JITCDDE_TOLS if t <= tol32)
-                out += bench_matched(256, "bidirectional-leader", 5, cache, tols=tols,
+                out += bench_matched(seed_platoon(256, "bidirectional-leader"),
+                                     "simulate/constant-n256", 5, cache, tols=tols,
                                      baseline_repeats=1)
     out += bench_bidir_1000(5 if not quick else 2)
     return out

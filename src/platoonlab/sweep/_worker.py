@@ -44,10 +44,10 @@ def simulate_points(base: Scenario, points: list[tuple[int, dict[str, Any]]],
                     output_step: float) -> pd.DataFrame:
     """Simulate a batch of points of one sweep (runs in a Dask worker).
 
-    The batch goes through :func:`platoonlab.simulation.simulate_batch`: the points of the
-    exactly linearised class (the seed's setting) are integrated together in one compiled call,
-    the others one by one as :func:`platoonlab.simulate` would. A point's row does not depend on
-    the rest of its batch.
+    The batch goes through :func:`platoonlab.simulation.simulate_batch`: every point is
+    integrated as :func:`platoonlab.simulate` would (the points of the exactly linearised class,
+    the seed's setting, on the linear model). A point's row does not depend on the rest of its
+    batch.
     """
     results = simulate_batch([base.replace(**params) for _index, params in points],
                              output_step=output_step)
