@@ -8,7 +8,7 @@ from typing import Any
 from numba.extending import register_jitable
 
 
-@register_jitable
+@register_jitable(inline="always")
 def bisect(a: Any, x: float, right: bool) -> int:
     """Insertion index of ``x`` in the sorted ``a`` (after equal entries if ``right``), as
     ``np.searchsorted(a, x, side)``, written out so that table lookups inline into the
@@ -24,7 +24,7 @@ def bisect(a: Any, x: float, right: bool) -> int:
     return lo
 
 
-@register_jitable
+@register_jitable(inline="always")
 def step_table(t: float, times: Any, values: Any) -> float:
     """Right-continuous piecewise-constant lookup: ``values[k]`` from ``times[k]`` on, 0 before
     the first time."""
@@ -33,7 +33,7 @@ def step_table(t: float, times: Any, values: Any) -> float:
     return values[bisect(times, t, True) - 1]
 
 
-@register_jitable
+@register_jitable(inline="always")
 def segment_index(starts: Any, t: float, left: bool) -> int:
     """Index of the time segment (starting at ``starts``, s) active at ``t``; at a segment
     start the one before it if ``left``."""

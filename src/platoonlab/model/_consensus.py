@@ -56,10 +56,9 @@ class ConsensusGains:
         return self.position, self.speed, self.acceleration
 
 
-@register_jitable
+@register_jitable(inline="always")
 def consensus_command(law: Any, links: Any, segment: int, i: int, own_x: float,
-                      own_v: float, own_a: float, link_x: Any, link_v: Any,
-                      link_a: Any) -> float:
+                      own_v: float, own_a: float, received: Any, by_link: bool) -> float:
     """Eq. (13)/(14) for follower ``i`` (m/s³).
 
     Parameters
@@ -73,9 +72,10 @@ def consensus_command(law: Any, links: Any, segment: int, i: int, own_x: float,
     own_x, own_v, own_a : float
         The follower's own position (m), speed (m/s) and acceleration (m/s²) as its controller
         sees them.
-    link_x, link_v, link_a : array
-        What follower ``i`` has of each link's sender, indexed by link q: position, speed,
-        acceleration.
+    received : array, shape (3, m)
+        What follower ``i`` has of its senders: rows position (m), speed (m/s), acceleration
+        (m/s²); columns indexed by link q if ``by_link`` (held packets differ per link),
+        else by sender j (a continuous delay: every receiver sees the same delayed state).
     """
     x_i = own_x + law.offset[i]
     sx = 0.0
@@ -86,9 +86,10 @@ def consensus_command(law: Any, links: Any, segment: int, i: int, own_x: float,
         if w == 0.0:
             continue
         j = links.indices[q]
+        c = q if by_link else j
         d = law.headway * (i - j)
-        sx += w * (x_i - link_x[q] - law.offset[j] + d * own_v)
-        sv += w * (own_v - link_v[q] + d * own_a)
-        sa += w * (own_a - link_a[q])
+        sx += w * (x_i - received[0, c] - law.offset[j] + d * own_v)
+        sv += w * (own_v - received[1, c] + d * own_a)
+        sa += w * (own_a - received[2, c])
     return -(law.position_gain[i] * sx + law.speed_gain[i] * sv
              + law.acceleration_gain[i] * sa)

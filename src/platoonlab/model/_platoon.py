@@ -9,8 +9,9 @@ compiled kernel gets one specialisation per model type (:func:`numba.extending.o
 readable path picks the same implementation by type.
 
 The workspace ``ws`` (rows × (n + links + packet links)) carries the gathered signals:
-row 0 the accelerations now, 1 the delayed accelerations, 2–4 the own (x, v, a) each
-follower's controller uses, 5–7 the neighbour (x, v, a) on every link.
+row 0 the accelerations now, 2–4 the own (x, v, a) each follower's controller uses, 5–7 what
+the followers received: the delayed (x, v, a) of every vehicle (continuous delay) or the held
+packet of every link (sampled communication).
 """
 
 from __future__ import annotations
@@ -35,56 +36,75 @@ WORKSPACE_ROWS = 8
 
 
 # --- the two vehicle models ------------------------------------------------------------------
-@register_jitable
+@register_jitable(inline="always")
 def _nonlinear_acceleration(P, j, y):
     return acceleration(P.vehicles, j, y[P.n + j], y[2 * P.n + j])
 
 
-@register_jitable
+@register_jitable(inline="always")
 def _linear_acceleration(P, j, y):
     return y[2 * P.n + j]
 
 
-@register_jitable
-def _nonlinear_rates(P, y, acc, u, dy, alpha, sat):
+@register_jitable(inline="always")
+def _nonlinear_accelerations(P, y, out):
+    n = P.n
+    vehicles = P.vehicles
+    for j in range(n):
+        out[j] = acceleration(vehicles, j, y[n + j], y[2 * n + j])
+
+
+@register_jitable(inline="always")
+def _linear_accelerations(P, y, out):
+    n = P.n
+    for j in range(n):
+        out[j] = y[2 * n + j]
+
+
+@register_jitable(inline="always")
+def _nonlinear_rates(P, y, ws, sig, dy):
     """Feedback linearisation (eq. 10, nominal parameters), actuator limits and lag, and the
     true engine dynamics (eq. 8)."""
     n = P.n
     act = P.actuators
+    vehicles = P.vehicles
+    nominal = P.nominal
+    has_lag = act.has_lag
     for j in range(n):
         v = y[n + j]
-        command = throttle_for_jerk(P.nominal, j, v, acc[j], u[j])
-        lo, hi = throttle_limits(act, P.nominal, j, v)
-        sat[j] = 0.0
+        acc = ws[0, j]
+        command = throttle_for_jerk(nominal, j, v, acc, sig[0, j])
+        lo, hi = throttle_limits(act, nominal, j, v)
+        sig[2, j] = 0.0
         if command > hi:
             command = hi
-            sat[j] = 1.0
+            sig[2, j] = 1.0
         elif command < lo:
             command = lo
-            sat[j] = 1.0
-        alpha[j] = command
+            sig[2, j] = 1.0
+        sig[1, j] = command
         drive = command
-        if act.has_lag:
+        if has_lag:
             if act.lag[j] > 0.0:
                 drive = y[3 * n + j]
                 dy[3 * n + j] = (command - drive) / act.lag[j]
             else:
                 dy[3 * n + j] = 0.0
         dy[j] = v
-        dy[n + j] = acc[j]
-        dy[2 * n + j] = engine_rate(P.vehicles, j, v, y[2 * n + j], drive)
+        dy[n + j] = acc
+        dy[2 * n + j] = engine_rate(vehicles, j, v, y[2 * n + j], drive)
 
 
-@register_jitable
-def _linear_rates(P, y, acc, u, dy, alpha, sat):
+@register_jitable(inline="always")
+def _linear_rates(P, y, ws, sig, dy):
     """ẋ = v, v̇ = a, ȧ = u (eq. 10 exact); the throttle is recovered afterwards."""
     n = P.n
     for j in range(n):
         dy[j] = y[n + j]
         dy[n + j] = y[2 * n + j]
-        dy[2 * n + j] = u[j]
-        alpha[j] = 0.0
-        sat[j] = 0.0
+        dy[2 * n + j] = sig[0, j]
+        sig[1, j] = 0.0
+        sig[2, j] = 0.0
 
 
 def _linear(P: Any) -> bool:
@@ -92,62 +112,71 @@ def _linear(P: Any) -> bool:
     return getattr(P, "instance_class", type(P)) is LinearPlatoon
 
 
+def accelerations(P, y, out):  # type: ignore[no-untyped-def]
+    """Every vehicle's acceleration (m/s²) in the state ``y`` of model ``P`` into ``out``."""
+    (_linear_accelerations if _linear(P) else _nonlinear_accelerations)(P, y, out)
+
+
 def state_acceleration(P, j, y):  # type: ignore[no-untyped-def]
     """Vehicle ``j``'s acceleration (m/s²) in the state ``y`` of model ``P``."""
     return (_linear_acceleration if _linear(P) else _nonlinear_acceleration)(P, j, y)
 
 
-def vehicle_rates(P, y, acc, u, dy, alpha, sat):  # type: ignore[no-untyped-def]
-    """The vehicles' state derivative ``dy`` for the commands ``u`` (m/s³), with ``acc`` their
-    accelerations; fills the applied input ``alpha`` (N) and ``sat`` (1 at an actuator
-    limit)."""
-    (_linear_rates if _linear(P) else _nonlinear_rates)(P, y, acc, u, dy, alpha, sat)
+def vehicle_rates(P, y, ws, sig, dy):  # type: ignore[no-untyped-def]
+    """The vehicles' state derivative ``dy`` for the commands ``sig[0]`` (m/s³), with their
+    accelerations in ``ws[0]``; fills the applied input ``sig[1]`` (N) and ``sig[2]`` (1 at an
+    actuator limit)."""
+    (_linear_rates if _linear(P) else _nonlinear_rates)(P, y, ws, sig, dy)
 
 
-@overload(state_acceleration)
+@overload(accelerations, inline="always")
+def _accelerations_compiled(P, y, out):  # type: ignore[no-untyped-def]
+    return _linear_accelerations if _linear(P) else _nonlinear_accelerations
+
+
+@overload(state_acceleration, inline="always")
 def _state_acceleration_compiled(P, j, y):  # type: ignore[no-untyped-def]
     return _linear_acceleration if _linear(P) else _nonlinear_acceleration
 
 
-@overload(vehicle_rates)
-def _vehicle_rates_compiled(P, y, acc, u, dy, alpha, sat):  # type: ignore[no-untyped-def]
+@overload(vehicle_rates, inline="always")
+def _vehicle_rates_compiled(P, y, ws, sig, dy):  # type: ignore[no-untyped-def]
     return _linear_rates if _linear(P) else _nonlinear_rates
 
 
 # --- what the controllers see ----------------------------------------------------------------
-@register_jitable
+@register_jitable(inline="always")
 def gather_current(P: Any, y: Any, ws: Any) -> None:
     """Rows 0 (accelerations) and 2–4 (own x, v, a) from the current state ``y``."""
     n = P.n
+    accelerations(P, y, ws[0])
     for j in range(n):
-        ws[0, j] = state_acceleration(P, j, y)
         ws[2, j] = y[j]
         ws[3, j] = y[n + j]
         ws[4, j] = ws[0, j]
 
 
-@register_jitable
+@register_jitable(inline="always")
 def gather_delayed(P: Any, z: Any, ws: Any) -> None:
-    """Rows 1 (delayed accelerations) and 5–7 (each link's sender) from the delayed state
-    ``z``, and 2–4 too if the own states are delayed (``[delay] states = "all"``)."""
+    """Rows 5–7: every vehicle's (x, v, a) in the delayed state ``z`` (indexed by vehicle:
+    with a continuous delay every receiver sees the same delayed sender), and 2–4 too if the
+    own states are delayed (``[delay] states = "all"``)."""
     n = P.n
+    accelerations(P, z, ws[7])
     for j in range(n):
-        ws[1, j] = state_acceleration(P, j, z)
-        if P.delay.own_delayed:
-            ws[2, j] = z[j]
-            ws[3, j] = z[n + j]
-            ws[4, j] = ws[1, j]
-    indices = P.links.indices
-    for q in range(indices.size):
-        j = indices[q]
-        ws[5, q] = z[j]
-        ws[6, q] = z[n + j]
-        ws[7, q] = ws[1, j]
+        ws[5, j] = z[j]
+        ws[6, j] = z[n + j]
+    if P.delay.own_delayed:
+        for j in range(n):
+            ws[2, j] = ws[5, j]
+            ws[3, j] = ws[6, j]
+            ws[4, j] = ws[7, j]
 
 
-@register_jitable
+@register_jitable(inline="always")
 def gather_packets(P: Any, t: float, held: Any, ws: Any) -> None:
-    """Rows 5–7 (and 2–4 for own packets, states = all) from the held packets.
+    """Rows 5–7 (indexed by link) and, for own packets (states = all), 2–4 from the held
+    packets.
 
     ``held`` rows: x, v, a of the newest packet per link and its send time. With
     compensation, a packet of age ``t − s`` is extrapolated: x + v·age + a·age²/2, v + a·age.
@@ -168,7 +197,7 @@ def gather_packets(P: Any, t: float, held: Any, ws: Any) -> None:
             ws[4, i] = held[2, q]
 
 
-@register_jitable
+@register_jitable(inline="always")
 def closed_loop_rhs(P: Any, t: float, left: bool, y: Any, z: Any, held: Any, ws: Any,
                     dy: Any, sig: Any) -> None:
     """Right-hand side of the closed loop at time ``t`` (s).
@@ -178,22 +207,25 @@ def closed_loop_rhs(P: Any, t: float, left: bool, y: Any, z: Any, held: Any, ws:
     Fills ``dy`` and the rows of ``sig``: 0 the commanded jerk u (m/s³, eq. 13), 1 the applied
     input α (N, eq. 10 within the actuator limits), 2 the saturation flags.
     """
-    u = sig[0]
     gather_current(P, y, ws)
     if P.packets.sampled:
         gather_packets(P, t, held, ws)
     else:
         gather_delayed(P, z, ws)
     n = P.n
-    u[0] = leader_command(P.leader, t, left, y[n], ws[0, 0])
-    segment = segment_index(P.links.starts, t, left)
+    sig[0, 0] = leader_command(P.leader, t, left, y[n], ws[0, 0])
+    law = P.law
+    links = P.links
+    segment = segment_index(links.starts, t, left)
+    received = ws[5:8]
+    by_link = P.packets.sampled
     for i in range(1, n):
-        u[i] = consensus_command(P.law, P.links, segment, i, ws[2, i], ws[3, i], ws[4, i],
-                                 ws[5], ws[6], ws[7])
-    vehicle_rates(P, y, ws[0], u, dy, sig[1], sig[2])
+        sig[0, i] = consensus_command(law, links, segment, i, ws[2, i], ws[3, i], ws[4, i],
+                                      received, by_link)
+    vehicle_rates(P, y, ws, sig, dy)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def history_state(P: Any, theta: float, out: Any) -> None:
     """The state y(θ) before t = 0 (θ ≤ 0, s) into ``out``: the initial state held, with the
     leader extrapolated at its speed, or the sampled table."""

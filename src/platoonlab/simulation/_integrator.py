@@ -35,10 +35,19 @@ from numba import njit
 
 from platoonlab import _jit_cache
 from platoonlab.delays._compiled import delay_value
-from platoonlab.model import closed_loop_rhs, history_state, state_acceleration
+from platoonlab.model import closed_loop_rhs as model_rhs
+from platoonlab.model import history_state, state_acceleration
 from platoonlab.model._platoon import WORKSPACE_ROWS
 
 _jit_cache.refresh(__file__)
+
+@njit(cache=True)
+def closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig):
+    """The model's right-hand side (:func:`platoonlab.model.closed_loop_rhs`), compiled once
+    per model type and called from every place the integrator evaluates it (inlining it at
+    each call site multiplies numba's compile time)."""
+    model_rhs(P, t, left, y, z, held, ws, dy, sig)
+
 
 # --- Dormand–Prince 5(4) tableau -----------------------------------------------------------
 C2, C3, C4, C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
@@ -109,7 +118,7 @@ def delayed_state(P, theta, t_step, h_step, cur, have_cur, ring, out):
     else:
         out[:] = P.history.y0
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _stage(P, s, t, h, y, left_end, cur, have_cur, ring, work):
     """Evaluate stage ``s`` (1..6 → k[s]) of the Dormand–Prince step from ``y`` at ``t``.
     ``work`` = (k, stage argument, delayed state, held packets, workspace, signals). Returns
@@ -475,7 +484,7 @@ def _initial_packets(P):
     return held
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sample(P, t, left, y, z, held, ws, scratch, sig, out, row):
     """The outputs at sample ``row``: the state ``y`` and the signals at ``t``."""
     closed_loop_rhs(P, t, left, y, z, held, ws, scratch, sig)
