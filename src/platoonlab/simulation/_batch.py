@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
-from platoonlab.scenarios import Scenario
+from platoonlab.scenarios import Scenario, load_scenario
 from platoonlab.simulation._problem import compile_problem
 from platoonlab.simulation._result import SimulationResult
 from platoonlab.simulation._simulate import output_times, run_compiled
 
 
-def simulate_batch(scenarios: Sequence[Scenario], *, output_step: float | None = None
-                   ) -> list[SimulationResult]:
+def simulate_batch(scenarios: Sequence[Scenario | str | Path], *,
+                   output_step: float | None = None) -> list[SimulationResult]:
     """Simulate many scenarios.
 
     Each scenario goes through the compiled integrator with its own step control, on the
@@ -21,7 +22,9 @@ def simulate_batch(scenarios: Sequence[Scenario], *, output_step: float | None =
 
     Parameters
     ----------
-    scenarios : sequence of Scenario
+    scenarios : sequence of Scenario, str or path
+        Scenarios, or built-in names / TOML paths (loaded with
+        :func:`platoonlab.load_scenario`), as :func:`simulate` accepts.
     output_step : float, optional
         Sample spacing of every result, s (default: each scenario's ``solver.output_step``).
 
@@ -31,6 +34,7 @@ def simulate_batch(scenarios: Sequence[Scenario], *, output_step: float | None =
         In the order of ``scenarios``; ``stats.method`` names the model that ran
         (``"dopri5-linear"``, ``"dopri5-nonlinear"``) or ``"reference-rk4"``.
     """
+    loaded = [sc if isinstance(sc, Scenario) else load_scenario(sc) for sc in scenarios]
     return [run_compiled(compile_problem(sc),
                          output_times(sc.duration, output_step or sc.solver.output_step))
-            for sc in scenarios]
+            for sc in loaded]

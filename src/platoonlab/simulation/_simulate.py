@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from platoonlab.scenarios import Scenario
+from platoonlab.scenarios import Scenario, load_scenario
 from platoonlab.simulation._linear import (
     LINEAR_METHOD,
     NONLINEAR_METHOD,
@@ -63,14 +64,16 @@ def _run_reference(problem: Problem, t_out: np.ndarray) -> SimulationResult:
     return solver.run(t_out)
 
 
-def simulate(scenario: Scenario, *, method: str | None = None, history: Any = None,
-             output_step: float | None = None) -> SimulationResult:
+def simulate(scenario: Scenario | str | Path, *, method: str | None = None,
+             history: Any = None, output_step: float | None = None) -> SimulationResult:
     """Simulate a platoon scenario.
 
     Parameters
     ----------
-    scenario : Scenario
-        From :func:`platoonlab.load_scenario` (or built in Python).
+    scenario : Scenario, str or path
+        A :class:`Scenario` (from :func:`platoonlab.load_scenario`, or built in Python), or
+        what the CLI accepts: a built-in scenario's name or the path of a TOML file, loaded
+        with :func:`platoonlab.load_scenario`.
     method : {"dopri5", "dopri5-nonlinear", "reference"}, optional
         Overrides ``scenario.solver.method``. ``"dopri5"``: compiled adaptive Dormand–Prince
         5(4) DDE integrator (order 5); when the feedback linearisation is exact (see
@@ -98,6 +101,8 @@ def simulate(scenario: Scenario, *, method: str | None = None, history: Any = No
     .. [1] P. Yang, Y. Tang, M. Yan, X. Zhu, "Consensus based control algorithm for nonlinear
        vehicle platoons in the presence of time delay", Int. J. Control Autom. Syst. 17 (2019).
     """
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
     problem = compile_problem(scenario, history=history)
     t_out = output_times(scenario.duration, output_step or scenario.solver.output_step)
     return run_compiled(problem, t_out, method)

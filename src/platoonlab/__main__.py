@@ -1,0 +1,5 @@
+"""``python -m platoonlab``: the ``platoonlab`` command line."""
+
+from platoonlab.cli import run
+
+run()
