@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -114,3 +115,100 @@ def test_certify_json_contract(capsys: pytest.CaptureFixture[str]) -> None:
         assert key in data
     assert data["delay_free_stable"] is True and data["solver"] == "CLARABEL"
     assert 0 < data["theorem1_tau"] < data["theorem2_tau"] < data["exact_margin"]
+
+
+# --- issue 16: a newcomer's first hour --------------------------------------------------------
+
+COMMANDS = ("scenarios", "simulate", "certify", "sweep", "sumo", "reproduce")
+
+
+def test_python_dash_m_platoonlab_runs_the_cli() -> None:
+    proc = subprocess.run([sys.executable, "-m", "platoonlab", "scenarios"],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert "paper-varying" in proc.stdout
+
+
+def test_top_level_help_lists_every_command_in_plain_text(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from platoonlab.cli._main import build_parser
+
+    parser = build_parser()
+    text = parser.format_help()
+    lines = text.splitlines()
+    for command in COMMANDS:
+        # the command and its one-line description on the same line
+        (line,) = [ln for ln in lines if ln.split()[:1] == [command]]
+        assert len(line.split()) > 2, line
+    assert "``" not in text and ":func:" not in text and ":mod:" not in text
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert set(sub.choices) == set(COMMANDS)
+    for command, p in sub.choices.items():
+        for action in p._actions:
+            if not action.option_strings:  # a positional argument
+                assert action.help, f"{command} {action.dest}: no help"
+        help_text = p.format_help()
+        assert "-v, --verbose" in help_text and "-q, --quiet" in help_text, command
+        assert "``" not in help_text, command
+
+
+def test_scenarios_show_prints_a_template_that_loads_back(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import platoonlab
+
+    for name in ("paper-varying", "switching", "time-headway"):
+        assert main(["scenarios", "--show", name]) == 0
+        text = capsys.readouterr().out
+        path = tmp_path / f"{name}.toml"
+        path.write_text(text)
+        assert platoonlab.load_scenario(path) == platoonlab.load_scenario(name)
+    assert main(["scenarios", "--show", "no-such-scenario"]) == 2
+    assert "not a built-in scenario" in capsys.readouterr().err
+
+
+def test_quiet_suppresses_info_and_verbose_adds_debug(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _write(tmp_path, GOOD)
+    assert main(["simulate", str(path), "--out", str(tmp_path / "a")]) == 0
+    default = capsys.readouterr()
+    assert "platoonlab: scenario t: 2 followers" in default.err
+    assert "simulated in" not in default.err  # DEBUG
+    assert main(["simulate", str(path), "--out", str(tmp_path / "b"), "-v"]) == 0
+    verbose = capsys.readouterr()
+    assert "platoonlab: scenario t" in verbose.err and "simulated in" in verbose.err
+    assert main(["simulate", str(path), "--out", str(tmp_path / "c"), "-q"]) == 0
+    quiet = capsys.readouterr()
+    assert quiet.err == ""
+    # the results on stdout are the same whatever the verbosity
+    assert quiet.out.replace("/c/", "/a/") == default.out
+    assert main(["certify", "paper-constant", "--json", "-q"]) == 0
+    assert json.loads(capsys.readouterr().out)["delay_free_stable"] is True
+
+
+@pytest.mark.parametrize("fmt", ["svg", "pdf", "png"])
+def test_simulate_plot_format(fmt: str, tmp_path: Path) -> None:
+    from xml.etree import ElementTree
+
+    out = tmp_path / "out"
+    assert main(["simulate", str(_write(tmp_path, GOOD)), "--out", str(out),
+                 "--plot-format", fmt]) == 0  # implies --plot
+    figures = sorted(p.name for p in out.iterdir() if p.suffix not in (".json", ".csv"))
+    assert figures == sorted(f"{n}.{fmt}" for n in ("accelerations", "gaps", "positions",
+                                                     "speeds"))
+    for name in figures:
+        data = (out / name).read_bytes()
+        if fmt == "svg":
+            root = ElementTree.fromstring(data)
+            assert root.tag.endswith("svg")
+            assert "t: " in data.decode()  # the title names the scenario (text kept as text)
+        elif fmt == "pdf":
+            assert data.startswith(b"%PDF")
+        else:
+            assert data.startswith(b"\x89PNG\r\n\x1a\n")
+
+
+def test_plot_format_rejects_other_values(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["simulate", "paper-varying", "--plot-format", "jpg"])
+    assert exc.value.code == 2
+    assert "invalid choice: 'jpg'" in capsys.readouterr().err

@@ -1,15 +1,21 @@
-"""``platoonlab`` command line: simulate, scenarios, certify, reproduce.
+"""``platoonlab`` command line: scenarios, simulate, certify, sweep, sumo, reproduce.
 
 Exit codes: 0 success, 1 the run ended in collision or divergence, 2 bad input (one line on
 stderr naming the file, the key and the reason), 130 interrupted.
+
+Results (summaries, JSON, the paths written) go to stdout; notes on what is being done go to
+the ``platoonlab`` logger, on stderr: INFO by default, DEBUG with ``-v``, warnings only with
+``-q``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import sys
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -18,6 +24,19 @@ from platoonlab._io import write_json
 from platoonlab.errors import PlatoonlabInputError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+PLOT_FORMATS = ("png", "pdf", "svg")
+"""Values of ``--plot-format`` (``simulate``, ``sweep``, ``reproduce``)."""
+
+DESCRIPTION = ("Vehicle platoons under communication delay: simulate scenarios, certify "
+               "delay margins, run parameter sweeps and SUMO co-simulations, and reproduce "
+               "the seed paper (Yang, Tang, Yan & Zhu, IJCAS 2019).")
+"""The top-level help's description (plain text)."""
+
+EPILOG = ("Run 'platoonlab COMMAND --help' for a command's options. Exit codes: 0 success, "
+          "1 the run ended in collision or divergence, 2 bad input, 130 interrupted.")
+
+log = logging.getLogger("platoonlab")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -28,25 +47,44 @@ class _Parser(argparse.ArgumentParser):
 def _cmd_scenarios(args: argparse.Namespace) -> int:
     from platoonlab.scenarios import builtin_description
 
+    if args.show is not None:
+        scenario = platoonlab.load_scenario(args.show)
+        if args.show in platoonlab.builtin_names():
+            print(f"# platoonlab scenarios --show {args.show}: "
+                  f"{builtin_description(args.show)}")
+        print(scenario.to_toml(), end="")
+        return EXIT_OK
     for name in platoonlab.builtin_names():
         print(f"{name:24s} {builtin_description(name)}")
     return EXIT_OK
 
 
+def _load(name_or_path: str) -> platoonlab.Scenario:
+    scenario = platoonlab.load_scenario(name_or_path)
+    log.info("scenario %s: %d followers, %g s", scenario.name, scenario.n_followers,
+             scenario.duration)
+    return scenario
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    scenario = platoonlab.load_scenario(args.scenario)
+    scenario = _load(args.scenario)
+    start = time.perf_counter()
     result = platoonlab.simulate(scenario)
+    log.debug("simulated in %.2f s (%s, %d steps)", time.perf_counter() - start,
+              result.stats.method, result.stats.n_steps)
     out = Path(args.out)
     write_json(out / "summary.json", result.summary())
     result.to_csv(out / "trajectories.csv")
     if args.netcdf:
         result.to_netcdf(out / "trajectories.nc")
-    if args.plot:
+    if args.plot or args.plot_format is not None:
         from platoonlab.plotting import save_signal_figures
 
         names = {"position": "positions.png", "gap": "gaps.png", "speed": "speeds.png",
                  "acceleration": "accelerations.png"}
-        save_signal_figures(result, out, names=names)
+        for path in save_signal_figures(result, out, names=names,
+                                        plot_format=args.plot_format or "png"):
+            log.info("wrote %s", path)
     m = result.metrics
     print(f"{scenario.name}: {result.status}"
           + (f" ({result.divergence_reason} at t = {result.diverged_time:.3f} s)"
@@ -67,14 +105,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"  fuel estimate {result.energy.platoon_fuel:.3f} L for the platoon "
               f"({result.energy.platoon_fuel_per_100km:.2f} L per 100 vehicle-km)")
     print(f"  wrote {out / 'summary.json'}, {out / 'trajectories.csv'}"
-          + (" and figures" if args.plot else ""))
+          + (" and figures" if args.plot or args.plot_format is not None else ""))
     return EXIT_OK if result.status == "ok" else EXIT_RUN_FAILED
 
 
 def _cmd_certify(args: argparse.Namespace) -> int:
     from platoonlab.stability import certify_scenario
 
-    scenario = platoonlab.load_scenario(args.scenario)
+    scenario = _load(args.scenario)
     cert = certify_scenario(scenario, solver=args.solver)
     if args.json:
         print(json.dumps(cert.to_dict(), indent=2, allow_nan=False))
@@ -86,7 +124,8 @@ def _cmd_certify(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from platoonlab.reproduce import reproduce
 
-    report = reproduce(Path(args.out), quick=args.quick, progress=not args.no_progress)
+    report = reproduce(Path(args.out), quick=args.quick, progress=not args.no_progress,
+                       plot_format=args.plot_format)
     print(f"report: {report.html_path} and {report.markdown_path}")
     print(f"{report.n_agree} of {report.n_rows} checks agree with the seed; "
           f"{len(report.discrepancies)} discrepancies documented")
@@ -101,12 +140,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                                               workers=args.workers, resume=args.resume,
                                               progress=not args.no_progress)
     print("\n".join(summary.lines()))
-    for path in _sweep_figures(spec, results, Path(args.out)):
+    for path in _sweep_figures(spec, results, Path(args.out), args.plot_format):
         print(f"figure: {path}")
     return EXIT_OK
 
 
-def _sweep_figures(spec: object, results: object, out: Path) -> list[Path]:
+def _sweep_figures(spec: object, results: object, out: Path, plot_format: str = "png"
+                   ) -> list[Path]:
     """The stability map (and a heatmap) over the first two numeric grid keys."""
     import pandas as pd
 
@@ -125,59 +165,115 @@ def _sweep_figures(spec: object, results: object, out: Path) -> list[Path]:
         curves.to_csv(out / "margin_curve.csv", index=False)
     ax = plotting.plot_stability_map(results, x, y, curves=curves,
                                      title=f"{spec.base.name}: simulated stability map")
-    paths = [plotting.save_figure(ax.figure, out / "stability_map.png")]
-    ax = plotting.plot_heatmap(results, x, y, "final_max_abs_spacing_error", log=True)
-    paths.append(plotting.save_figure(ax.figure, out / "heatmap_final_spacing_error.png"))
+    paths = [plotting.save_figure(ax.figure, out / "stability_map.png", plot_format=plot_format)]
+    ax = plotting.plot_heatmap(results, x, y, "final_max_abs_spacing_error", log=True,
+                               title=f"{spec.base.name}: final max |spacing error|")
+    paths.append(plotting.save_figure(ax.figure, out / "heatmap_final_spacing_error.png",
+                                      plot_format=plot_format))
     return paths
+
+
+class _TopFormatter(argparse.HelpFormatter):
+    """One line per command: the help column starts after the longest command name.
+
+    (argparse measures the commands at the indent of their group, two columns short of where
+    it writes them, and so wraps the longest names onto their own lines.)
+    """
+
+    def add_argument(self, action: argparse.Action) -> None:
+        super().add_argument(action)
+        if isinstance(action, argparse._SubParsersAction):
+            self._action_max_length += 2
+
+
+def _add_verbosity(p: argparse.ArgumentParser) -> None:
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("-v", "--verbose", action="count", default=0,
+                       help="more notes on stderr (debug detail)")
+    group.add_argument("-q", "--quiet", action="store_true",
+                       help="only warnings and errors on stderr")
+
+
+def _add_plot_format(p: argparse.ArgumentParser, implies: str = "") -> None:
+    p.add_argument("--plot-format", choices=PLOT_FORMATS, default=None,
+                   help=f"file format of every figure (default: png){implies}")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
-    parser = _Parser(prog="platoonlab", description=__doc__.splitlines()[0] if __doc__ else "")
+    parser = _Parser(prog="platoonlab", description=DESCRIPTION, epilog=EPILOG,
+                     formatter_class=_TopFormatter)
     parser.add_argument("--version", action="version", version=platoonlab.__version__)
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
+                                title="commands", metavar="COMMAND")
 
-    p = sub.add_parser("scenarios", help="list the built-in scenarios")
+    def add(name: str, summary: str) -> argparse.ArgumentParser:
+        p: argparse.ArgumentParser = sub.add_parser(
+            name, help=summary, description=f"{summary[0].upper()}{summary[1:]}.")
+        return p
+
+    p = add("scenarios", "list the built-in scenarios, or print one as a TOML template")
+    p.add_argument("--show", metavar="NAME", default=None,
+                   help="print the built-in scenario NAME as a TOML file to start from")
     p.set_defaults(func=_cmd_scenarios)
 
-    p = sub.add_parser("simulate", help="simulate a scenario (TOML path or built-in name)")
-    p.add_argument("scenario")
+    p = add("simulate", "simulate a scenario: summary, trajectories, figures")
+    p.add_argument("scenario", help="built-in scenario name or path of a TOML scenario file")
     p.add_argument("--out", default="results", help="output directory (default: results)")
-    p.add_argument("--plot", action="store_true", help="also write PNG figures")
+    p.add_argument("--plot", action="store_true", help="also write figures")
+    _add_plot_format(p, "; implies --plot")
     p.add_argument("--netcdf", action="store_true", help="also write trajectories.nc")
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser("certify", help="delay margins and stability certificates of a scenario")
-    p.add_argument("scenario")
+    p = add("certify", "delay margins and stability certificates of a scenario")
+    p.add_argument("scenario", help="built-in scenario name or path of a TOML scenario file")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--solver", default="CLARABEL", help="SDP solver: CLARABEL, SCS or MOSEK")
     p.set_defaults(func=_cmd_certify)
 
-    p = sub.add_parser("sweep", help="run a parameter sweep / Monte Carlo on dask")
+    p = add("sweep", "run a parameter sweep or Monte Carlo study on dask")
     p.add_argument("sweep", help="sweep TOML file")
     p.add_argument("--out", default="results/sweep", help="output directory")
     p.add_argument("--scheduler", default=None, help="address of a running dask scheduler")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes")
     p.add_argument("--resume", action="store_true", help="run only the missing points")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_plot_format(p)
     p.set_defaults(func=_cmd_sweep)
 
     from platoonlab.sumo import add_sumo_parser
 
-    add_sumo_parser(sub)
+    add_sumo_parser(sub).description = "Run a scenario in SUMO (co-simulation)."
 
-    p = sub.add_parser("reproduce", help="reproduce the seed paper's experiments (report)")
+    p = add("reproduce", "reproduce the seed paper's experiments as a report")
     p.add_argument("--out", default="results", help="output directory (default: results)")
     p.add_argument("--quick", action="store_true", help="shorter runs (for tests)")
     p.add_argument("--no-progress", action="store_true", help="no progress display")
+    _add_plot_format(p)
     p.set_defaults(func=_cmd_reproduce)
+
+    for command in sub.choices.values():
+        _add_verbosity(command)
     return parser
+
+
+def _configure_logging(args: argparse.Namespace) -> logging.Handler:
+    level = (logging.WARNING if getattr(args, "quiet", False)
+             else logging.DEBUG if getattr(args, "verbose", 0) else logging.INFO)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("platoonlab: %(message)s"))
+    log.addHandler(handler)
+    log.setLevel(level)
+    return handler
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     args = build_parser().parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
+    if getattr(args, "plot_format", None) is None and args.command in ("sweep", "reproduce"):
+        args.plot_format = "png"
+    handler = _configure_logging(args)
     try:
         return func(args)
     except PlatoonlabInputError as exc:
@@ -191,6 +287,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("platoonlab: interrupted; finished files are kept, none is half-written",
               file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        log.removeHandler(handler)
+        log.setLevel(logging.NOTSET)
 
 
 if __name__ == "__main__":  # pragma: no cover
