@@ -125,3 +125,42 @@ def test_settled_claim_is_measured_from_40_s() -> None:
     short = settled_claim(_run(20.0, 0.5))  # type: ignore[arg-type]
     assert short.agrees is None and "the run ends at 20 s" in short.we_get
     assert "not checked" in short.evidence
+
+
+def test_html_embeds_svg_and_pdf_figures(report: ReproductionReport) -> None:
+    """``reproduce(plot_format=...)``: SVG figures are embedded as images, PDF as objects."""
+    import base64
+    import dataclasses
+
+    svg = b"<svg xmlns='http://www.w3.org/2000/svg' width='1' height='1'/>"
+    (report.out_dir / "fig02.svg").write_bytes(svg)
+    (report.out_dir / "fig16.pdf").write_bytes(b"%PDF-1.4 tiny")
+    report.figures = [dataclasses.replace(report.figures[0], file="fig02.svg")]
+    feature = report.beyond[0]
+    assert feature.figure is not None
+    feature.figure = dataclasses.replace(feature.figure, file="fig16.pdf")
+    html = render_html(report, report.out_dir)
+    assert f"data:image/svg+xml;base64,{base64.b64encode(svg).decode()}" in html
+    assert "type='application/pdf' data='data:application/pdf;base64," in html
+    assert "data:image/png" not in html
+    assert "![Fig. 16. cap](fig16.pdf)" in render_markdown(report)
+
+
+def test_seed_and_beyond_figures_take_the_plot_format(tmp_path: Path) -> None:
+    from xml.etree import ElementTree
+
+    import platoonlab
+    from platoonlab.reproduce._figures import beyond_figures, seed_figures
+
+    r = platoonlab.simulate(platoonlab.load_scenario("paper-varying").replace(duration=2.0))
+    entries = seed_figures(r, tmp_path, first=2, case="test", plot_format="svg")
+    assert [e.file for e in entries] == ["fig02.svg", "fig03.svg", "fig04.svg", "fig05.svg"]
+    root = ElementTree.fromstring((tmp_path / "fig02.svg").read_bytes())
+    assert root.tag.endswith("svg")
+    panels = {"panels": [{"title": "m", "ylabel": "s", "categories": ["a", "b"],
+                          "series": {"x": [1.0, 2.0]}}], "title": "t"}
+    feature = BeyondFeature("k", "T", [], FigureSpec("fig16.png", "cap", "bar_panels", panels))
+    beyond_figures([feature], tmp_path, "pdf")
+    assert feature.figure is not None and feature.figure.file == "fig16.pdf"
+    assert (tmp_path / "fig16.pdf").read_bytes().startswith(b"%PDF")
+    assert not (tmp_path / "fig16.png").exists()

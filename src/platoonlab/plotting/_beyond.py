@@ -17,6 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from platoonlab.plotting._style import PAGE_WIDTH, follower_style, styled
 from platoonlab.plotting._trajectories import SIGNALS, _labels
 
 if TYPE_CHECKING:
@@ -32,9 +33,10 @@ def _wrap(text: str, width: int) -> str:
     return textwrap.fill(text, width)
 
 
+@styled
 def plot_signal_panels(panels: Sequence[Mapping[str, Any]], signal: str, *, title: str,
-                       ncols: int = 1, sharey: bool = False, panel_height: float = 3.0,
-                       width: float = 7.0) -> Any:
+                       ncols: int = 1, sharey: bool = False, panel_height: float = 2.1,
+                       width: float = PAGE_WIDTH) -> Any:
     """One signal of one or more runs, a panel per run. Returns the figure.
 
     Parameters
@@ -54,11 +56,19 @@ def plot_signal_panels(panels: Sequence[Mapping[str, Any]], signal: str, *, titl
         Panels per row.
     sharey : bool
         Same y range in every panel.
+    panel_height : float
+        Height of a panel, in.
+    width : float
+        Width of a column of panels, in (default: a journal page).
+
+    Returns
+    -------
+    matplotlib Figure
     """
     attr, ylabel, per_follower = PANEL_SIGNALS[signal]
     nrows = math.ceil(len(panels) / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(width * ncols, panel_height * nrows + 0.6),
-                             squeeze=False, sharey=sharey)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(width, panel_height * nrows + 0.4),
+                             squeeze=False, sharey=sharey, layout="constrained")
     for ax in axes.ravel()[len(panels):]:
         ax.set_visible(False)
     for ax, panel in zip(axes.ravel(), panels, strict=False):
@@ -67,14 +77,18 @@ def plot_signal_panels(panels: Sequence[Mapping[str, Any]], signal: str, *, titl
         cols = list(panel.get("columns", range(data.shape[1])))
         labels = list(panel.get("labels") or [_labels(r.n_vehicles, per_follower)[c]
                                                for c in cols])
+        n_followers = r.n_vehicles - 1
         for c, label in zip(cols, labels, strict=True):
-            if not per_follower and c == 0:  # the leader
-                ax.plot(r.time, data[:, c], label=label, color="black", linewidth=2.0)
+            follower = c + 1 if per_follower else c
+            if follower == 0:  # the leader
+                ax.plot(r.time, data[:, c], label=label, color="black", linewidth=1.4,
+                        zorder=3)
             else:
-                ax.plot(r.time, data[:, c], label=label, linewidth=1.3)
+                ax.plot(r.time, data[:, c], label=label,
+                        **follower_style(follower, n_followers, int(r.time.size)))
         for k, (y, label) in enumerate(panel.get("hlines", ())):
-            ax.axhline(y, color=("red", "purple", "grey")[k % 3], linestyle="--", linewidth=1.1,
-                       label=label)
+            ax.axhline(y, color=("black", "purple", "grey")[k % 3], linestyle="--",
+                       linewidth=0.9, label=label)
         seen: set[str] = set()
         for t, label in panel.get("vlines", ()):
             ax.axvline(t, color="dimgrey", linestyle=":", linewidth=1.2,
@@ -88,13 +102,15 @@ def plot_signal_panels(panels: Sequence[Mapping[str, Any]], signal: str, *, titl
         ax.set_xlim(r.time[0], r.time[-1] if r.time.size else 1.0)
         ax.set_xlabel("time t (s)")
         ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
+        ax.grid(True)
         n_entries = len(labels) + len(panel.get("hlines", ())) + len(seen) + len(span_colours)
-        ax.legend(fontsize="x-small", loc="best", ncol=2 if n_entries > 5 else 1)
+        if ncols == 1:  # beside the panel: inside, it covered the first seconds' transient
+            ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), borderaxespad=0.0)
+        else:
+            ax.legend(loc="best", ncol=2 if n_entries > 5 else 1)
         if panel.get("title"):
-            ax.set_title(_wrap(str(panel["title"]), int(12 * width)), fontsize="small")
-    fig.suptitle(_wrap(title, int(14 * width * ncols)), fontsize="medium")
-    fig.tight_layout()
+            ax.set_title(_wrap(str(panel["title"]), int(16 * width / ncols)))
+    fig.suptitle(_wrap(title, int(15 * width)))
     return fig
 
 
@@ -106,8 +122,18 @@ def _bar_text(value: float) -> str:
     return f"{value:.3g}"
 
 
+def _wants_log(values: Sequence[float]) -> bool:
+    """One bar dwarfs the rest: every value >= 0, at least three positive, and the largest
+    over 20 times the median of the positive ones."""
+    finite = [v for v in values if math.isfinite(v)]
+    positive = [v for v in finite if v > 0]
+    return (len(positive) >= 3 and min(finite) >= 0
+            and max(positive) > 20 * float(np.median(positive)))
+
+
+@styled
 def plot_bar_panels(panels: Sequence[Mapping[str, Any]], *, title: str, ncols: int = 2,
-                    panel_size: tuple[float, float] = (6.4, 3.6)) -> Any:
+                    panel_size: tuple[float, float] = (PAGE_WIDTH / 2, 2.5)) -> Any:
     """Grouped bar charts, one panel per quantity. Returns the figure.
 
     Parameters
@@ -118,15 +144,25 @@ def plot_bar_panels(panels: Sequence[Mapping[str, Any]], *, title: str, ncols: i
         series, a legend if there are several); ``flags`` (optional, one bool per category:
         hatched bars) with ``flag_label`` (legend text); ``reference`` (optional ``(y,
         label)``, a dashed line); ``muted`` (optional, one bool per category: grey bars) with
-        ``muted_label``. Non-finite values draw no bar but a label (``∞``, ``n/a``).
+        ``muted_label``; ``log`` (optional bool: logarithmic y axis; default: when one bar
+        dwarfs the rest, i.e. all values >= 0 and the largest over 20 times the median of
+        the positive ones). Non-finite values draw no bar but a label (``∞``, ``n/a``); on a
+        log axis so do values <= 0 (labelled at the bottom).
     title : str
         Figure title.
     ncols : int
         Panels per row.
+    panel_size : (float, float)
+        Width and height of a panel, in (default: half a journal page wide).
+
+    Returns
+    -------
+    matplotlib Figure
     """
     nrows = math.ceil(len(panels) / ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(panel_size[0] * ncols,
-                                                    panel_size[1] * nrows + 0.6), squeeze=False)
+                                                    panel_size[1] * nrows + 0.4), squeeze=False,
+                             layout="constrained")
     for ax in axes.ravel()[len(panels):]:
         ax.set_visible(False)
     for ax, panel in zip(axes.ravel(), panels, strict=False):
@@ -136,23 +172,31 @@ def plot_bar_panels(panels: Sequence[Mapping[str, Any]], *, title: str, ncols: i
         muted = list(panel.get("muted") or [False] * len(cats))
         x = np.arange(len(cats), dtype=float)
         width = 0.8 / max(len(series), 1)
-        finite = [float(v) for vals in series.values() for v in vals if math.isfinite(float(v))]
+        every = [float(v) for vals in series.values() for v in vals]
+        finite = [v for v in every if math.isfinite(v)]
         top = max([abs(v) for v in finite] + [1e-12])
+        log = panel.get("log")
+        log = _wants_log(every) if log is None else bool(log)
+        floor = min([v for v in finite if v > 0] + [top]) / 3 if log else 0.0
+        if log:
+            ax.set_yscale("log")
         for k, (label, values) in enumerate(series.items()):
             vals = np.asarray([float(v) for v in values])
             pos = x - 0.4 + width * (k + 0.5)
-            shown = np.where(np.isfinite(vals), vals, 0.0)
-            bars = ax.bar(pos, shown, width=width * 0.92, label=label if len(series) > 1 else None,
+            drawn = np.isfinite(vals) & (vals > 0) if log else np.isfinite(vals)
+            shown = np.where(drawn, vals, floor if log else 0.0)
+            bars = ax.bar(pos, shown - floor if log else shown, bottom=floor if log else None,
+                          width=width * 0.92, label=label if len(series) > 1 else None,
                           color=f"C{k}", edgecolor="black", linewidth=0.5)
             for bar, flag, mute in zip(bars, flags, muted, strict=True):
                 if flag:
                     bar.set_hatch("//")
                 if mute:
                     bar.set_facecolor("lightgrey")
-            for p, v in zip(pos, vals, strict=True):
-                ax.annotate(_bar_text(float(v)), (p, float(v) if math.isfinite(v) else 0.0),
-                            xytext=(0, 2 if (not math.isfinite(v) or v >= 0) else -9),
-                            textcoords="offset points", ha="center", fontsize=6.5)
+            for p, v, d, y in zip(pos, vals, drawn, shown, strict=True):
+                ax.annotate(_bar_text(float(v)), (p, float(y)),
+                            xytext=(0, 2 if (not d or v >= 0) else -8),
+                            textcoords="offset points", ha="center", fontsize=5.5)
         if any(flags):
             ax.bar([np.nan], [np.nan], color="white", edgecolor="black", hatch="//",
                    label=panel.get("flag_label", "flagged"))
@@ -162,18 +206,20 @@ def plot_bar_panels(panels: Sequence[Mapping[str, Any]], *, title: str, ncols: i
         if panel.get("reference") is not None:
             y, label = panel["reference"]
             ax.axhline(y, color="red", linestyle="--", linewidth=1.0, label=label)
-        ax.axhline(0.0, color="black", linewidth=0.6)
         ax.set_xticks(x)
         tilt = len(cats) > 5
         ax.set_xticklabels(cats, rotation=40 if tilt else 0, ha="right" if tilt else "center",
-                           fontsize="x-small")
+                           fontsize=6.5, rotation_mode="anchor" if tilt else "default")
         ax.set_ylabel(panel.get("ylabel", ""))
-        ax.set_ylim(top=ax.get_ylim()[1] + 0.08 * top)
-        ax.grid(True, axis="y", alpha=0.3)
+        if log:
+            ax.set_ylim(floor, top * 4)
+        else:
+            ax.axhline(0.0, color="black", linewidth=0.6)
+            ax.set_ylim(top=ax.get_ylim()[1] + 0.1 * top)
+        ax.grid(True, axis="y")
         if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize="x-small", loc="best")
+            ax.legend(loc="best")
         if panel.get("title"):
-            ax.set_title(_wrap(str(panel["title"]), 70), fontsize="small")
-    fig.suptitle(_wrap(title, int(14 * panel_size[0] * ncols)), fontsize="medium")
-    fig.tight_layout()
+            ax.set_title(_wrap(str(panel["title"]), int(16 * panel_size[0])))
+    fig.suptitle(_wrap(title, int(15 * panel_size[0] * ncols)))
     return fig

@@ -7,10 +7,29 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-from matplotlib.colors import BoundaryNorm, ListedColormap
+from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
+
+from platoonlab.plotting._style import COLUMN_WIDTH, styled
 
 STATUS_CODES = {"ok": 0, "collision": 1, "diverged": 2}
 STATUS_COLOURS = ("#4caf50", "#ff9800", "#e53935")
+
+METRIC_UNITS = {
+    "final_max_abs_spacing_error": "m", "max_abs_spacing_error": "m", "min_gap": "m",
+    "settling_time": "s", "max_abs_acceleration": "m/s²", "control_effort": "m²/s⁵",
+    "growth_rate": "1/s", "min_ttc": "s", "max_abs_jerk": "m/s³", "max_abs_command": "m/s³",
+    "max_acceleration": "m/s²", "max_deceleration": "m/s²",
+    "max_string_amplification": "–", "max_string_amplification_l2": "–",
+    "max_saturation_time": "s", "platoon_fuel": "L", "platoon_fuel_per_100km": "L/100 km",
+}
+"""Units of the sweep's metric columns (docs/metrics.md), for axis and colour-bar labels."""
+
+_AXIS_LABELS = {"controller.beta": "acceleration gain β", "delay.value": "constant delay τ (s)",
+                "delay.amplitude": "delay amplitude (s)"}
+
+
+def _axis_label(key: str) -> str:
+    return f"{_AXIS_LABELS[key]} [{key}]" if key in _AXIS_LABELS else key
 
 
 def _grid(df: pd.DataFrame, x: str, y: str, values: pd.Series) -> tuple[Any, Any, Any]:
@@ -20,22 +39,44 @@ def _grid(df: pd.DataFrame, x: str, y: str, values: pd.Series) -> tuple[Any, Any
 
 
 def _edges(centres: np.ndarray) -> np.ndarray:
+    """Cell edges around ``centres``; a grid of values >= 0 is not extended below 0 (no
+    negative delay or gain on an axis)."""
     if centres.size == 1:
-        return np.array([centres[0] - 0.5, centres[0] + 0.5])
-    mid = (centres[1:] + centres[:-1]) / 2
-    return np.concatenate([[2 * centres[0] - mid[0]], mid, [2 * centres[-1] - mid[-1]]])
+        edges = np.array([centres[0] - 0.5, centres[0] + 0.5])
+    else:
+        mid = (centres[1:] + centres[:-1]) / 2
+        edges = np.concatenate([[2 * centres[0] - mid[0]], mid, [2 * centres[-1] - mid[-1]]])
+    if centres.size and centres.min() >= 0:
+        edges[0] = max(edges[0], 0.0)
+    return edges
 
 
+@styled
 def plot_stability_map(df: pd.DataFrame, x: str = "controller.beta", y: str = "delay.value",
                        curves: pd.DataFrame | None = None, ax: Any = None,
                        title: str | None = None) -> Any:
     """Status (stable / collision / diverged) over two swept parameters, with curves.
 
-    ``curves``: a frame with a column ``beta`` and columns of delays (s), e.g. from
-    :func:`platoonlab.sweep.margin_curve`; each is drawn as a line over the map.
+    Parameters
+    ----------
+    df : DataFrame
+        Sweep results: columns ``x``, ``y`` and ``status``.
+    x, y : str
+        Swept keys on the axes.
+    curves : DataFrame, optional
+        A column ``beta`` and columns of delays (s), e.g. from
+        :func:`platoonlab.sweep.margin_curve`; each is drawn as a line over the map.
+    ax : matplotlib Axes, optional
+        Default: a new figure one journal column wide, the legend under the map.
+    title : str, optional
+        Default ``"Simulated stability map"``; name the scenario in it.
+
+    Returns
+    -------
+    matplotlib Axes
     """
     if ax is None:
-        _fig, ax = plt.subplots(figsize=(9.5, 5.2), layout="constrained")
+        _fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 3.6), layout="constrained")
     codes = df["status"].map(STATUS_CODES)
     xs, ys, grid = _grid(df, x, y, codes)
     cmap = ListedColormap(STATUS_COLOURS)
@@ -54,32 +95,77 @@ def plot_stability_map(df: pd.DataFrame, x: str = "controller.beta", y: str = "d
             colour, style, label = styles.get(col, ("grey", "-", col))
             ok = curves[col].notna()
             line, = ax.plot(curves["beta"][ok], curves[col][ok], color=colour, linestyle=style,
-                            linewidth=2, marker="o" if col != "exact_margin" else None,
-                            markersize=3)
+                            linewidth=1.2, marker="o" if col != "exact_margin" else None,
+                            markersize=2.5)
             handles.append(line)
             labels.append(label)
-    ax.set_xlabel(f"{x} (acceleration gain β)" if x == "controller.beta" else x)
-    ax.set_ylabel(f"{y} (constant delay τ, s)" if y == "delay.value" else y)
+    ax.set_xlabel(_axis_label(x))
+    ax.set_ylabel(_axis_label(y))
+    ax.set_xlim(_edges(xs)[0], _edges(xs)[-1])
     ax.set_ylim(_edges(ys)[0], _edges(ys)[-1])
     # outside the axes: inside, it covered the margin curve where the map's corner diverges
-    ax.legend(handles, labels, fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0),
+    ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2,
               borderaxespad=0.0)
-    ax.set_title(title or "Simulated stability map", fontsize="medium")
+    ax.set_title(title or "Simulated stability map")
     return ax
 
 
+@styled
 def plot_heatmap(df: pd.DataFrame, x: str, y: str, metric: str, ax: Any = None,
-                 log: bool = False) -> Any:
-    """Heatmap of a metric over two swept parameters (mean over repeated points)."""
+                 log: bool = False, title: str | None = None) -> Any:
+    """Heatmap of a metric over two swept parameters (mean over repeated points).
+
+    Cells where a run diverged are not coloured by the metric (its value there measures how
+    far the run blew up, and would swamp the scale): they are grey with a cross, and the
+    legend says so.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Sweep results: columns ``x``, ``y``, ``metric`` and (optional) ``status``.
+    x, y : str
+        Swept keys on the axes.
+    metric : str
+        Column to colour by; its unit (:data:`METRIC_UNITS`) labels the colour bar.
+    ax : matplotlib Axes, optional
+        Default: a new figure one journal column wide.
+    log : bool
+        Logarithmic colour scale of ``|metric|``.
+    title : str, optional
+        Default: the metric and the two keys; name the scenario in it.
+
+    Returns
+    -------
+    matplotlib Axes
+    """
     if ax is None:
-        _fig, ax = plt.subplots(figsize=(7.0, 5.0))
+        _fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 2.9), layout="constrained")
     values = df[metric].astype(float)
+    diverged = (df["status"] == "diverged") if "status" in df else pd.Series(False, df.index)
     if log:
-        values = np.log10(values.abs().clip(lower=1e-12))
-    xs, ys, grid = _grid(df, x, y, values)
-    mesh = ax.pcolormesh(_edges(xs), _edges(ys), grid, shading="flat", cmap="viridis")
-    ax.figure.colorbar(mesh, ax=ax, label=f"log10 |{metric}|" if log else metric)
-    ax.set_xlabel(x)
-    ax.set_ylabel(y)
-    ax.set_title(f"{metric} over {x} and {y}", fontsize="medium")
+        values = values.abs().clip(lower=1e-12)
+    xs, ys, grid = _grid(df, x, y, values.where(~diverged))
+    _, _, bad = _grid(df, x, y, diverged.astype(float))
+    bad = np.nan_to_num(bad) > 0
+    grid = np.where(bad, np.nan, grid)
+    finite = grid[np.isfinite(grid)]
+    norm = (LogNorm(vmin=float(finite.min()), vmax=float(finite.max()))
+            if log and finite.size else None)
+    cmap = plt.get_cmap("viridis").with_extremes(bad="#d9d9d9")
+    mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(grid), shading="flat",
+                         cmap=cmap, norm=norm)
+    unit = METRIC_UNITS.get(metric)
+    name = f"|{metric}|" if log else metric
+    ax.figure.colorbar(mesh, ax=ax, pad=0.02,
+                       label=f"{name} ({unit})" if unit and unit != "–" else name)
+    if bad.any():
+        gx, gy = np.meshgrid(xs, ys)
+        ax.plot(gx[bad], gy[bad], linestyle="none", marker="x", color="#b71c1c",
+                markersize=4, markeredgewidth=0.8, label="diverged (not coloured)")
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), borderaxespad=0.0)
+    ax.set_xlabel(_axis_label(x))
+    ax.set_ylabel(_axis_label(y))
+    ax.set_xlim(_edges(xs)[0], _edges(xs)[-1])
+    ax.set_ylim(_edges(ys)[0], _edges(ys)[-1])
+    ax.set_title(title or f"{metric} over {x} and {y}")
     return ax

@@ -13,6 +13,18 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from platoonlab._io import atomic_path
+from platoonlab.plotting._style import (
+    COLUMN_WIDTH,
+    MAX_LEGEND_FOLLOWERS,
+    PAGE_WIDTH,
+    PLOT_FORMATS,
+    PNG_DPI,
+    figure_path,
+    follower_colorbar,
+    follower_style,
+    paper_style,
+    styled,
+)
 
 if TYPE_CHECKING:
     from platoonlab.simulation import SimulationResult
@@ -35,9 +47,24 @@ def _labels(n_vehicles: int, per_follower: bool) -> list[str]:
     return ["leader"] + [f"follower {i}" for i in range(1, n_vehicles)]
 
 
+def _follower_of(column: int, per_follower: bool) -> int:
+    """Follower number (1 …) of a signal column; 0 for the leader's column."""
+    return column + 1 if per_follower else column
+
+
+def _title_of(result: SimulationResult, signal: str) -> str:
+    words = SIGNALS[signal][1].split(" $")[0].split(" (")[0]
+    return f"{result.scenario.name}: {words}"
+
+
+@styled
 def plot_signal(result: SimulationResult, signal: str, ax: Any = None,
-                title: str | None = None, max_lines: int = 12) -> Any:
+                title: str | None = None, max_lines: int = 100) -> Any:
     """Plot one signal of every vehicle against time on ``ax`` (created if ``None``).
+
+    Up to :data:`~platoonlab.plotting._style.MAX_LEGEND_FOLLOWERS` followers each get a
+    colour, a dash pattern and a marker, and a legend entry; larger platoons are coloured
+    along a sequential colormap by follower index, with a colour bar.
 
     Parameters
     ----------
@@ -45,69 +72,199 @@ def plot_signal(result: SimulationResult, signal: str, ax: Any = None,
     signal : str
         A key of :data:`SIGNALS`.
     ax : matplotlib Axes, optional
+        Default: a new figure one journal column wide.
     title : str, optional
+        Default on a new figure: the scenario's name and the signal.
     max_lines : int
-        Large platoons: plot this many evenly spaced vehicles (the legend says which).
+        Platoons of more followers: plot this many evenly spaced ones (the colour bar still
+        gives each line's index).
+
+    Returns
+    -------
+    matplotlib Axes
     """
     attr, ylabel, per_follower = SIGNALS[signal]
     data = np.asarray(getattr(result, attr))
+    standalone = ax is None
     if ax is None:
-        _fig, ax = plt.subplots(figsize=(6.4, 4.0))
+        _fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 2.6), layout="constrained")
+        title = title or _title_of(result, signal)
+    n_followers = result.n_vehicles - 1
     labels = _labels(result.n_vehicles, per_follower)
     cols = np.arange(data.shape[1])
-    if cols.size > max_lines:
+    if not per_follower:
+        followers = cols[1:]
+        if followers.size > max_lines:
+            followers = followers[np.unique(np.linspace(0, followers.size - 1, max_lines)
+                                            .round().astype(int))]
+        cols = np.concatenate([[0], followers])
+    elif cols.size > max_lines:
         cols = np.unique(np.linspace(0, cols.size - 1, max_lines).round().astype(int))
+    large = n_followers > MAX_LEGEND_FOLLOWERS
+    n_samples = int(result.time.size)
     for c in cols:
-        style = {"color": "black", "linewidth": 2.0} if (not per_follower and c == 0) else {}
-        ax.plot(result.time, data[:, c], label=labels[c], **style)
+        k = _follower_of(int(c), per_follower)
+        if k == 0:
+            ax.plot(result.time, data[:, c], label=labels[c], color="black", linewidth=1.4,
+                    zorder=3)
+        else:
+            ax.plot(result.time, data[:, c], label=None if large else labels[c],
+                    **follower_style(k, n_followers, n_samples))
     if signal == "gap":
-        ax.axhline(result.scenario.spacing_gap, color="grey", linestyle="--", linewidth=1,
+        ax.axhline(result.scenario.spacing_gap, color="grey", linestyle="--", linewidth=0.8,
                    label=f"desired R = {result.scenario.spacing_gap:g} m")
-        ax.axhline(0.0, color="red", linestyle=":", linewidth=1, label="contact")
+        ax.axhline(0.0, color="black", linestyle=":", linewidth=0.8, label="contact")
     ax.set_xlabel("time t (s)")
     ax.set_ylabel(ylabel)
     ax.set_xlim(result.time[0], result.time[-1] if result.time.size else 1.0)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", loc="best", ncol=2 if len(cols) > 6 else 1)
+    ax.grid(True)
+    if large:
+        follower_colorbar(ax, n_followers, "follower i" if not per_follower
+                          else "gap i (between vehicles i − 1 and i)")
+    handles = ax.get_legend_handles_labels()[0]
+    if handles:
+        ax.legend(loc="best", ncol=2 if len(handles) > 4 else 1)
     if title:
-        ax.set_title(textwrap.fill(title, 70), fontsize="medium")
+        ax.set_title(textwrap.fill(title, 60 if standalone else 80))
     return ax
 
 
+@styled
+def plot_space_time(result: SimulationResult, signal: str = "spacing_error",
+                    ax: Any = None, title: str | None = None) -> Any:
+    """A space–time heatmap of a per-vehicle signal: time across, follower index up.
+
+    For platoons too large for one line per follower. A diverging colormap centred on 0 for
+    errors (``spacing_error``, ``position_error``), a sequential one otherwise.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    signal : str
+        A key of :data:`SIGNALS`.
+    ax : matplotlib Axes, optional
+        Default: a new figure one journal column wide.
+    title : str, optional
+        Default on a new figure: the scenario's name and the signal.
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    attr, label, per_follower = SIGNALS[signal]
+    data = np.asarray(getattr(result, attr), dtype=float)
+    if not per_follower:
+        data = data[:, 1:]
+    if ax is None:
+        _fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 2.6), layout="constrained")
+        title = title or _title_of(result, signal)
+    t = np.asarray(result.time, dtype=float)
+    t_edges = np.concatenate([[t[0]], (t[1:] + t[:-1]) / 2, [t[-1]]]) if t.size > 1 else \
+        np.array([0.0, 1.0])
+    i_edges = np.arange(data.shape[1] + 1) + 0.5
+    finite = data[np.isfinite(data)]
+    if signal in ("spacing_error", "position_error"):
+        bound = float(np.max(np.abs(finite))) if finite.size else 1.0
+        mesh = ax.pcolormesh(t_edges, i_edges, data.T, cmap="RdBu_r", vmin=-bound,
+                             vmax=bound, shading="flat", rasterized=True)
+    else:
+        mesh = ax.pcolormesh(t_edges, i_edges, data.T, cmap="viridis", shading="flat",
+                             rasterized=True)
+    bar = ax.figure.colorbar(mesh, ax=ax, pad=0.02)
+    bar.set_label(label)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("gap i" if per_follower else "follower i")
+    if title:
+        ax.set_title(textwrap.fill(title, 60))
+    return ax
+
+
+@styled
 def plot_result(result: SimulationResult, kind: str = "overview", **kwargs: Any) -> Any:
-    """A figure of the result: ``"overview"`` (2×2 of positions, gaps, speeds,
-    accelerations, as the seed's Figs. 2–5) or a single signal. Returns the figure."""
+    """A figure of the result. Returns the figure.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    kind : str
+        ``"overview"``: 2×2 of positions, gaps, speeds and accelerations, as the seed's
+        Figs. 2–5, one page wide; ``"space-time"``: :func:`plot_space_time` of the spacing
+        errors; or a key of :data:`SIGNALS` (:func:`plot_signal`).
+    **kwargs
+        Passed to :func:`plot_signal` / :func:`plot_space_time`.
+
+    Returns
+    -------
+    matplotlib Figure
+    """
+    if kind == "space-time":
+        return plot_space_time(result, **kwargs).figure
     if kind != "overview":
         ax = plot_signal(result, kind, **kwargs)
         return ax.figure
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
+    fig, axes = plt.subplots(2, 2, figsize=(PAGE_WIDTH, 5.0), layout="constrained")
     for ax, signal in zip(axes.ravel(), ("position", "gap", "speed", "acceleration"),
                           strict=True):
         plot_signal(result, signal, ax=ax)
     fig.suptitle(f"{result.scenario.name}: status {result.status}")
-    fig.tight_layout()
     return fig
 
 
-def save_figure(fig: Any, path: Path, dpi: int = 120) -> Path:
-    """Save ``fig`` as PNG atomically and close it."""
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
+def save_figure(fig: Any, path: Path, dpi: int = PNG_DPI, plot_format: str | None = None
+                ) -> Path:
+    """Save ``fig`` atomically in the style's output settings and close it.
+
+    Parameters
+    ----------
+    fig : matplotlib Figure
+    path : Path
+        File to write; its extension names the format unless ``plot_format`` is given.
+    dpi : int
+        Resolution of PNG (and of the rasterised parts of PDF / SVG).
+    plot_format : {"png", "pdf", "svg"}, optional
+        Replace the extension of ``path`` by this format's.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    path = figure_path(Path(path), plot_format)
+    fmt = path.suffix.lstrip(".").lower()
+    if fmt not in PLOT_FORMATS:
+        raise ValueError(f"{path}: figure format {fmt!r}: must be one of "
+                         f"{', '.join(PLOT_FORMATS)}")
+    with paper_style(), atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=fmt)
     plt.close(fig)
     return path
 
 
 def save_signal_figures(result: SimulationResult, out_dir: Path,
                         names: dict[str, str] | None = None,
-                        titles: dict[str, str] | None = None) -> list[Path]:
-    """Save one PNG per signal (positions, gaps, speeds, accelerations) in ``out_dir``.
+                        titles: dict[str, str] | None = None,
+                        plot_format: str | None = None) -> list[Path]:
+    """Save one figure per signal (positions, gaps, speeds, accelerations) in ``out_dir``.
 
-    ``names`` maps a signal to its file name (default ``"<signal>.png"``).
+    Parameters
+    ----------
+    result : SimulationResult
+    out_dir : Path
+    names : dict, optional
+        Signal -> file name (default ``"<signal>.png"``).
+    titles : dict, optional
+        Signal -> title (default: the scenario's name and the signal).
+    plot_format : {"png", "pdf", "svg"}, optional
+        Format of every file (the names keep their stem; default: their extension).
+
+    Returns
+    -------
+    list of Path
+        The files written.
     """
     out = []
     for signal in ("position", "gap", "speed", "acceleration"):
         fname = (names or {}).get(signal, f"{signal}.png")
         ax = plot_signal(result, signal, title=(titles or {}).get(signal))
-        ax.figure.tight_layout()
-        out.append(save_figure(ax.figure, Path(out_dir) / fname))
+        out.append(save_figure(ax.figure, Path(out_dir) / fname, plot_format=plot_format))
     return out

@@ -27,7 +27,7 @@ _STATEMENTS = {
 }
 
 
-def baseline_section(sc: Scenario, out_dir: Path
+def baseline_section(sc: Scenario, out_dir: Path, plot_format: str = "png"
                      ) -> tuple[list[Block], list[FigureEntry], list[ClaimRow]]:
     """§5.3: documented baselines under the seed's delay 0.085|sin t|.
 
@@ -37,6 +37,8 @@ def baseline_section(sc: Scenario, out_dir: Path
         ``paper-varying`` (with the run's duration).
     out_dir : Path
         Where the figures of the first baseline go (Figs. 10–13).
+    plot_format : {"png", "pdf", "svg"}
+        Their file format.
 
     Returns
     -------
@@ -57,7 +59,7 @@ def baseline_section(sc: Scenario, out_dir: Path
         if k == 0:
             figures = seed_figures(r, out_dir, first=10,
                                    case=f"{controller.name} baseline (not [27]), τ = 0.085|sin t|",
-                                   statements=_STATEMENTS)
+                                   statements=_STATEMENTS, plot_format=plot_format)
         own = np.abs(baseline_spacing_error(r, controller))
         items.append(f"**{controller.name}** ({controller.reference}): status `{r.status}`, "
                      f"min gap {num(r.metrics.min_gap, 'm')}, final max |gap − desired gap| "

@@ -21,7 +21,8 @@ FACTORS = (0.9, 1.1)
 
 
 def margin_runs(cases: list[tuple[str, Scenario, ScenarioCertificate]], out_dir: Path,
-                quick: bool) -> tuple[Bullets, list[FigureEntry], list[ClaimRow]]:
+                quick: bool, plot_format: str = "png"
+                ) -> tuple[Bullets, list[FigureEntry], list[ClaimRow]]:
     """Runs at 0.9× and 1.1× the exact margin (constant delay) for each case.
 
     Parameters
@@ -31,6 +32,8 @@ def margin_runs(cases: list[tuple[str, Scenario, ScenarioCertificate]], out_dir:
         Where the figures go.
     quick : bool
         60 s runs instead of 120 s.
+    plot_format : {"png", "pdf", "svg"}
+        File format of the figures.
 
     Returns
     -------
@@ -49,8 +52,9 @@ def margin_runs(cases: list[tuple[str, Scenario, ScenarioCertificate]], out_dir:
             runs.append((f"τ = {factor:g} × margin = {factor * margin:.4f} s",
                          platoonlab.simulate(s)))
         (_l0, below), (_l1, above) = runs
-        fname = margin_figure(out_dir, f"fig{number:02d}.png", runs,
-                              f"Fig. {number}. {label}: runs at 0.9× and 1.1× the exact margin")
+        fname = margin_figure(out_dir, f"fig{number:02d}.{plot_format}", runs,
+                              f"Fig. {number}. {label}: runs at 0.9× and 1.1× the exact margin "
+                              f"({sc.name})")
         figures.append(FigureEntry(
             fname, f"Fig. {number}. {label}, constant delay at 0.9× / 1.1× the exact margin",
             f"exact margin {margin:.5g} s: below it the platoon converges, above it diverges"))

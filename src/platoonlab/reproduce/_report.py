@@ -52,12 +52,21 @@ def html_inline(text: str) -> Markup:
     return Markup(s)
 
 
+FIGURE_MIME = {".png": "image/png", ".svg": "image/svg+xml", ".pdf": "application/pdf"}
+"""Media type of a figure file, by extension (``report.html`` embeds them as data URIs)."""
+
+
+def figure_mime(name: str) -> str:
+    """The media type of figure file ``name`` (PNG, SVG or PDF)."""
+    return FIGURE_MIME[Path(name).suffix.lower()]
+
+
 def _environment(autoescape: bool) -> jinja2.Environment:
     env = jinja2.Environment(loader=jinja2.PackageLoader("platoonlab.reproduce", "templates"),
                              autoescape=autoescape, trim_blocks=True, lstrip_blocks=True,
                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True)
     env.filters.update(agree=agree, cell=md_cell, row=md_row, separator=md_separator,
-                       inline=html_inline,
+                       inline=html_inline, mime=figure_mime,
                        agree_class=lambda v: {True: "yes", False: "no", None: ""}[v])
     return env
 
@@ -73,7 +82,8 @@ def render_markdown(rep: ReproductionReport) -> str:
 
 
 def render_html(rep: ReproductionReport, out_dir: Path) -> str:
-    """``report.html`` with the figures of ``out_dir`` embedded (base64)."""
+    """``report.html`` with the figures of ``out_dir`` embedded (base64): PNG and SVG as
+    images, PDF as objects."""
     env = _environment(True)
     env.filters["embed"] = lambda name: base64.b64encode(
         (out_dir / name).read_bytes()).decode("ascii")

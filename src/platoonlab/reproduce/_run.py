@@ -20,12 +20,15 @@ from __future__ import annotations
 
 import datetime as _dt
 import importlib.metadata as md
+import logging
+import time
 from collections.abc import Callable
 from pathlib import Path
 
 from tqdm import tqdm
 
 import platoonlab
+from platoonlab.plotting._style import PLOT_FORMATS
 from platoonlab.reproduce import _constant_delay, _varying_delay
 from platoonlab.reproduce._baselines import baseline_section
 from platoonlab.reproduce._beyond import compute_beyond
@@ -49,6 +52,8 @@ QUICK_DURATION = 20.0
 SEED_DURATION = 60.0
 """Duration (s) of the seed's runs (its figures end at 60 s)."""
 
+log = logging.getLogger(__name__)
+
 _PACKAGES = ("numpy", "scipy", "numba", "cvxpy", "clarabel", "scs", "matplotlib", "xarray")
 
 
@@ -62,7 +67,8 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def reproduce(out_dir: Path, quick: bool = False, progress: bool = True) -> ReproductionReport:
+def reproduce(out_dir: Path, quick: bool = False, progress: bool = True,
+              plot_format: str = "png") -> ReproductionReport:
     """Run the reproduction and write ``report.md``, ``report.html`` and the figures.
 
     Parameters
@@ -73,12 +79,17 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True) -> Repr
         Shorter runs (20 s instead of the seed's 60 s), for tests.
     progress : bool
         Show a progress bar on stderr.
+    plot_format : {"png", "pdf", "svg"}
+        File format of every figure (``figNN.<plot_format>``); ``report.html`` embeds PNG and
+        SVG figures as images and PDF figures as objects.
 
     Returns
     -------
     ReproductionReport
         Every row, figure and discrepancy, with the paths of the two reports.
     """
+    if plot_format not in PLOT_FORMATS:
+        raise ValueError(f"plot_format {plot_format!r}: must be one of {', '.join(PLOT_FORMATS)}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rep = ReproductionReport(out_dir=out_dir, quick=quick, versions=_versions(),
@@ -93,12 +104,12 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True) -> Repr
     certs: list[SeedCertificates] = []
 
     def s51() -> None:
-        runs["5.1"], figures, rows = seed_case(_constant_delay.CASE, sc51, out_dir)
+        runs["5.1"], figures, rows = seed_case(_constant_delay.CASE, sc51, out_dir, plot_format)
         rep.figures += figures
         rep.rows += rows
 
     def s52() -> None:
-        runs["5.2"], figures, rows = seed_case(_varying_delay.CASE, sc52, out_dir)
+        runs["5.2"], figures, rows = seed_case(_varying_delay.CASE, sc52, out_dir, plot_format)
         rep.figures += figures
         rep.rows += [*rows, _varying_delay.settled_claim(runs["5.2"])]
 
@@ -107,14 +118,14 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True) -> Repr
         rep.rows += certificate_claims(certs[0])
 
     def baselines() -> None:
-        rep.baselines, figures, rows = baseline_section(sc52, out_dir)
+        rep.baselines, figures, rows = baseline_section(sc52, out_dir, plot_format)
         rep.figures += figures
         rep.rows += rows
 
     def margins() -> None:
         c = certs[0]
         text, figures, rows = margin_runs(
-            [("§5.1 (β = 4)", sc51, c.c51), ("§5.2 (β = 1.5)", sc52, c.c52)], out_dir, quick)
+            [("§5.1 (β = 4)", sc51, c.c51), ("§5.2 (β = 1.5)", sc52, c.c52)], out_dir, quick, plot_format)
         rep.figures += figures
         table, bound_rows = conservatism(sc51, sc52, c)
         rep.rows += rows + bound_rows
@@ -122,7 +133,7 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True) -> Repr
 
     def beyond() -> None:
         rep.beyond = compute_beyond()
-        beyond_figures(rep.beyond, out_dir)
+        beyond_figures(rep.beyond, out_dir, plot_format)
 
     def discrepancies() -> None:
         c = certs[0]
@@ -136,6 +147,10 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True) -> Repr
     bar = tqdm(steps, desc="reproduce", unit="part", disable=not progress)
     for label, fn in bar:
         bar.set_postfix_str(label)
+        log.info("reproduce: %s", label)
+        start = time.perf_counter()
         fn()
+        log.debug("reproduce: %s took %.1f s", label, time.perf_counter() - start)
     rep.html_path, rep.markdown_path = write_reports(rep)
+    log.info("reproduce: wrote %s and %s", rep.html_path, rep.markdown_path)
     return rep

@@ -70,7 +70,7 @@ class SeedCase:
     """End of the figure captions."""
 
 
-def seed_case(case: SeedCase, sc: Scenario, out_dir: Path
+def seed_case(case: SeedCase, sc: Scenario, out_dir: Path, plot_format: str = "png"
               ) -> tuple[SimulationResult, list[FigureEntry], list[ClaimRow]]:
     """Simulate one of the seed's cases, draw its four figures and check :func:`run_claims`.
 
@@ -81,6 +81,8 @@ def seed_case(case: SeedCase, sc: Scenario, out_dir: Path
         ``case.scenario`` with the run's duration.
     out_dir : Path
         Where the figures go.
+    plot_format : {"png", "pdf", "svg"}
+        Their file format.
 
     Returns
     -------
@@ -89,5 +91,6 @@ def seed_case(case: SeedCase, sc: Scenario, out_dir: Path
     rows : list of ClaimRow
     """
     r = platoonlab.simulate(sc)
-    figures = seed_figures(r, out_dir, first=case.first_figure, case=case.caption)
+    figures = seed_figures(r, out_dir, first=case.first_figure, case=case.caption,
+                           plot_format=plot_format)
     return r, figures, run_claims(case.section, r)

@@ -1,0 +1,165 @@
+"""The figure style: a journal column, one look for every figure the package draws.
+
+Every public drawing function of :mod:`platoonlab.plotting` runs inside :data:`PAPER_RC`
+(:func:`styled`): 8 pt text, thin lines, figures sized for a 3.5 in column (single panels) or
+a 7.16 in page (grids of panels), saved at 300 dpi as PNG, or as PDF / SVG with the text kept
+as text. Followers are told apart by colour, dash pattern and marker
+(:func:`follower_style`), so that lines lying on top of each other stay distinguishable;
+platoons of more than :data:`MAX_LEGEND_FOLLOWERS` followers are coloured along a sequential
+colormap by follower index, with a colour bar instead of a legend.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, ParamSpec, TypeVar, cast
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+from cycler import cycler
+from matplotlib import colormaps
+
+PLOT_FORMATS = ("png", "pdf", "svg")
+"""File formats of :func:`~platoonlab.plotting.save_figure` (the CLI's ``--plot-format``)."""
+
+COLUMN_WIDTH = 3.5
+"""Width of a single-panel figure, in (one journal column)."""
+PAGE_WIDTH = 7.16
+"""Width of a multi-panel figure, in (two journal columns)."""
+PNG_DPI = 300
+"""Resolution of PNG figures."""
+MAX_LEGEND_FOLLOWERS = 10
+"""Up to this many followers get a legend entry each; more are coloured by index."""
+FOLLOWER_COLORMAP = "viridis"
+"""Sequential colormap of large platoons (follower 1 dark, the last follower light)."""
+
+_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+            "#7f7f7f", "#bcbd22", "#17becf")
+_DASHES: tuple[Any, ...] = ("-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1)),
+                            (0, (1, 1)), (0, (8, 2, 2, 2)), (0, (4, 2, 1, 2)), (0, (2, 2)))
+_MARKERS = ("o", "s", "^", "v", "D", "x", "+", "*", "P", "<")
+_MARKS_PER_LINE = 8
+
+PAPER_RC: dict[str, Any] = {
+    "font.size": 8.0,
+    "axes.titlesize": 8.5,
+    "axes.labelsize": 8.0,
+    "xtick.labelsize": 7.5,
+    "ytick.labelsize": 7.5,
+    "legend.fontsize": 6.5,
+    "figure.titlesize": 9.0,
+    "lines.linewidth": 0.9,
+    "lines.markersize": 3.0,
+    "axes.linewidth": 0.6,
+    "grid.linewidth": 0.4,
+    "grid.alpha": 0.35,
+    "xtick.major.width": 0.6,
+    "ytick.major.width": 0.6,
+    "xtick.major.size": 2.5,
+    "ytick.major.size": 2.5,
+    "patch.linewidth": 0.5,
+    "hatch.linewidth": 0.6,
+    "legend.handlelength": 2.8,
+    "legend.borderpad": 0.3,
+    "legend.labelspacing": 0.25,
+    "legend.framealpha": 0.85,
+    "axes.prop_cycle": cycler(color=list(_COLOURS)) + cycler(linestyle=list(_DASHES)),
+    "savefig.dpi": PNG_DPI,
+    "savefig.bbox": "tight",
+    "savefig.pad_inches": 0.02,
+    "pdf.fonttype": 42,
+    "svg.fonttype": "none",
+}
+"""matplotlib rc parameters of every figure (see the module docstring)."""
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+def paper_style() -> contextlib.AbstractContextManager[Any]:
+    """A context in which matplotlib draws and saves in :data:`PAPER_RC`'s style."""
+    return plt.rc_context(cast(Any, PAPER_RC))
+
+
+def styled(fn: Callable[_P, _R]) -> Callable[_P, _R]:
+    """Run ``fn`` inside :func:`paper_style`."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        with paper_style():
+            return fn(*args, **kwargs)
+
+    return wrapper
+
+
+def follower_style(index: int, n_followers: int, n_samples: int) -> dict[str, Any]:
+    """Line properties of follower ``index`` (1-based) among ``n_followers``.
+
+    Parameters
+    ----------
+    index : int
+        Follower number, 1 … ``n_followers``.
+    n_followers : int
+        Followers in the platoon.
+    n_samples : int
+        Samples of the line (markers are placed every ``n_samples // 8`` samples, shifted
+        from one follower to the next so that coinciding lines show every marker).
+
+    Returns
+    -------
+    dict
+        Keyword arguments of ``Axes.plot``: up to :data:`MAX_LEGEND_FOLLOWERS` followers a
+        colour, a dash pattern and an open marker each; beyond, a colour of
+        :data:`FOLLOWER_COLORMAP` by index and a solid line.
+    """
+    if n_followers > MAX_LEGEND_FOLLOWERS:
+        return {"color": follower_colour(index, n_followers), "linestyle": "-",
+                "linewidth": 0.7}
+    k = (index - 1) % len(_COLOURS)
+    step = max(n_samples // _MARKS_PER_LINE, 1)
+    return {"color": _COLOURS[k], "linestyle": _DASHES[k], "marker": _MARKERS[k],
+            "markevery": (step * k // max(n_followers, 1) + step // 2, step),
+            "markerfacecolor": "none", "markeredgewidth": 0.7}
+
+
+def follower_colour(index: int, n_followers: int) -> tuple[float, float, float, float]:
+    """RGBA of follower ``index`` (1-based) on the sequential colormap of a large platoon."""
+    fraction = (index - 1) / max(n_followers - 1, 1)
+    rgba = colormaps[FOLLOWER_COLORMAP](0.9 * fraction)
+    return (float(rgba[0]), float(rgba[1]), float(rgba[2]), float(rgba[3]))
+
+
+def follower_colorbar(ax: Any, n_followers: int, label: str = "follower i") -> Any:
+    """A colour bar of follower indices 1 … ``n_followers`` beside ``ax`` (large platoons)."""
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import ListedColormap, Normalize
+    from matplotlib.ticker import MaxNLocator
+
+    cmap = ListedColormap([follower_colour(i, n_followers) for i in range(1, n_followers + 1)])
+    mappable = ScalarMappable(norm=Normalize(0.5, n_followers + 0.5), cmap=cmap)
+    bar = ax.figure.colorbar(mappable, ax=ax, pad=0.02, fraction=0.05)
+    bar.locator = MaxNLocator(nbins=6, integer=True)
+    bar.update_ticks()
+    bar.set_label(label)
+    bar.outline.set_linewidth(0.4)
+    return bar
+
+
+def figure_path(path: Path, plot_format: str | None) -> Path:
+    """``path`` with the extension of ``plot_format`` (unchanged if ``None``).
+
+    Raises
+    ------
+    ValueError
+        If ``plot_format`` is not one of :data:`PLOT_FORMATS`.
+    """
+    if plot_format is None:
+        return Path(path)
+    if plot_format not in PLOT_FORMATS:
+        raise ValueError(f"plot format {plot_format!r}: must be one of {', '.join(PLOT_FORMATS)}")
+    return Path(path).with_suffix(f".{plot_format}")
