@@ -98,7 +98,7 @@ def test_save_figure_formats(fmt: str, small: platoonlab.SimulationResult,
         assert data.startswith(b"\x89PNG\r\n\x1a\n")
         from matplotlib.image import imread
 
-        height, width = imread(written[0]).shape[:2]
+        width = imread(written[0]).shape[1]
         # 300 dpi: about 3.5 in wide (bbox "tight" trims a little)
         assert 0.8 * 3.5 * 300 < width <= 3.6 * 300
     with pytest.raises(ValueError, match="must be one of"):
