@@ -5,10 +5,32 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import tempfile
+import secrets
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+_ATTEMPTS = 100
+"""Random names tried before giving up (as :func:`tempfile.mkstemp` does)."""
+
+
+def _create_exclusive(where: Path, prefix: str, suffix: str) -> Path:
+    """Create a new empty file with a random name in ``where`` and return its path.
+
+    Unlike :func:`tempfile.mkstemp` (always mode 0600), the file is created with mode 0666 and
+    the process umask applies, as for :func:`open`: 0644 under a umask of 022, 0600 under 077.
+    ``O_EXCL`` makes the creation race-free, as in ``mkstemp``.
+    """
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    for _ in range(_ATTEMPTS):
+        name = where / f"{prefix}{secrets.token_hex(6)}{suffix}"
+        try:
+            fd = os.open(name, flags, 0o666)
+        except FileExistsError:
+            continue
+        os.close(fd)
+        return name
+    raise FileExistsError(f"{where}: no free temporary name for {prefix}*{suffix}")
 
 
 @contextlib.contextmanager
@@ -18,13 +40,14 @@ def atomic_path(path: Path, scratch: Path | None = None) -> Iterator[Path]:
     The temporary file lives beside ``path``, or in ``scratch`` (a directory on the same file
     system) so that a process killed mid-write (SIGKILL: no clean-up runs) leaves its
     half-written file there and never in ``path``'s directory.
+
+    The file gets the permissions :func:`open` would give it: 0666 less the umask (0644 under
+    the usual 022). The rename keeps them.
     """
     path.parent.mkdir(parents=True, exist_ok=True)
     where = path.parent if scratch is None else scratch
     where.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=where)
-    os.close(fd)
-    tmp = Path(name)
+    tmp = _create_exclusive(where, f".{path.name}.", ".part")
     try:
         yield tmp
         os.replace(tmp, path)
