@@ -199,6 +199,6 @@ def test_csv_and_netcdf(tmp_path, paper_varying: platoonlab.Scenario) -> None:  
     nc = r.to_netcdf(tmp_path / "t.nc")
     ds = xr.open_dataset(nc, engine="h5netcdf")
     np.testing.assert_allclose(ds.position.values, r.position)
-    assert ds.speed.attrs["units"] == "m/s"
+    assert ds.speed.attrs["units"] == "m s-1"
     ds.close()
     assert not list(tmp_path.glob("*.part"))

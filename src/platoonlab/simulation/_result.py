@@ -287,9 +287,40 @@ class SimulationResult:
             self.to_dataframe().to_csv(tmp, index=False, float_format="%.10g")
         return path
 
-    def to_xarray(self) -> xr.Dataset:
-        """An :class:`xarray.Dataset` with dimensions ``time`` and ``vehicle`` (units in attrs)."""
+    def to_xarray(self, command: str | None = None) -> xr.Dataset:
+        """An :class:`xarray.Dataset` with dimensions ``time``, ``vehicle`` and ``follower``,
+        following the CF conventions (CF-1.10) and carrying its provenance.
+
+        Every variable and coordinate has ``units`` (UDUNITS: ``"s"``, ``"m"``, ``"m s-1"``,
+        ``"m s-2"``, ``"m s-3"``, ``"N"``, ``"J"``, ``"L"``; ``"1"`` for indices and flags) and
+        a ``long_name``; ``time`` has the CF ``standard_name`` ``"time"`` (the other signals
+        have no CF standard name and get none). ``time`` is the simulated time from the
+        scenario's start in seconds (``units = "s"``: a duration, not a date, so readers
+        leave it as numbers).
+
+        Global attributes: ``Conventions = "CF-1.10"``, ``title``, ``source`` and
+        ``platoonlab_version`` (this platoonlab), ``history`` (UTC time and the command),
+        ``platoonlab_command`` (the command), ``scenario_toml`` (the scenario as a TOML file,
+        :meth:`~platoonlab.scenarios.Scenario.to_toml`: ``load_scenario`` of it gives the
+        same scenario), and the outcome (``scenario``, ``status``, ``platoonlab_method``, fuel
+        and finite safety metrics).
+
+        Parameters
+        ----------
+        command : str, optional
+            The command recorded as provenance; default ``" ".join(sys.argv)`` at the call
+            (in a script, the script's command line; in a notebook, the kernel's).
+
+        Returns
+        -------
+        xarray.Dataset
+        """
+        import datetime as _dt
+        import sys
+
         import xarray as xr
+
+        from platoonlab._version import __version__
 
         nv = self.n_vehicles
         vehicle = np.arange(nv)
@@ -304,7 +335,9 @@ class SimulationResult:
         data: dict[str, Any] = {}
         if self.saturated is not None:
             data["saturated"] = (("time", "vehicle"), np.asarray(self.saturated, dtype=np.int8),
-                                 {"units": "1", "long_name": "actuator at a limit (1) or not (0)"})
+                                 {"units": "1", "long_name": "actuator at a limit (1) or not (0)",
+                                  "flag_values": np.array([0, 1], dtype=np.int8),
+                                  "flag_meanings": "free at_limit"})
         if self.metrics.saturation_time is not None:
             data["saturation_time"] = (("vehicle",), np.asarray(self.metrics.saturation_time),
                                        {"units": "s", "long_name": "time the actuator was at a limit"})
@@ -319,8 +352,18 @@ class SimulationResult:
                     ("fuel_per_100km", "L/(100 km)", "fuel estimate per 100 km travelled")):
                 data[name] = (("vehicle",), np.asarray(getattr(e, name), dtype=float),
                               {"units": units, "long_name": desc})
-        attrs: dict[str, Any] = {"scenario": self.scenario.name, "status": self.status,
-                                 "platoonlab_method": self.stats.method}
+        cmd = " ".join(sys.argv) if command is None else command
+        now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+        attrs: dict[str, Any] = {
+            "Conventions": "CF-1.10",
+            "title": f"platoonlab simulation of scenario {self.scenario.name!r}",
+            "source": f"platoonlab {__version__} ({self.stats.method})",
+            "history": f"{now}: {cmd}",
+            "platoonlab_version": __version__,
+            "platoonlab_command": cmd,
+            "scenario_toml": self.scenario.to_toml(),
+            "scenario": self.scenario.name, "status": self.status,
+            "platoonlab_method": self.stats.method}
         if e is not None:
             attrs["fuel_model"] = e.fuel_model
             attrs["platoon_fuel_L"] = e.platoon_fuel
@@ -331,27 +374,42 @@ class SimulationResult:
         ds = xr.Dataset(
             {
                 "position": tv(self.position, "m", "front-bumper position"),
-                "speed": tv(self.speed, "m/s", "speed"),
-                "acceleration": tv(self.acceleration, "m/s^2", "acceleration"),
-                "command": tv(self.command, "m/s^3", "commanded jerk u"),
+                "speed": tv(self.speed, "m s-1", "speed"),
+                "acceleration": tv(self.acceleration, "m s-2", "acceleration"),
+                "command": tv(self.command, "m s-3", "commanded jerk u"),
                 "throttle": tv(self.throttle, "N", "throttle alpha"),
-                "engine_force": tv(self.engine_force, "m/s^2", "specific engine force xi"),
+                "engine_force": tv(self.engine_force, "m s-2", "specific engine force xi"),
                 "gap": tf(self.gap, "m", "bumper-to-bumper gap to the vehicle ahead"),
                 "spacing_error": tf(self.spacing_error, "m", "gap minus desired gap (R + h v_i)"),
                 "position_error": tf(self.position_error, "m", "offset from the slot"),
                 **data,
             },
-            coords={"time": ("time", self.time, {"units": "s"}), "vehicle": vehicle,
-                    "follower": follower},
+            coords={"time": ("time", self.time, {"units": "s", "standard_name": "time",
+                                                 "long_name": "simulated time"}),
+                    "vehicle": ("vehicle", vehicle,
+                                {"units": "1", "long_name": "vehicle index (0: the leader)"}),
+                    "follower": ("follower", follower,
+                                 {"units": "1", "long_name": "follower index"})},
             attrs=attrs,
         )
         return ds
 
-    def to_netcdf(self, path: str | Path) -> Path:
-        """Write NetCDF-4 (h5netcdf engine) atomically; returns the path."""
+    def to_netcdf(self, path: str | Path, command: str | None = None) -> Path:
+        """Write :meth:`to_xarray` as NetCDF-4 (h5netcdf engine) atomically; returns the path.
+
+        Parameters
+        ----------
+        path : path
+        command : str, optional
+            The command recorded as provenance (default ``" ".join(sys.argv)``).
+
+        Returns
+        -------
+        pathlib.Path
+        """
         path = Path(path)
         with atomic_path(path) as tmp:
-            self.to_xarray().to_netcdf(tmp, engine="h5netcdf")
+            self.to_xarray(command).to_netcdf(tmp, engine="h5netcdf")
         return path
 
     def plot(self, kind: str = "overview", **kwargs: Any) -> Any:
