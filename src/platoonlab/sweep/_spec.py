@@ -17,6 +17,10 @@ from platoonlab.scenarios import Scenario, load_scenario
 from platoonlab.scenarios._reader import Reader
 
 _DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
+DESIGNS = ("random", "sobol", "lhs")
+"""Values of ``[random] design``: seeded pseudo-random draws (the default), a scrambled Sobol'
+sequence, or a Latin hypercube (both from :mod:`scipy.stats.qmc`)."""
+_RANDOM_OPTIONS = ("samples", "seed", "design")
 
 
 @dataclass(frozen=True)
@@ -53,6 +57,8 @@ class SweepSpec:
         Points per task.
     output_step : float
         Sample spacing of each run, s (metrics only: coarser is faster).
+    design : {"random", "sobol", "lhs"}
+        How the draws are made (:data:`DESIGNS`).
     """
 
     source: str
@@ -64,6 +70,7 @@ class SweepSpec:
     seed: int
     batch_size: int
     output_step: float
+    design: str = "random"
 
     @property
     def parameter_names(self) -> list[str]:
@@ -96,6 +103,8 @@ class SweepSpec:
     def _draws(self) -> list[tuple[tuple[str, Any], ...]]:
         if not self.random:
             return [()]
+        if self.design != "random":
+            return self._design_draws()
         rng = np.random.default_rng(self.seed)
         columns = []
         for _key, dist, args in self.random:
@@ -109,6 +118,51 @@ class SweepSpec:
                 col = rng.integers(args[0], args[1], self.samples, endpoint=True).tolist()
             else:
                 col = [args[i] for i in rng.integers(0, len(args), self.samples)]
+            columns.append(col)
+        keys = [k for k, _, _ in self.random]
+        return [tuple(zip(keys, values, strict=True)) for values in zip(*columns, strict=True)]
+
+    def unit_cube(self) -> np.ndarray:
+        """The quasi-random design in [0, 1)^d, shape (samples, number of ``[random]`` keys).
+
+        A scrambled Sobol' sequence (``samples`` a power of 2) or a Latin hypercube, seeded
+        with ``seed``. Only for ``design`` ``"sobol"`` or ``"lhs"``.
+        """
+        from scipy.stats import qmc
+
+        d = len(self.random)
+        engine: qmc.QMCEngine
+        if self.design == "sobol":
+            engine = qmc.Sobol(d, scramble=True, rng=np.random.default_rng(self.seed))
+        elif self.design == "lhs":
+            engine = qmc.LatinHypercube(d, rng=np.random.default_rng(self.seed))
+        else:
+            raise ValueError(f"design {self.design!r} has no unit cube")
+        return np.asarray(engine.random(self.samples), dtype=float)
+
+    def _design_draws(self) -> list[tuple[tuple[str, Any], ...]]:
+        """Draws mapped from :meth:`unit_cube`, one column per key (inverse distribution
+        functions: affine for ``uniform``, affine in log for ``loguniform``, the normal
+        quantile for ``normal``, equal bins for ``integers`` and ``choice``)."""
+        from scipy.stats import norm
+
+        cube = self.unit_cube()
+        columns = []
+        for k, (_key, dist, args) in enumerate(self.random):
+            u = cube[:, k]
+            if dist == "uniform":
+                col = (args[0] + u * (args[1] - args[0])).tolist()
+            elif dist == "loguniform":
+                lo, hi = np.log(args[0]), np.log(args[1])
+                col = np.exp(lo + u * (hi - lo)).tolist()
+            elif dist == "normal":
+                col = (args[0] + args[1] * norm.ppf(u)).tolist()
+            elif dist == "integers":
+                span = int(args[1]) - int(args[0]) + 1
+                col = (int(args[0]) + np.minimum((u * span).astype(int), span - 1)).tolist()
+            else:
+                picks = np.minimum((u * len(args)).astype(int), len(args) - 1)
+                col = [args[i] for i in picks]
             columns.append(col)
         keys = [k for k, _, _ in self.random]
         return [tuple(zip(keys, values, strict=True)) for values in zip(*columns, strict=True)]
@@ -192,10 +246,14 @@ def load_sweep(path: str | Path) -> SweepSpec:
     rr = top.table("random")
     samples = rr.integer("samples", 0, minimum=0)
     seed = rr.integer("seed", 0, minimum=0)
+    design = rr.string("design", "random", choices=DESIGNS)
     random = tuple((key, *_random_spec(rr, key)) for key in list(rr.data)
-                   if key not in ("samples", "seed"))
+                   if key not in _RANDOM_OPTIONS)
     if random and samples == 0:
         raise rr.error("samples", "must be >= 1 when distributions are given")
+    if random and design == "sobol" and samples & (samples - 1):
+        raise rr.error("samples", f"must be a power of 2 for design = \"sobol\" (got {samples}; "
+                                  f"a Sobol' design is balanced only then; or use \"lhs\")")
     opts = top.table("options")
     batch_size = opts.integer("batch_size", 64, minimum=1)
     output_step = opts.number("output_step", 0.05, positive=True)
@@ -207,7 +265,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
     if not keys:
         raise ScenarioError(source, "grid", "nothing to vary: give [grid] or [random] keys")
     spec = SweepSpec(source, text, base, grid, random, samples if random else 1, seed,
-                     batch_size, output_step)
+                     batch_size, output_step, design)
     _check_points(spec)
     return spec
 
