@@ -1,4 +1,5 @@
-"""Running a sweep on dask.distributed: tasks, Parquet parts, manifest, resume, progress."""
+"""Running a sweep in this process or on dask.distributed: tasks, Parquet parts, manifest,
+resume, progress."""
 
 from __future__ import annotations
 
@@ -11,13 +12,15 @@ import time
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import pandas as pd
 
 from platoonlab._io import atomic_path, write_json
+from platoonlab._version import __version__
 from platoonlab.errors import PlatoonlabInputError
 from platoonlab.sweep._spec import Point, SweepSpec, load_sweep
+from platoonlab.sweep._units import SWEEP_KEY, UNITS_KEY, VERSION_KEY, column_units
 from platoonlab.sweep._worker import simulate_points
 
 MANIFEST = "manifest.json"
@@ -25,6 +28,17 @@ PARTS = "parts"
 SCRATCH = ".scratch"
 """Where parts are written before they are renamed into ``parts/`` (emptied on resume)."""
 RESULTS = "results.parquet"
+
+Engine = Literal["auto", "process", "dask"]
+ENGINES: tuple[str, ...] = ("auto", "process", "dask")
+
+IN_PROCESS_MAX_COST = 30_000.0
+"""Largest cost (points × simulated seconds still to run) that ``engine="auto"`` runs in this
+process. Above it, starting a LocalCluster pays: measured on a 2-core machine, the cluster costs
+about 10 s to start (worker processes importing platoonlab and loading the compiled
+integrator), and one core runs the seed's 5-vehicle platoon at roughly 2,000–3,000 simulated
+seconds per second, so two workers break even near 400–600 points of 60 s
+(``docs/sweeps.md``, "Engine")."""
 
 
 @dataclass(frozen=True)
@@ -37,13 +51,16 @@ class SweepSummary:
     counts: dict[str, int]
     seconds: float
     results_path: Path
+    engine: str = "dask"
+    """Where the points ran: ``"process"`` (this process) or ``"dask"``."""
 
     def lines(self) -> list[str]:
         """Human-readable summary."""
         counts = ", ".join(f"{k}: {v}" for k, v in sorted(self.counts.items()))
         rate = self.computed / self.seconds * 60 if self.seconds > 0 else 0.0
         return [f"{self.total} points ({self.already_done} from earlier runs, "
-                f"{self.computed} computed now in {self.seconds:.1f} s, {rate:.0f} points/min)",
+                f"{self.computed} computed now in {self.seconds:.1f} s, {rate:.0f} points/min, "
+                f"{'in this process' if self.engine == 'process' else 'on dask'})",
                 f"status: {counts}", f"results: {self.results_path}"]
 
 
@@ -92,11 +109,33 @@ def _prepare(spec: SweepSpec, out_dir: Path, resume: bool) -> None:
     })
 
 
-def _write_part(out_dir: Path, df: pd.DataFrame) -> None:
+def sweep_layout(spec: SweepSpec) -> dict[str, Any]:
+    """The layout :func:`~platoonlab.sweep.load_grid` needs, as stored in the Parquet files."""
+    return {"grid": [[k, list(v)] for k, v in spec.grid],
+            "random": [k for k, _, _ in spec.random],
+            "samples": spec.samples, "design": spec.design}
+
+
+def write_parquet(df: pd.DataFrame, path: Path, spec: SweepSpec) -> None:
+    """Write sweep rows to ``path`` as ``DataFrame.to_parquet(path, index=False)`` does, with
+    the units of the columns, the platoonlab version and the sweep's layout in the schema
+    metadata (keys in :mod:`platoonlab.sweep._units`)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta[UNITS_KEY] = json.dumps(column_units(df.columns)).encode()
+    meta[VERSION_KEY] = __version__.encode()
+    meta[SWEEP_KEY] = json.dumps(sweep_layout(spec), default=str).encode()
+    pq.write_table(table.replace_schema_metadata(meta), path)
+
+
+def _write_part(out_dir: Path, df: pd.DataFrame, spec: SweepSpec) -> None:
     first, last = int(df["index"].min()), int(df["index"].max())
     path = out_dir / PARTS / f"part-{first:08d}-{last:08d}-{uuid.uuid4().hex[:8]}.parquet"
     with atomic_path(path, scratch=out_dir / SCRATCH) as tmp:
-        df.to_parquet(tmp, index=False)
+        write_parquet(df, tmp, spec)
 
 
 def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
@@ -115,7 +154,7 @@ def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
 
 def run(sweep: SweepSpec | str | Path, out_dir: str | Path = "sweep", *,
         scheduler: str | None = None, workers: int | None = None, resume: bool = False,
-        progress: bool = True) -> pd.DataFrame:
+        progress: bool = True, engine: Engine = "auto") -> pd.DataFrame:
     """Run a sweep and return one row per point (index, parameters, status, metrics).
 
     Parameters
@@ -126,30 +165,107 @@ def run(sweep: SweepSpec | str | Path, out_dir: str | Path = "sweep", *,
         Where the manifest, the Parquet parts (one per finished task) and ``results.parquet``
         go. Finished tasks are on disk as soon as they complete.
     scheduler : str, optional
-        Address of a running dask scheduler; default a LocalCluster on this machine.
+        Address of a running dask scheduler (the sweep runs on Dask).
     workers : int, optional
-        Worker processes of the LocalCluster (default: the number of cores).
+        Worker processes of a LocalCluster on this machine (the sweep runs on Dask; default
+        for a Dask run: the number of cores).
     resume : bool
         Finish a sweep in ``out_dir``: only the missing points are run.
     progress : bool
         Progress bar (points done / total, rate, ETA) on stderr.
+    engine : {"auto", "process", "dask"}
+        ``"process"``: run the tasks one after the other in this process, no cluster.
+        ``"dask"``: run them on Dask. ``"auto"`` (default): Dask if ``scheduler`` or
+        ``workers`` is given or if the points still to run cost more than
+        :data:`IN_PROCESS_MAX_COST` (points × simulated seconds), this process otherwise.
+        Both write the same parts and the same rows, bit for bit.
 
     Returns
     -------
     pandas.DataFrame
     """
     return run_with_summary(sweep, out_dir, scheduler=scheduler, workers=workers,
-                            resume=resume, progress=progress)[0]
+                            resume=resume, progress=progress, engine=engine)[0]
+
+
+def sweep_cost(spec: SweepSpec, points: list[Point]) -> float:
+    """Estimated cost of running ``points``: their number times their simulated duration (s).
+
+    The duration is the base scenario's unless the sweep varies ``duration``.
+    """
+    if "duration" not in spec.parameter_names:
+        return float(len(points)) * float(spec.base.duration)
+    return float(sum(float(spec.scenario(p).duration) for p in points))
+
+
+def _check_engine(engine: str, scheduler: str | None, workers: int | None) -> None:
+    if engine not in ENGINES:
+        raise PlatoonlabInputError(f"engine: must be one of {', '.join(ENGINES)}; got {engine!r}")
+    if engine == "process" and (scheduler is not None or workers is not None):
+        raise PlatoonlabInputError("engine 'process' runs no cluster: "
+                                   "do not give --scheduler or --workers")
+
+
+def choose_engine(spec: SweepSpec, points: list[Point], *, scheduler: str | None = None,
+                  workers: int | None = None, engine: str = "auto") -> str:
+    """``"process"`` or ``"dask"``: where :func:`run` runs ``points`` (see its ``engine``).
+
+    Raises
+    ------
+    PlatoonlabInputError
+        For an unknown engine, or ``engine="process"`` with a scheduler or workers.
+    """
+    _check_engine(engine, scheduler, workers)
+    if engine == "process":
+        return "process"
+    if engine == "dask" or scheduler is not None or workers is not None:
+        return "dask"
+    return "dask" if sweep_cost(spec, points) > IN_PROCESS_MAX_COST else "process"
+
+
+def _run_in_process(spec: SweepSpec, out: Path, chunks: list[list[Point]], bar: Any) -> int:
+    """Run the tasks one after the other here; each part is written as its task ends."""
+    computed = 0
+    for chunk in chunks:
+        df = simulate_points(spec.base, [(p.index, p.as_dict()) for p in chunk], spec.output_step)
+        _write_part(out, df, spec)
+        computed += len(df)
+        bar.update(len(df))
+    return computed
+
+
+def _run_on_dask(spec: SweepSpec, out: Path, chunks: list[list[Point]], bar: Any,
+                 scheduler: str | None, workers: int | None) -> int:
+    """Submit the tasks to Dask; the client writes each part as its task completes."""
+    from dask.distributed import as_completed
+
+    computed = 0
+    client, cluster = _client(scheduler, workers)
+    try:
+        futures = [client.submit(simulate_points, spec.base,
+                                 [(p.index, p.as_dict()) for p in chunk], spec.output_step,
+                                 pure=False) for chunk in chunks]
+        # results are gathered by as_completed on this client's own loop (another client
+        # in the same process, e.g. the caller's, must not be involved)
+        for _future, df in as_completed(futures, with_results=True):
+            _write_part(out, df, spec)
+            computed += len(df)
+            bar.update(len(df))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return computed
 
 
 def run_with_summary(sweep: SweepSpec | str | Path, out_dir: str | Path = "sweep", *,
                      scheduler: str | None = None, workers: int | None = None,
-                     resume: bool = False, progress: bool = True
+                     resume: bool = False, progress: bool = True, engine: Engine = "auto"
                      ) -> tuple[pd.DataFrame, SweepSummary]:
     """As :func:`run`, also returning a :class:`SweepSummary`."""
-    from dask.distributed import as_completed
     from tqdm import tqdm
 
+    _check_engine(engine, scheduler, workers)
     spec = sweep if isinstance(sweep, SweepSpec) else load_sweep(sweep)
     out = Path(out_dir)
     _prepare(spec, out, resume)
@@ -161,29 +277,18 @@ def run_with_summary(sweep: SweepSpec | str | Path, out_dir: str | Path = "sweep
     computed = 0
     bar = tqdm(total=len(points), initial=len(done), unit="pt", desc="sweep",
                disable=not progress, smoothing=0.1)
-    if chunks:
-        client, cluster = _client(scheduler, workers)
-        try:
-            futures = [client.submit(simulate_points, spec.base,
-                                     [(p.index, p.as_dict()) for p in chunk], spec.output_step,
-                                     pure=False) for chunk in chunks]
-            # results are gathered by as_completed on this client's own loop (another client
-            # in the same process, e.g. the caller's, must not be involved)
-            for _future, df in as_completed(futures, with_results=True):
-                _write_part(out, df)
-                computed += len(df)
-                bar.update(len(df))
-        finally:
-            bar.close()
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    else:
+    used = choose_engine(spec, todo, scheduler=scheduler, workers=workers, engine=engine)
+    try:
+        if chunks and used == "dask":
+            computed = _run_on_dask(spec, out, chunks, bar, scheduler, workers)
+        elif chunks:
+            computed = _run_in_process(spec, out, chunks, bar)
+    finally:
         bar.close()
     results = read_parts(out)
     with atomic_path(out / RESULTS) as tmp:
-        results.to_parquet(tmp, index=False)
+        write_parquet(results, tmp, spec)
     summary = SweepSummary(len(points), len(done), computed,
                            results["status"].value_counts().to_dict() if len(results) else {},
-                           time.perf_counter() - start, out / RESULTS)
+                           time.perf_counter() - start, out / RESULTS, used)
     return results, summary

@@ -42,7 +42,7 @@ def result_row(result: SimulationResult) -> dict[str, Any]:
 
 def simulate_points(base: Scenario, points: list[tuple[int, dict[str, Any]]],
                     output_step: float) -> pd.DataFrame:
-    """Simulate a batch of points of one sweep (runs in a Dask worker).
+    """Simulate a batch of points of one sweep (one task: in a Dask worker or in this process).
 
     The batch goes through :func:`platoonlab.simulation.simulate_batch`: every point is
     integrated as :func:`platoonlab.simulate` would (the points of the exactly linearised class,

@@ -1,0 +1,88 @@
+"""A sweep's results as an xarray grid: the grid keys as dimensions, draws along ``sample``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from platoonlab.errors import PlatoonlabInputError
+from platoonlab.sweep._run import RESULTS
+from platoonlab.sweep._units import SWEEP_KEY, UNITS_KEY, VERSION_KEY
+
+if TYPE_CHECKING:
+    import xarray as xr
+
+
+def load_grid(path: str | Path) -> xr.Dataset:
+    """Read a sweep's ``results.parquet`` as an :class:`xarray.Dataset` on the sweep's grid.
+
+    Parameters
+    ----------
+    path : path
+        The sweep's output directory, or its ``results.parquet``.
+
+    Returns
+    -------
+    xarray.Dataset
+        One dimension per ``[grid]`` key (named by the dotted key, in the sweep file's order,
+        with its values as the coordinate), then ``sample`` (0 … samples − 1) if the sweep
+        has ``[random]`` draws; the drawn values are coordinates along ``sample`` (every grid
+        point uses the same draws). Every other column (``status``, the metrics, ``index``)
+        is a variable, with its unit in ``attrs["units"]`` where it has one. Points missing
+        from the file are NaN (``None`` for ``status``).
+
+    Raises
+    ------
+    PlatoonlabInputError
+        If the file does not exist or holds no sweep layout (written before platoonlab
+        recorded it: ``platoonlab sweep FILE --out DIR --resume`` rewrites it).
+    """
+    import pyarrow.parquet as pq
+    import xarray as xr
+
+    p = Path(path)
+    file = p / RESULTS if p.is_dir() else p
+    if not file.is_file():
+        raise PlatoonlabInputError(f"{file}: no such sweep results file")
+    table = pq.read_table(file)
+    meta = table.schema.metadata or {}
+    if SWEEP_KEY not in meta:
+        raise PlatoonlabInputError(
+            f"{file}: no sweep layout in its metadata (written by an older platoonlab); "
+            "rewrite it with `platoonlab sweep FILE --out DIR --resume`")
+    layout = json.loads(meta[SWEEP_KEY])
+    units: dict[str, str] = json.loads(meta.get(UNITS_KEY, b"{}"))
+    grid: list[tuple[str, list[Any]]] = [(k, list(v)) for k, v in layout["grid"]]
+    drawn: list[str] = list(layout["random"])
+    samples = int(layout["samples"]) if drawn else 1
+    dims = [k for k, _ in grid] + (["sample"] if drawn else [])
+    shape = tuple(len(v) for _, v in grid) + ((samples,) if drawn else ())
+    total = math.prod(shape)
+
+    df = table.to_pandas()
+    if len(df) and (df["index"].min() < 0 or df["index"].max() >= total):
+        raise PlatoonlabInputError(f"{file}: point indices do not fit the sweep's grid")
+    full = df.set_index("index").reindex(pd.RangeIndex(total, name="index"))
+    coords: dict[str, Any] = {k: (k, np.asarray(v), _attrs(k, units)) for k, v in grid}
+    if drawn:
+        first = full.groupby(np.arange(total) % samples)[drawn].first()
+        coords["sample"] = ("sample", np.arange(samples), {"long_name": "draw", "units": "1"})
+        for k in drawn:
+            coords[k] = ("sample", first[k].to_numpy(), _attrs(k, units))
+    skip = {k for k, _ in grid} | set(drawn)
+    data = {"index": (dims, np.arange(total).reshape(shape), _attrs("index", units))}
+    for col in full.columns:
+        if col not in skip:
+            data[col] = (dims, full[col].to_numpy().reshape(shape), _attrs(col, units))
+    attrs = {"platoonlab_version": meta.get(VERSION_KEY, b"").decode(),
+             "design": str(layout.get("design", "random")), "source": str(file)}
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _attrs(name: str, units: dict[str, str]) -> dict[str, str]:
+    return {"units": units[name]} if name in units else {}
