@@ -34,10 +34,10 @@ ENGINES: tuple[str, ...] = ("auto", "process", "dask")
 
 IN_PROCESS_MAX_COST = 30_000.0
 """Largest cost (points × simulated seconds still to run) that ``engine="auto"`` runs in this
-process. Above it, starting a LocalCluster pays: measured on a 2-core machine, the cluster costs
-about 10 s to start (worker processes importing platoonlab and loading the compiled
-integrator), and one core runs the seed's 5-vehicle platoon at roughly 2,000–3,000 simulated
-seconds per second, so two workers break even near 400–600 points of 60 s
+process. Above it, starting a LocalCluster pays. Measured on a 2-core machine, the cluster costs
+4–15 s to start (worker processes importing platoonlab and loading the compiled integrator),
+and two workers overtake one process between about 300 and 1,000 points of the seed's 60 s
+runs, depending on the machine's load. The threshold is 500 such points
 (``docs/sweeps.md``, "Engine")."""
 
 
