@@ -68,7 +68,7 @@ def _versions() -> dict[str, str]:
     import importlib.metadata as md
 
     out = {}
-    for pkg in ("platoonlab", "numpy", "numba", "dask", "distributed", "pandas", "pyarrow"):
+    for pkg in ("platoonlab", "numpy", "scipy", "numba", "dask", "distributed", "pandas", "pyarrow"):
         try:
             out[pkg] = md.version(pkg)
         except md.PackageNotFoundError:
@@ -110,16 +110,38 @@ def _prepare(spec: SweepSpec, out_dir: Path, resume: bool) -> None:
 
 
 def sweep_layout(spec: SweepSpec) -> dict[str, Any]:
-    """The layout :func:`~platoonlab.sweep.load_grid` needs, as stored in the Parquet files."""
+    """The layout :func:`~platoonlab.sweep.load_grid` needs, as stored in the Parquet files.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+
+    Returns
+    -------
+    dict
+        ``grid`` (list of ``[key, values]``), ``random`` (drawn keys), ``samples``, ``design``.
+    """
     return {"grid": [[k, list(v)] for k, v in spec.grid],
             "random": [k for k, _, _ in spec.random],
             "samples": spec.samples, "design": spec.design}
 
 
 def write_parquet(df: pd.DataFrame, path: Path, spec: SweepSpec) -> None:
-    """Write sweep rows to ``path`` as ``DataFrame.to_parquet(path, index=False)`` does, with
-    the units of the columns, the platoonlab version and the sweep's layout in the schema
-    metadata (keys in :mod:`platoonlab.sweep._units`)."""
+    """Write sweep rows as ``df.to_parquet(path, index=False)`` does, plus metadata.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Sweep rows.
+    path : pathlib.Path
+    spec : SweepSpec
+        The sweep the rows belong to.
+
+    Notes
+    -----
+    The schema metadata holds, beside pandas' own, the units of the columns, the platoonlab
+    version and the sweep's layout (keys in :mod:`platoonlab.sweep._units`).
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -189,9 +211,19 @@ def run(sweep: SweepSpec | str | Path, out_dir: str | Path = "sweep", *,
 
 
 def sweep_cost(spec: SweepSpec, points: list[Point]) -> float:
-    """Estimated cost of running ``points``: their number times their simulated duration (s).
+    """Estimated cost of running ``points``: their number times their simulated duration.
 
-    The duration is the base scenario's unless the sweep varies ``duration``.
+    Parameters
+    ----------
+    spec : SweepSpec
+    points : list of Point
+        The points still to run.
+
+    Returns
+    -------
+    float
+        Point-seconds: the sum of the points' ``duration`` (s), which is the base scenario's
+        unless the sweep varies ``duration``.
     """
     if "duration" not in spec.parameter_names:
         return float(len(points)) * float(spec.base.duration)
@@ -208,7 +240,22 @@ def _check_engine(engine: str, scheduler: str | None, workers: int | None) -> No
 
 def choose_engine(spec: SweepSpec, points: list[Point], *, scheduler: str | None = None,
                   workers: int | None = None, engine: str = "auto") -> str:
-    """``"process"`` or ``"dask"``: where :func:`run` runs ``points`` (see its ``engine``).
+    """Where :func:`run` runs ``points``.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    points : list of Point
+        The points still to run.
+    scheduler : str, optional
+    workers : int, optional
+    engine : {"auto", "process", "dask"}
+        As for :func:`run`.
+
+    Returns
+    -------
+    str
+        ``"process"`` or ``"dask"``.
 
     Raises
     ------

@@ -123,10 +123,19 @@ class SweepSpec:
         return [tuple(zip(keys, values, strict=True)) for values in zip(*columns, strict=True)]
 
     def unit_cube(self) -> np.ndarray:
-        """The quasi-random design in [0, 1)^d, shape (samples, number of ``[random]`` keys).
+        """The quasi-random design in the unit cube, before mapping to the distributions.
 
-        A scrambled Sobol' sequence (``samples`` a power of 2) or a Latin hypercube, seeded
-        with ``seed``. Only for ``design`` ``"sobol"`` or ``"lhs"``.
+        Returns
+        -------
+        ndarray
+            Shape (``samples``, number of ``[random]`` keys), values in [0, 1): a scrambled
+            Sobol' sequence (``design = "sobol"``, ``samples`` a power of 2) or a Latin
+            hypercube (``"lhs"``), seeded with ``seed``.
+
+        Raises
+        ------
+        ValueError
+            For ``design = "random"``, which draws without a unit cube.
         """
         from scipy.stats import qmc
 

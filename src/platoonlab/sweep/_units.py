@@ -74,6 +74,17 @@ labels such as ``topology.kind``) get no unit rather than a guessed one."""
 
 
 def column_units(columns: Iterable[str]) -> dict[str, str]:
-    """The unit of each of ``columns`` that has one (result columns and varied keys)."""
+    """The unit of each of ``columns`` that has one.
+
+    Parameters
+    ----------
+    columns : iterable of str
+        Result columns and varied scenario keys.
+
+    Returns
+    -------
+    dict of str to str
+        Column → UDUNITS unit; columns without a known unit are left out.
+    """
     units = RESULT_UNITS | PARAMETER_UNITS
     return {c: units[c] for c in columns if c in units}
