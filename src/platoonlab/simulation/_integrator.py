@@ -484,7 +484,7 @@ def _initial_packets(P):
     return held
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _sample(P, t, left, y, z, held, ws, scratch, sig, out, row):
     """The outputs at sample ``row``: the state ``y`` and the signals at ``t``."""
     closed_loop_rhs(P, t, left, y, z, held, ws, scratch, sig)
