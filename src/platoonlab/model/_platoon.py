@@ -198,9 +198,8 @@ def gather_packets(P: Any, t: float, held: Any, ws: Any) -> None:
 
 
 @register_jitable(inline="always")
-def closed_loop_rhs(P: Any, t: float, left: bool, y: Any, z: Any, held: Any, ws: Any,
-                    dy: Any, sig: Any) -> None:
-    """Right-hand side of the closed loop at time ``t`` (s).
+def _gathered_rhs(P, t, left, y, z, held, ws, dy, sig):
+    """The closed loop from gathered signals (the nonlinear model, and sampled communication).
 
     ``y`` is the current state, ``z`` the state at t − τ(t) (continuous delay) and ``held``
     the newest packets (sampled communication); ``left`` selects left limits at a switch.
@@ -223,6 +222,45 @@ def closed_loop_rhs(P: Any, t: float, left: bool, y: Any, z: Any, held: Any, ws:
         sig[0, i] = consensus_command(law, links, segment, i, ws[2, i], ws[3, i], ws[4, i],
                                       received, by_link)
     vehicle_rates(P, y, ws, sig, dy)
+
+
+@register_jitable(inline="always")
+def _linear_rhs(P, t, left, y, z, held, ws, dy, sig):
+    """The closed loop of the exactly linearised platoon with a continuous delay: the states
+    (x, v, a) are what the controllers read, so the law reads them in place (rows of the
+    state vector viewed as 3 × n), without gathering; sampled communication goes through the
+    gathered path."""
+    if P.packets.sampled:
+        _gathered_rhs(P, t, left, y, z, held, ws, dy, sig)
+        return
+    n = P.n
+    received = z.reshape((3, n))
+    own = received if P.delay.own_delayed else y.reshape((3, n))
+    sig[0, 0] = leader_command(P.leader, t, left, y[n], y[2 * n])
+    law = P.law
+    links = P.links
+    segment = segment_index(links.starts, t, left)
+    for i in range(1, n):
+        sig[0, i] = consensus_command(law, links, segment, i, own[0, i], own[1, i], own[2, i],
+                                      received, False)
+    _linear_rates(P, y, ws, sig, dy)
+
+
+def closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig):  # type: ignore[no-untyped-def]
+    """Right-hand side of the closed loop at time ``t`` (s).
+
+    ``y`` is the current state, ``z`` the state at t − τ(t) (continuous delay) and ``held``
+    the newest packets (sampled communication); ``left`` selects left limits at a switch.
+    Fills ``dy`` and the rows of ``sig``: 0 the commanded jerk u (m/s³, eq. 13), 1 the applied
+    input α (N, eq. 10 within the actuator limits), 2 the saturation flags. ``ws`` is the
+    workspace of the gathered signals (module docstring).
+    """
+    (_linear_rhs if _linear(P) else _gathered_rhs)(P, t, left, y, z, held, ws, dy, sig)
+
+
+@overload(closed_loop_rhs, inline="always")
+def _closed_loop_rhs_compiled(P, t, left, y, z, held, ws, dy, sig):  # type: ignore[no-untyped-def]
+    return _linear_rhs if _linear(P) else _gathered_rhs
 
 
 @register_jitable(inline="always")

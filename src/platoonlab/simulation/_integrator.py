@@ -484,11 +484,9 @@ def _initial_packets(P):
     return held
 
 
-@njit(cache=True)
-def _sample(P, t, left, y, z, held, ws, scratch, sig, out, row):
-    """The outputs at sample ``row``: the state ``y`` and the signals at ``t``."""
-    closed_loop_rhs(P, t, left, y, z, held, ws, scratch, sig)
-    Y, U, ALPHA, SAT = out
+@njit(cache=True, inline="always")
+def _store(Y, U, ALPHA, SAT, row, y, sig):
+    """The outputs at sample ``row``: the state and the signals (u, α, saturation)."""
     Y[row] = y
     U[row] = sig[0]
     ALPHA[row] = sig[1]
@@ -527,8 +525,10 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):
     y0 = P.history.y0
     dim = y0.size
     n_out = t_out.size
-    out = (np.full((n_out, dim), np.nan), np.full((n_out, n), np.nan),
-           np.full((n_out, n), np.nan), np.zeros((n_out, n)))
+    Y = np.full((n_out, dim), np.nan)
+    U = np.full((n_out, n), np.nan)
+    ALPHA = np.full((n_out, n), np.nan)
+    SAT = np.zeros((n_out, n))
     cap = 64
     ring = (np.zeros(cap), np.ones(cap), np.zeros((cap, 5, dim)), 0, 0, cap)
     horizon = P.delay.horizon
@@ -553,7 +553,7 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):
     history_state(P, -delay_value(0.0, False, P.delay), z)
     closed_loop_rhs(P, 0.0, False, y, z, held, ws, k[0], sig)
     while out_idx < n_out and t_out[out_idx] <= 0.0:
-        _sample(P, 0.0, False, y, z, held, ws, k[1], sig, out, out_idx)
+        _store(Y, U, ALPHA, SAT, out_idx, y, sig)
         out_idx += 1
 
     h = min(h_init, h_max, t_end)
@@ -624,7 +624,8 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):
             at_end = to == t_new and lands
             theta = to - delay_value(to, at_end, P.delay)
             delayed_state(P, theta, t_new, h, cur, False, ring, z)
-            _sample(P, to, at_end, ytmp, z, held, ws, k[1], sig, out, out_idx)
+            closed_loop_rhs(P, to, at_end, ytmp, z, held, ws, k[1], sig)
+            _store(Y, U, ALPHA, SAT, out_idx, ytmp, sig)
             out_idx += 1
         if P.packets.sampled:
             _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send)
@@ -644,5 +645,4 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):
         iter_cost = overlap_cost(iter_cost, overlap, step_iters)
         if iter_cost > 0.0 and not P.packets.sampled:
             h = tau_step(h, iter_cost, delay_value(t, False, P.delay))
-    Y, U, ALPHA, SAT = out
     return Y, U, ALPHA, SAT, out_idx, status, t, n_steps, n_rej, n_iter_total
