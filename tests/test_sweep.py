@@ -18,22 +18,8 @@ import platoonlab
 from platoonlab.cli import main
 from platoonlab.stability import factorised_delay_margin
 from platoonlab.sweep import load_sweep, result_row, run, simulate_points
-
-SMALL = """
-base = "paper-constant"
-[grid]
-"controller.beta" = [2.0, 4.0]
-"delay.value" = {{ start = 0.0, stop = 0.12, num = {num} }}
-[options]
-batch_size = {batch}
-output_step = 0.1
-"""
-
-
-def _write(tmp_path: Path, text: str, name: str = "sweep.toml") -> Path:
-    path = tmp_path / name
-    path.write_text(text)
-    return path
+from sweep_files import SMALL
+from sweep_files import write_sweep as _write
 
 
 def test_grid_and_seeded_random_points(tmp_path: Path) -> None:

@@ -26,23 +26,8 @@ from platoonlab.sweep import (
     run_with_summary,
 )
 from platoonlab.sweep import _run as sweep_run
-
-SMALL = """
-base = "paper-constant"
-[grid]
-"controller.beta" = [2.0, 4.0]
-"delay.value" = {{ start = 0.0, stop = 0.12, num = {num} }}
-[options]
-batch_size = {batch}
-output_step = 0.1
-"""
-
-
-def _write(tmp_path: Path, text: str, name: str = "sweep.toml") -> Path:
-    path = tmp_path / name
-    path.write_text(text)
-    return path
-
+from sweep_files import SMALL
+from sweep_files import write_sweep as _write
 
 # --- where the points run -------------------------------------------------------------------
 
