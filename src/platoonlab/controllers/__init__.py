@@ -1,20 +1,26 @@
-"""Controllers.
+"""Controllers: the specifications of the classic platoon controllers of the literature.
 
-The seed's consensus law (eqs. 13–15, 33) is evaluated inside the simulation kernels
-(:mod:`platoonlab.simulation`); this package holds the documented baselines of the literature
-used in the §5.3 comparison (PATH CACC, Ploeg CACC, Plexe's consensus).
+``[controller] kind`` selects the followers' law: the seed's ``"consensus"`` (eqs. 13–15, 33;
+its gains in :class:`~platoonlab.scenarios.ControllerSpec`) or one of the classic
+controllers here. Each class holds a law's parameters (SI units, the authors' published
+gains as Plexe ships them as defaults), what it receives and measures, and its spacing
+policy; the law itself is written once, in :mod:`platoonlab.model._classic`, and runs on the
+compiled integrator like the consensus law (``docs/controllers.md``).
 """
 
-from platoonlab.controllers._baselines import (
-    BaselineController,
-    PathCACC,
-    PlexeConsensus,
-    PloegCACC,
-    Signals,
-)
+from platoonlab.controllers._acc import ACC
+from platoonlab.controllers._flatbed import Flatbed
+from platoonlab.controllers._path_cacc import PathCACC
+from platoonlab.controllers._plexe_consensus import PlexeConsensus
+from platoonlab.controllers._ploeg import PloegCACC
+from platoonlab.controllers._spec import ClassicController, SpacingPolicy
 
-BASELINES: tuple[BaselineController, ...] = (PathCACC(), PloegCACC(), PlexeConsensus())
-"""The baselines with their authors' default gains, in the order of the report."""
+CLASSIC_CONTROLLERS: dict[str, type[ClassicController]] = {
+    c.kind: c for c in (ACC, PathCACC, PloegCACC, PlexeConsensus, Flatbed)}
+"""``[controller] kind`` → its specification, for every classic controller."""
 
-__all__ = ["BASELINES", "BaselineController", "PathCACC", "PlexeConsensus", "PloegCACC",
-           "Signals"]
+BASELINES: tuple[ClassicController, ...] = (PathCACC(), PloegCACC(), PlexeConsensus())
+"""The seed comparison's baselines with their authors' default gains, in report order."""
+
+__all__ = ["ACC", "BASELINES", "CLASSIC_CONTROLLERS", "ClassicController", "Flatbed",
+           "PathCACC", "PlexeConsensus", "PloegCACC", "SpacingPolicy"]

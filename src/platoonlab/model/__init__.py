@@ -1,5 +1,6 @@
 """The platoon model, one home per concept: the vehicle (eqs. 7–10), the consensus law
-(eqs. 13–15, 33), the leader's command and the closed loop built from them.
+(eqs. 13–15, 33), the classic controllers of the literature (``_classic``), the leader's
+command and the closed loop built from them.
 
 Every law here is plain Python/NumPy, compiled inline into the integrator's kernel
 (:func:`numba.extending.register_jitable`): the readable reference integrator, the SUMO
@@ -7,6 +8,7 @@ co-simulation and the compiled kernel evaluate the same lines. ``docs/architectu
 says where each equation of the seed lives and how to add a controller.
 """
 
+from platoonlab.model._classic import KIND_CODES, KIND_CONSENSUS
 from platoonlab.model._consensus import ConsensusGains, consensus_command
 from platoonlab.model._leader import leader_command, reference_speed
 from platoonlab.model._platoon import (
@@ -21,7 +23,7 @@ from platoonlab.model._platoon import (
 )
 from platoonlab.model._records import (
     Actuators,
-    ConsensusLaw,
+    ControlLaw,
     DelayCode,
     History,
     LeaderPlan,
@@ -43,10 +45,12 @@ from platoonlab.model._vehicle import (
 
 __all__ = [
     "GRAVITY",
+    "KIND_CODES",
+    "KIND_CONSENSUS",
     "WORKSPACE_ROWS",
     "Actuators",
     "ConsensusGains",
-    "ConsensusLaw",
+    "ControlLaw",
     "DelayCode",
     "History",
     "LeaderPlan",

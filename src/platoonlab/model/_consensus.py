@@ -63,7 +63,7 @@ def consensus_command(law: Any, links: Any, segment: int, i: int, own_x: float,
 
     Parameters
     ----------
-    law : ConsensusLaw
+    law : ControlLaw
         Gains, slot offsets s (m) and time headway h (s).
     links : Links
         The graph; ``segment`` selects the row of weights in force.

@@ -21,6 +21,13 @@ from typing import Any
 from numba.extending import overload, register_jitable
 
 from platoonlab._tables import bisect, segment_index
+from platoonlab.delays._compiled import delay_value
+from platoonlab.model._classic import (
+    KIND_CONSENSUS,
+    classic_command,
+    classic_desired_acceleration,
+    transmitted_acceleration,
+)
 from platoonlab.model._consensus import consensus_command
 from platoonlab.model._leader import leader_command
 from platoonlab.model._records import LinearPlatoon
@@ -166,6 +173,7 @@ def gather_delayed(P: Any, z: Any, ws: Any) -> None:
     for j in range(n):
         ws[5, j] = z[j]
         ws[6, j] = z[n + j]
+        ws[7, j] = transmitted_acceleration(P.law, n, j, z, ws[7, j])
     if P.delay.own_delayed:
         for j in range(n):
             ws[2, j] = ws[5, j]
@@ -213,24 +221,47 @@ def _gathered_rhs(P, t, left, y, z, held, ws, dy, sig):
         gather_delayed(P, z, ws)
     n = P.n
     sig[0, 0] = leader_command(P.leader, t, left, y[n], ws[0, 0])
+    follower_commands(P, t, left, y, ws, sig, dy)
+    vehicle_rates(P, y, ws, sig, dy)
+
+
+@register_jitable(inline="always")
+def follower_commands(P: Any, t: float, left: bool, y: Any, ws: Any, sig: Any,
+                      dy: Any) -> None:
+    """Every follower's command ``sig[0, i]`` (m/s³) from the gathered signals ``ws``.
+
+    The consensus law (eq. 13) gives the jerk itself; a classic law
+    (:mod:`platoonlab.model._classic`) a desired acceleration that the vehicle follows through
+    its lag; a law with controller states (Ploeg) writes their rates into ``dy``, the
+    leader's entry being its commanded acceleration (the integral of its jerk ``sig[0, 0]``).
+    """
+    n = P.n
     law = P.law
     links = P.links
     segment = segment_index(links.starts, t, left)
     received = ws[5:8]
     by_link = P.packets.sampled
+    if law.kind == KIND_CONSENSUS:
+        for i in range(1, n):
+            sig[0, i] = consensus_command(law, links, segment, i, ws[2, i], ws[3, i],
+                                          ws[4, i], received, by_link)
+        return
+    age = 0.0 if by_link else delay_value(t, left, P.delay)
+    if law.state_offset >= 0:
+        dy[law.state_offset] = sig[0, 0]
     for i in range(1, n):
-        sig[0, i] = consensus_command(law, links, segment, i, ws[2, i], ws[3, i], ws[4, i],
-                                      received, by_link)
-    vehicle_rates(P, y, ws, sig, dy)
+        a_des = classic_desired_acceleration(n, law, links, segment, i, y, ws[0, i], received,
+                                             by_link, age, dy)
+        sig[0, i] = classic_command(a_des, ws[0, i], law.lag[i])
 
 
 @register_jitable(inline="always")
 def _linear_rhs(P, t, left, y, z, held, ws, dy, sig):
     """The closed loop of the exactly linearised platoon with a continuous delay: the states
     (x, v, a) are what the controllers read, so the law reads them in place (rows of the
-    state vector viewed as 3 × n), without gathering; sampled communication goes through the
-    gathered path."""
-    if P.packets.sampled:
+    state vector viewed as 3 × n), without gathering; sampled communication and the classic
+    laws go through the gathered path."""
+    if P.packets.sampled or P.law.kind != KIND_CONSENSUS:
         _gathered_rhs(P, t, left, y, z, held, ws, dy, sig)
         return
     n = P.n

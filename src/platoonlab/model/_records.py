@@ -24,11 +24,19 @@ Links.__doc__ = """The communication graph over time, as CSR over followers: the
 follower i are ``indptr[i-1]:indptr[i]``, their senders ``indices`` (0 = the leader, a pin);
 ``weights[s, q]`` is k_ij of link q in the time segment starting at ``starts[s]`` (s)."""
 
-ConsensusLaw = namedtuple(
-    "ConsensusLaw", ["position_gain", "speed_gain", "acceleration_gain", "offset", "headway"])
-ConsensusLaw.__doc__ = """Eq. (13)/(14): per-vehicle gains on the position (1/s³), speed
-(1/s²) and acceleration (1/s) errors, the slot offsets s_i (m; follower i's desired position
-is x_L − s_i) and the time headway h (s; 0 = the seed's constant spacing)."""
+ControlLaw = namedtuple(
+    "ControlLaw",
+    ["kind", "position_gain", "speed_gain", "acceleration_gain", "offset", "headway", "gains",
+     "standstill", "lengths", "lag", "link_gain", "state_offset"])
+ControlLaw.__doc__ = """The followers' control law. ``kind`` selects it
+(:data:`platoonlab.model._classic.KIND_CODES`). The consensus law, eq. (13)/(14): per-vehicle
+gains on the position (1/s³), speed (1/s²) and acceleration (1/s) errors and the time
+headway h (s; 0 = the seed's constant spacing). Every law: the slot offsets s_i (m; follower
+i's desired position at standstill is x_L − s_i). A classic law
+(:mod:`platoonlab.model._classic`): its parameters ``gains``, its distance parameter
+``standstill`` (m), the body lengths (m) its radar gap needs, each vehicle's lag T (s) from
+desired acceleration to acceleration, a gain per link (Plexe's k_ij; 1 otherwise) and the
+index of its controller states in the state vector (−1: none)."""
 
 DelayCode = namedtuple("DelayCode",
                        ["kind", "par", "times", "values", "horizon", "own_delayed"])

@@ -16,9 +16,6 @@ from platoonlab.simulation import baseline_spacing_error, simulate_baseline
 if TYPE_CHECKING:
     from platoonlab.scenarios import Scenario
 
-BASELINE_STEP = 5e-3
-"""Fixed RK4 step of the baseline runs (s); 1 ms runs agree to the digits reported."""
-
 _STATEMENTS = {
     "position": "[27] cannot form the platoon; positions overlap (Fig. 10)",
     "gap": "[27]: the gaps fluctuate drastically (Fig. 11)",
@@ -55,7 +52,7 @@ def baseline_section(sc: Scenario, out_dir: Path, plot_format: str = "png"
         "are **not** [27].")
     items, figures, rows = [], [], []
     for k, controller in enumerate(BASELINES):
-        r = simulate_baseline(sc, controller, step=BASELINE_STEP)
+        r = simulate_baseline(sc, controller)
         if k == 0:
             figures = seed_figures(r, out_dir, first=10,
                                    case=f"{controller.name} baseline (not [27]), τ = 0.085|sin t|",

@@ -105,7 +105,7 @@ def conservatism(sc51: Scenario, sc52: Scenario, certs: SeedCertificates
     table = Table(["case", "criterion", "bound (s)", "exact margin (s)", "bound / margin"])
     rows = []
     for label, sc, cert in (("β = 4", sc51, certs.c51), ("β = 1.5", sc52, certs.c52)):
-        c = sc.controller
+        c = sc.consensus_controller
         bounds: list[tuple[str, float | None]] = [("Theorem 1 (r = 2)", cert.theorem1_tau)]
         for crit in ("theorem2", "jensen", "wirtinger"):
             tau = modal_max_delay(sc.build_topology().H, *c.gains.as_tuple(), crit)

@@ -13,7 +13,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from platoonlab.controllers import ClassicController, SpacingPolicy
 from platoonlab.delays import Delay
+from platoonlab.errors import ScenarioError
 from platoonlab.scenarios import _toml
 from platoonlab.scenarios._reader import Reader
 from platoonlab.scenarios._tables import TABLES, ReadContext
@@ -76,7 +78,7 @@ class Scenario:
     followers: FollowersSpec
     spacing_gap: float
     topology: TopologySpec
-    controller: ControllerSpec
+    controller: ControllerSpec | ClassicController
     delay: DelaySpec
     solver: SolverSpec = field(default_factory=SolverSpec)
     leader_history: str = "hold"
@@ -95,6 +97,31 @@ class Scenario:
         """Number of followers."""
         return self.followers.count
 
+    @property
+    def spacing_policy(self) -> SpacingPolicy:
+        """The desired gap the followers' law regulates to: ``[spacing]`` (R + h v_i) for the
+        consensus law, the controller's own policy for a classic one (its distance parameter
+        defaulting to R)."""
+        c = self.controller
+        if isinstance(c, ClassicController):
+            return c.spacing_policy(self.spacing_gap)
+        return c.spacing_policy(self.spacing_gap, self.spacing_headway)
+
+    @property
+    def consensus_controller(self) -> ControllerSpec:
+        """The consensus law's gains, for the analyses written for the seed's law.
+
+        Raises
+        ------
+        ScenarioError
+            Naming ``controller.kind`` if the followers run a classic controller.
+        """
+        c = self.controller
+        if isinstance(c, ClassicController):
+            raise ScenarioError(self.source, "controller.kind",
+                                f"this analysis needs kind = 'consensus', got {c.kind!r}")
+        return c
+
     def build_topology(self) -> Topology:
         """The communication topology."""
         return self.topology.build(self.n_followers)
@@ -109,7 +136,7 @@ class Scenario:
         ``scenario.replace(duration=10.0)`` changes a field; dotted keys as in the TOML file go
         through the same validation as a file: ``scenario.replace(**{"controller.beta": 2.0})``.
 
-        A new ``delay.kind``, ``topology.kind``, ``leader.profile.kind`` or
+        A new ``controller.kind``, ``delay.kind``, ``topology.kind``, ``leader.profile.kind`` or
         ``communication.loss.kind`` discards the old kind's parameters; a new
         ``followers.count`` discards the per-follower lists not given anew; a key of a table
         the scenario lacks (``communication.period``) creates the table with its defaults;

@@ -1,7 +1,6 @@
 """Simulation of the closed-loop nonlinear platoon: integrators, results, metrics."""
 
 from platoonlab.simulation._baseline_sim import (
-    BaselineSolver,
     baseline_spacing_error,
     simulate_baseline,
 )
@@ -38,7 +37,6 @@ __all__ = [
     "ERROR_FLOOR",
     "LINEAR_METHOD",
     "NONLINEAR_METHOD",
-    "BaselineSolver",
     "CirclesFuelModel",
     "CollisionEvent",
     "DDESolver",

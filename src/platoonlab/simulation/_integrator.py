@@ -37,6 +37,7 @@ from platoonlab import _jit_cache
 from platoonlab.delays._compiled import delay_value
 from platoonlab.model import closed_loop_rhs as model_rhs
 from platoonlab.model import history_state, state_acceleration
+from platoonlab.model._classic import transmitted_acceleration
 from platoonlab.model._platoon import WORKSPACE_ROWS
 
 _jit_cache.refresh(__file__)
@@ -445,9 +446,13 @@ def _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send):
             frac = (ts - t) / h
             for c in (j, n + j, 2 * n + j):
                 state[c] = eval_dense(r_coef, slot, frac, c)
+            if P.law.state_offset >= 0:
+                c = P.law.state_offset + j
+                state[c] = eval_dense(r_coef, slot, frac, c)
+            sent = transmitted_acceleration(P.law, n, j, state, state_acceleration(P, j, state))
             samples[j, k, 0] = state[j] + pk.noise[j, k, 0]
             samples[j, k, 1] = state[n + j] + pk.noise[j, k, 1]
-            samples[j, k, 2] = state_acceleration(P, j, state) + pk.noise[j, k, 2]
+            samples[j, k, 2] = sent + pk.noise[j, k, 2]
             next_send[j] += 1
 
 
@@ -480,7 +485,7 @@ def _initial_packets(P):
         j = link_sender[q]
         held[0, q] = y0[j]
         held[1, q] = y0[n + j]
-        held[2, q] = state_acceleration(P, j, y0)
+        held[2, q] = transmitted_acceleration(P.law, n, j, y0, state_acceleration(P, j, y0))
     return held
 
 

@@ -20,17 +20,15 @@ NONLINEAR_METHOD = "dopri5-nonlinear"
 def linear_reason(problem: Problem) -> str | None:
     """Why ``problem`` is outside the exactly linearised class (None if it is inside).
 
-    Inside: the consensus controller with a continuous delay (any form, either delayed-state
-    mode), any topology schedule and link failures, either spacing policy, the leader on its
-    jerk table or its speed-tracking law, the feedback linearisation built from the true
+    Inside: every controller kind (each law is linear in the states) with a continuous
+    delay (any form, either delayed-state mode), any topology schedule and link failures,
+    either spacing policy, the leader on its jerk table or its speed-tracking law, the feedback linearisation built from the true
     parameters (so ȧ = u exactly, eq. 10), ideal actuators and the built-in initial history.
     Outside (the nonlinear model is needed): actuator limits or lag, sampled communication,
     a linearisation from other parameters, a user-supplied history.
     """
     sc = problem.scenario
     model = problem.model
-    if sc.controller.kind != "consensus":
-        return f"controller {sc.controller.kind!r}"
     if model.packets.sampled:
         return "sampled communication"
     if sc.actuator.active:
@@ -55,8 +53,12 @@ def linear_model(problem: Problem) -> LinearPlatoon:
     y0 = problem.y0[:3 * n].copy()
     for j in range(n):
         y0[2 * n + j] -= float(resistance(m.vehicles, j, y0[n + j]))
+    law = m.law
+    if law.state_offset >= 0:  # the controller states follow (x, v, a) directly
+        y0 = np.concatenate([y0, problem.y0[law.state_offset:]])
+        law = law._replace(state_offset=3 * n)
     history = History(m.history.kind, m.history.times, m.history.values, y0)
-    return LinearPlatoon(n, m.links, m.law, m.delay, m.leader, history, m.packets)
+    return LinearPlatoon(n, m.links, law, m.delay, m.leader, history, m.packets)
 
 
 def nonlinear_signals(problem: Problem, Y: FloatArray, U: FloatArray

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from platoonlab.controllers import ClassicController
 from platoonlab.scenarios import Scenario
 
 FloatArray = npt.NDArray[np.float64]
@@ -68,9 +69,17 @@ def _failure_intervals(rate: float, mean_duration: float, t_end: float,
 def link_schedule(scenario: Scenario) -> LinkSchedule:
     """The :class:`LinkSchedule` of a scenario (schedule and seeded random failures)."""
     n = scenario.n_followers
-    timeline = scenario.topology.timeline(n)
-    full = [topo.full_weights() for _t, topo in timeline]  # each (n, n+1)
+    law = scenario.controller
+    own = law.link_matrix(n) if isinstance(law, ClassicController) else None
+    if own is None:
+        timeline = scenario.topology.timeline(n)
+        starts = [t for t, _topo in timeline]
+        full = [topo.full_weights() for _t, topo in timeline]  # each (n, n+1)
+    else:  # the law's own information flow
+        starts, full = [0.0], [own]
     union = np.any(np.array(full) != 0.0, axis=0)
+    if isinstance(law, ClassicController) and law.hears_leader:
+        union[:, 0] = True  # the leader's broadcast reaches every follower (weight 0: no pin)
     indptr = [0]
     indices: list[int] = []
     receivers: list[int] = []
@@ -81,7 +90,6 @@ def link_schedule(scenario: Scenario) -> LinkSchedule:
         indptr.append(len(indices))
     rows = np.array(receivers) - 1
     cols = np.array(indices, dtype=np.int64)
-    starts = [t for t, _topo in timeline]
     base = [w[rows, cols] for w in full]
 
     failures = scenario.topology.failures

@@ -106,23 +106,23 @@ def spacing_signals(problem: Problem, pos: FloatArray, spd: FloatArray
                     ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Gap, spacing error and position error of the followers (shape (time, follower), m).
 
-    With h = ``scenario.spacing_headway`` the desired gap of follower i is R + h v_i (constant
-    time headway on its own speed; h = 0: the seed's constant spacing R), so
+    The desired gap is the scenario's :attr:`~platoonlab.scenarios.Scenario.spacing_policy`,
+    R + h v_i for the consensus law (h = ``scenario.spacing_headway``, 0 for the seed's
+    constant spacing; a classic controller: its own policy, r + h v_i + h_L v_L), so
 
     - gap_i = x_{i−1} − x_i − L_{i−1},
-    - spacing error_i = gap_i − R − h v_i,
-    - position error_i = x_i + s_i + h i v_i − x_L (s_i = ``problem.offsets[i]``).
+    - spacing error_i = gap_i − desired gap_i,
+    - position error_i = x_i + s_i + i (h v_i + h_L v_L) − x_L (s_i = ``problem.offsets[i]``).
     """
-    sc = problem.scenario
-    h = sc.spacing_headway
+    policy = problem.scenario.spacing_policy
     lengths = np.array([p.length for p in problem.vehicles])
     gap = pos[:, :-1] - pos[:, 1:] - lengths[None, :-1]
-    spacing_error = gap - sc.spacing_gap
+    spacing_error = gap - policy.desired_gap(spd[:, 1:], spd[:, :1])
     position_error = pos[:, 1:] + problem.offsets[None, 1:] - pos[:, :1]
-    if h > 0.0:
+    headway = policy.own_headway * spd[:, 1:] + policy.leader_headway * spd[:, :1]
+    if policy.own_headway or policy.leader_headway:
         index = np.arange(1, pos.shape[1], dtype=float)
-        spacing_error = spacing_error - h * spd[:, 1:]
-        position_error = position_error + h * index[None, :] * spd[:, 1:]
+        position_error = position_error + index[None, :] * headway
     return gap, spacing_error, position_error
 
 

@@ -8,16 +8,19 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from platoonlab.controllers import ClassicController
 from platoonlab.delays import Delay
 from platoonlab.model import (
+    KIND_CODES,
     Actuators,
-    ConsensusLaw,
+    ControlLaw,
     DelayCode,
     History,
     LeaderPlan,
     Links,
     NonlinearPlatoon,
     Packets,
+    engine_time_constant,
     resistance,
 )
 from platoonlab.scenarios import Scenario
@@ -191,12 +194,36 @@ def delay_code(delay: Delay, own_delayed: bool, sampled: bool) -> DelayCode:
                      own_delayed)
 
 
-def consensus_law(scenario: Scenario, offsets: FloatArray) -> ConsensusLaw:
-    """Eq. (13)'s gains per vehicle, the slot offsets (m) and the time headway (s)."""
+def control_law(scenario: Scenario, offsets: FloatArray, nominal: Any, links: LinkSchedule,
+                y0: FloatArray) -> ControlLaw:
+    """The followers' law for the kernel: its kind and parameters, the slot offsets (m) and
+    the index of its controller states in ``y0`` (appended by :func:`controller_states`)."""
     n = offsets.size
-    gains = scenario.controller.gains
-    position, speed, acceleration = (np.full(n, g) for g in gains.as_tuple())
-    return ConsensusLaw(position, speed, acceleration, offsets, float(scenario.spacing_headway))
+    c = scenario.controller
+    lengths = np.array([p.length for p in (scenario.vehicle, *scenario.followers.vehicles)])
+    if not isinstance(c, ClassicController):
+        position, speed, accel = (np.full(n, g) for g in c.gains.as_tuple())
+        return ControlLaw(KIND_CODES["consensus"], position, speed, accel, offsets,
+                          float(scenario.spacing_headway), np.zeros(1), 0.0, lengths,
+                          np.ones(n), np.ones(links.indices.size), -1)
+    v0 = np.array([scenario.leader.speed, *scenario.followers.speeds])
+    lag = (np.full(n, float(c.lag)) if c.lag is not None else
+           np.array([float(engine_time_constant(nominal, j, v0[j])) for j in range(n)]))
+    policy = scenario.spacing_policy
+    ones = np.ones(n)
+    return ControlLaw(KIND_CODES[c.kind], ones, ones, ones, offsets, policy.own_headway,
+                      np.asarray(c.law_gains(), float), float(policy.standstill), lengths,
+                      lag, c.link_gains(links.receivers, links.indices),
+                      y0.size if c.has_state else -1)
+
+
+def controller_states(scenario: Scenario, accelerations: FloatArray) -> FloatArray:
+    """Initial controller states (appended to the state vector): for a law with states
+    (Ploeg's u_i, the leader's commanded acceleration) the vehicles' accelerations (m/s²)."""
+    c = scenario.controller
+    if isinstance(c, ClassicController) and c.has_state:
+        return np.asarray(accelerations, float).copy()
+    return np.zeros(0)
 
 
 def _history_table(history: Any, delay: Delay, y0: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -228,7 +255,8 @@ def compile_problem(scenario: Scenario, history: Any = None) -> Problem:
     vehicles = (scenario.vehicle, *scenario.followers.vehicles)
     nominal = vehicles if scenario.nominal is None else tuple(scenario.nominal for _ in vehicles)
     n = len(vehicles)
-    offsets = slot_offsets(scenario.spacing_gap, np.array([p.length for p in vehicles]))
+    offsets = slot_offsets(scenario.spacing_policy.standstill,
+                           np.array([p.length for p in vehicles]))
     true = stack(vehicles)
 
     x0 = np.array([scenario.leader.position, *scenario.followers.positions])
@@ -237,7 +265,9 @@ def compile_problem(scenario: Scenario, history: Any = None) -> Problem:
     xi0 = np.array([a0[j] + float(resistance(true, j, v0[j])) for j in range(n)])
     actuators = _actuators(scenario, n)
     lag_state = [true.mass * xi0] if actuators.has_lag else []  # the actuator at steady state
-    y0 = np.concatenate([x0, v0, xi0, *lag_state])
+    y_vehicles = np.concatenate([x0, v0, xi0, *lag_state])
+    states0 = controller_states(scenario, a0)
+    y0 = np.concatenate([y_vehicles, states0])
 
     links = link_schedule(scenario)
     plan = packet_plan(scenario, delay, links) if scenario.communication is not None else None
@@ -250,12 +280,13 @@ def compile_problem(scenario: Scenario, history: Any = None) -> Problem:
         hist_times, hist_vals = _history_table(history, delay, y0)
         if actuators.has_lag:
             hist_vals = np.hstack([hist_vals, hist_vals[:, 2 * n:3 * n] * true.mass])
+        hist_vals = np.hstack([hist_vals, np.tile(states0, (hist_vals.shape[0], 1))])
 
     compensate = bool(scenario.communication is not None and scenario.communication.compensate)
     model = NonlinearPlatoon(
         n=n, vehicles=true, nominal=stack(nominal),
         links=Links(links.indptr, links.indices, links.weights, links.starts),
-        law=consensus_law(scenario, offsets),
+        law=control_law(scenario, offsets, stack(nominal), links, y_vehicles),
         delay=delay_code(delay, scenario.delay.states == "all", plan is not None),
         leader=leader, history=History(hist_kind, hist_times, hist_vals, y0),
         actuators=actuators, packets=_packets(plan, n, compensate))

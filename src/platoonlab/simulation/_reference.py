@@ -193,7 +193,7 @@ class DDESolver:
         p = self.problem
         n = self.n
         index = np.arange(1, n)
-        errs = np.abs(y[1:n] + p.offsets[1:] + p.scenario.spacing_headway * index * y[n + 1:2 * n]
+        errs = np.abs(y[1:n] + p.offsets[1:] + p.model.law.headway * index * y[n + 1:2 * n]
                       - y[0])
         return bool(not np.all(np.isfinite(y)) or errs.max() > div_pos
                     or np.abs(y[n + 1:2 * n] - y[n]).max() > div_speed)

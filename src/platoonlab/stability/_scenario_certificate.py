@@ -102,7 +102,7 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
         switching certificate attached.
     """
     tau, h, constant, note = delay_bounds(scenario)
-    c = scenario.controller
+    c = scenario.consensus_controller
     cert = certify_platoon(scenario.build_topology(), kx=c.position_gain, kv=c.speed_gain,
                            ka=c.acceleration_gain, tau=tau, h=min(h, MAX_RATE_BOUND), constant=constant,
                            states=scenario.delay.states, r=r, solver=solver)

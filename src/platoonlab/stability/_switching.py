@@ -711,7 +711,7 @@ def certify_switching(scenario: Any, solver: str = "CLARABEL", criterion: str = 
     """
     tau, h_raw, constant, delay_note = delay_bounds(scenario)
     h = lmi_rate_bound(h_raw, constant)
-    c = scenario.controller
+    c = scenario.consensus_controller
     kx, kv, ka = c.gains.as_tuple()
     states = scenario.delay.states
     n = scenario.n_followers

@@ -33,7 +33,7 @@ def margin_curve(base: Scenario, betas: Sequence[float],
         Columns ``beta``, ``exact_margin`` and one per criterion (NaN where not computed).
     """
     H = base.build_topology().H
-    c = base.controller
+    c = base.consensus_controller
     beta = np.asarray(sorted({float(b) for b in betas}))
     df = pd.DataFrame({"beta": beta})
     df["exact_margin"] = [factorised_delay_margin(H, c.position_gain, c.speed_gain, b).tau

@@ -70,7 +70,7 @@ def saturation(runs: Runs, number: int) -> BeyondFeature:
         numbers["saturation.max_behind"] = behind
         numbers["saturation.max_follower_speed"] = v_top
         blocks.append(Paragraph(f"What happened: with the ideal actuator the controller (eq. 14, β = "
-                  f"{num(sat_sc.controller.beta)}) asks the followers, who start at rest, for "
+                  f"{num(sat_sc.consensus_controller.beta)}) asks the followers, who start at rest, for "
                   f"up to {num(float(np.abs(ideal.acceleration[:, 1:]).max()), 'm/s²')}. Capped "
                   f"at {num(hi, 'm/s²')} they fall up to {num(behind, 'm')} behind their slots, "
                   f"catch up at up to {num(v_top, 'm/s')} (leader {num(sat_sc.leader.speed, 'm/s')}) "

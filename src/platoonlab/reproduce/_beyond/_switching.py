@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 def _exact_margin(topology: Any, sc: Scenario) -> tuple[float, bool, complex | None]:
     """Exact constant-delay margin of a topology with the scenario's gains and delayed states:
     (margin s, stable without delay, critical eigenvalue of H or ``None``)."""
-    c = sc.controller
+    c = sc.consensus_controller
     if sc.delay.states == "all":
         m = factorised_delay_margin(topology.H, *c.gains.as_tuple())
     else:
@@ -104,7 +104,7 @@ def switching(runs: Runs, number: int) -> BeyondFeature:
     mode_margins = [_exact_margin(top, sw_sc)[0] for _t, top in timeline]
     numbers["switching.modes"] = [(float(t), top.kind, m) for (t, top), m in
                                   zip(timeline, mode_margins, strict=True)]
-    c = sw_sc.controller
+    c = sw_sc.consensus_controller
     states: Literal["all", "received"] = (
         "received" if sw_sc.delay.states == "received" else "all")
     mats = [platoon_matrices(top.H, *c.gains.as_tuple(),
@@ -144,7 +144,7 @@ def switching(runs: Runs, number: int) -> BeyondFeature:
         "max_down": int(n_down.max()), "time_unstable0": float(dur[unstable0].sum()),
         "time_below": float(dur[below].sum()), "time_cut": float(dur[cut].sum()),
         "final": lf.metrics.final_max_abs_spacing_error, "min_gap": lf.metrics.min_gap}
-    c = lf_sc.controller
+    c = lf_sc.consensus_controller
     text = (f"`link-failures` (seed {lf_sc.seed}): {outages} link outages, at least one link "
             f"down for {num(entry['time_down'], 's')} of {num(lf_sc.duration, 's')}, at most "
             f"{entry['max_down']} at once; the run visits {vis['distinct']} distinct topologies. ")

@@ -32,7 +32,7 @@ TABLES: tuple[Table, ...] = (
     Table("followers", followers.read, followers.write, required=True,
           prepare=followers.prepare),
     Table("topology", topology.read, topology.write, prepare=topology.prepare),
-    Table("controller", controller.read, controller.write),
+    Table("controller", controller.read, controller.write, prepare=controller.prepare),
     Table("delay", delay.read, delay.write, prepare=delay.prepare),
     Table("history", history.read, history.write),
     Table("solver", solver.read, solver.write),
