@@ -105,6 +105,29 @@ def bench_paper_varying(repeats: int) -> list[dict[str, Any]]:
     ]
 
 
+def bench_controllers(repeats: int) -> list[dict[str, Any]]:
+    """Each classic controller against the consensus law on the same platoon (paper-varying:
+    4 followers, 60 s, τ = 0.085|sin t|), same run: the ratio is the issue-13 criterion (< 3)."""
+    base = platoonlab.load_scenario("paper-varying")
+
+    def timed(sc: platoonlab.Scenario) -> tuple[float, Any]:
+        def call() -> Any:
+            return platoonlab.simulate(sc, output_step=OUTPUT_STEP)
+        call()
+        return best_of(call, repeats)
+
+    t_consensus, _ = timed(base)
+    rows = []
+    for kind in ("acc", "path-cacc", "ploeg", "plexe-consensus", "flatbed"):
+        t, r = timed(base.replace(**{"controller.kind": kind}))
+        rows.append({"benchmark": f"simulate/controller-{kind}", "value": t, "unit": "s",
+                     "baseline": "consensus (same platoon, same run)",
+                     "baseline_value": t_consensus, "ratio": t / t_consensus,
+                     "note": f"{r.stats.method}, {r.stats.n_steps} steps; consensus "
+                             f"{t_consensus:.4f} s; criterion ratio < 3"})
+    return rows
+
+
 def bench_matched(sc: platoonlab.Scenario, label: str, repeats: int, cache_dir: str,
                   tols: tuple[float, ...] = JITCDDE_TOLS, baseline_repeats: int | None = None,
                   output_step: float | None = OUTPUT_STEP) -> list[dict[str, Any]]:
@@ -174,6 +197,7 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
     """All simulate benchmarks; ``quick``: fewer repeats, no 256-follower case."""
     repeats = 3 if quick else 7
     out = bench_paper_varying(repeats)
+    out += bench_controllers(repeats)
     try:
         import jitcdde  # noqa: F401
     except ImportError:

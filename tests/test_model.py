@@ -10,6 +10,7 @@ from numba import njit
 
 import platoonlab
 from platoonlab import model
+from platoonlab.controllers import CLASSIC_CONTROLLERS
 from platoonlab.delays import ConstantDelay, RandomDelay, SawtoothDelay, SineDelay, TableDelay
 from platoonlab.delays._compiled import delay_value
 from platoonlab.simulation import compile_problem
@@ -39,12 +40,32 @@ def _evaluate(rhs, P, t, left, y, z):  # type: ignore[no-untyped-def]
     return dy, sig
 
 
-@pytest.mark.parametrize("name", platoonlab.builtin_names())
+def _classic(kind: str, sampled: bool) -> platoonlab.Scenario:
+    sc = platoonlab.load_scenario("paper-varying").replace(**{"controller.kind": kind})
+    if kind == "plexe-consensus":
+        sc = sc.replace(**{"topology.kind": "bidirectional-leader"})
+    return sc.replace(**{"communication.period": 0.1}) if sampled else sc
+
+
+CASES = [*platoonlab.builtin_names(),
+         *(f"{kind}/{mode}" for kind in sorted(CLASSIC_CONTROLLERS)
+           for mode in ("delayed", "sampled"))]
+"""Every built-in, and every classic controller with a continuous delay and with packets."""
+
+
+def _case(name: str) -> platoonlab.Scenario:
+    if "/" in name:
+        kind, mode = name.split("/")
+        return _classic(kind, mode == "sampled")
+    return platoonlab.load_scenario(name)
+
+
+@pytest.mark.parametrize("name", CASES)
 @pytest.mark.parametrize("linear", [False, True])
 def test_compiled_rhs_equals_the_readable_one(name: str, linear: bool) -> None:
     """At random states and times (either side of switches), the compiled right-hand side and
     the plain-Python one give the same derivative and signals to round-off."""
-    problem = compile_problem(platoonlab.load_scenario(name))
+    problem = compile_problem(_case(name))
     P = linear_model(problem) if linear else problem.model
     rng = np.random.default_rng(7)
     y0 = P.history.y0
