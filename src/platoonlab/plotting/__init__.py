@@ -13,7 +13,9 @@ from platoonlab.plotting._style import (
     PLOT_FORMATS,
     figure_path,
     follower_style,
+    legend_overlaps_data,
     paper_style,
+    place_legend,
 )
 from platoonlab.plotting._trajectories import (
     SIGNALS,
@@ -25,7 +27,8 @@ from platoonlab.plotting._trajectories import (
 )
 
 __all__ = ["COLUMN_WIDTH", "METRIC_UNITS", "PAGE_WIDTH", "PANEL_SIGNALS", "PAPER_RC",
-           "PLOT_FORMATS", "SIGNALS", "figure_path", "follower_style", "paper_style",
+           "PLOT_FORMATS", "SIGNALS", "figure_path", "follower_style", "legend_overlaps_data",
+           "paper_style", "place_legend",
            "plot_bar_panels",
            "plot_heatmap", "plot_result", "plot_signal", "plot_signal_panels",
            "plot_space_time", "plot_stability_map", "save_figure", "save_signal_figures"]

@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from platoonlab.plotting._style import PAGE_WIDTH, follower_style, styled
+from platoonlab.plotting._style import PAGE_WIDTH, follower_style, place_legend, styled
 from platoonlab.plotting._trajectories import SIGNALS, _labels
 
 if TYPE_CHECKING:
@@ -71,6 +71,7 @@ def plot_signal_panels(panels: Sequence[Mapping[str, Any]], signal: str, *, titl
                              squeeze=False, sharey=sharey, layout="constrained")
     for ax in axes.ravel()[len(panels):]:
         ax.set_visible(False)
+    inside: list[tuple[Any, int]] = []
     for ax, panel in zip(axes.ravel(), panels, strict=False):
         r: SimulationResult = panel["result"]
         data = np.asarray(getattr(r, attr))
@@ -107,10 +108,12 @@ def plot_signal_panels(panels: Sequence[Mapping[str, Any]], signal: str, *, titl
         if ncols == 1:  # beside the panel: inside, it covered the first seconds' transient
             ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), borderaxespad=0.0)
         else:
-            ax.legend(loc="best", ncol=2 if n_entries > 5 else 1)
+            inside.append((ax, 2 if n_entries > 5 else 1))
         if panel.get("title"):
             ax.set_title(_wrap(str(panel["title"]), int(16 * width / ncols)))
     fig.suptitle(_wrap(title, int(15 * width)))
+    for ax, ncol in inside:  # once the layout is final
+        place_legend(ax, ncol=ncol, outside_ncol=2)
     return fig
 
 
@@ -217,9 +220,10 @@ def plot_bar_panels(panels: Sequence[Mapping[str, Any]], *, title: str, ncols: i
             ax.axhline(0.0, color="black", linewidth=0.6)
             ax.set_ylim(top=ax.get_ylim()[1] + 0.1 * top)
         ax.grid(True, axis="y")
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="best")
         if panel.get("title"):
             ax.set_title(_wrap(str(panel["title"]), int(16 * panel_size[0])))
     fig.suptitle(_wrap(title, int(15 * panel_size[0] * ncols)))
+    for ax in axes.ravel()[:len(panels)]:  # once the layout is final: over no bar or label
+        if ax.get_legend_handles_labels()[0]:
+            place_legend(ax, outside_ncol=2)
     return fig

@@ -21,6 +21,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+import numpy as np
 from cycler import cycler
 from matplotlib import colormaps
 
@@ -163,3 +164,113 @@ def figure_path(path: Path, plot_format: str | None) -> Path:
     if plot_format not in PLOT_FORMATS:
         raise ValueError(f"plot format {plot_format!r}: must be one of {', '.join(PLOT_FORMATS)}")
     return Path(path).with_suffix(f".{plot_format}")
+
+
+_LEGEND_CLEARANCE = 3.0
+"""Points of clearance a legend keeps from every line."""
+_INSIDE_LOCATIONS = ("upper right", "upper left", "lower left", "lower right", "center right",
+                     "center left", "lower center", "upper center", "center")
+
+
+def _renderer(fig: Any) -> Any:
+    """The Agg renderer of ``fig`` (a closed figure gets an Agg canvas again)."""
+    if not hasattr(fig.canvas, "get_renderer"):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        FigureCanvasAgg(fig)
+    return fig.canvas.get_renderer()
+
+
+def _line_paths(ax: Any) -> list[Any]:
+    """The visible lines of ``ax`` (curves and reference lines) as paths in display units."""
+    from matplotlib.path import Path as MplPath
+
+    paths = []
+    for line in ax.get_lines():
+        if not line.get_visible():
+            continue
+        xy = np.asarray(line.get_xydata(), dtype=float)
+        xy = xy[np.all(np.isfinite(xy), axis=1)]
+        if len(xy):
+            paths.append(MplPath(line.get_transform().transform(xy)))
+    return paths
+
+
+def _boxes(ax: Any, renderer: Any) -> list[Any]:
+    """Display extents of the bars (opaque patches; not shaded spans) and value labels
+    (texts) inside ``ax``."""
+    out = []
+    opaque = [p for p in ax.patches if (p.get_alpha() is None or p.get_alpha() >= 0.5)]
+    for artist in [*opaque, *ax.texts]:
+        box = artist.get_window_extent(renderer) if artist.get_visible() else None
+        if box is not None and np.all(np.isfinite(box.get_points())) and \
+                (box.width > 0 or box.height > 0):
+            out.append(box)
+    return out
+
+
+def legend_overlaps_data(ax: Any, legend: Any | None = None) -> bool:
+    """Whether the legend of ``ax`` covers anything drawn in ``ax``: a line (its points or
+    segments, with :data:`_LEGEND_CLEARANCE`), a bar or a value label.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    legend : matplotlib Legend, optional
+        Default ``ax.get_legend()``.
+
+    Returns
+    -------
+    bool
+        ``False`` without a legend.
+    """
+    legend = legend or ax.get_legend()
+    if legend is None:
+        return False
+    renderer = _renderer(ax.figure)
+    pad = _LEGEND_CLEARANCE * ax.figure.dpi / 72.0
+    box = legend.get_window_extent(renderer).padded(pad)
+    return (any(p.intersects_bbox(box, filled=False) for p in _line_paths(ax))
+            or any(box.overlaps(b) for b in _boxes(ax, renderer)))
+
+
+def place_legend(ax: Any, *, ncol: int = 1, outside_ncol: int = 3, **kwargs: Any) -> Any:
+    """A legend that covers no line: inside the axes where a corner or edge is free, else
+    under the axes (below the x label).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    ncol : int
+        Columns of the legend inside the axes.
+    outside_ncol : int
+        Columns of the legend under the axes.
+    **kwargs
+        Passed to ``Axes.legend`` (e.g. ``handles``, ``labels``).
+
+    Returns
+    -------
+    matplotlib Legend
+    """
+    fig = ax.figure
+    engine = fig.get_layout_engine()
+    if engine is not None:  # lay the figure out first, so that the axes have their final size
+        fig.canvas.draw()
+    for loc in _INSIDE_LOCATIONS:
+        legend = ax.legend(loc=loc, ncol=ncol, **kwargs)
+        if not legend_overlaps_data(ax, legend):
+            return legend
+    legend.remove()
+    return ax.legend(loc="upper center", ncol=outside_ncol, borderaxespad=0.0,
+                     bbox_to_anchor=(0.5, 0.0), bbox_transform=_under_labels(ax), **kwargs)
+
+
+def _under_labels(ax: Any) -> Any:
+    """Axes coordinates shifted down by the height of the x tick labels and x label (in
+    points, so that the shift holds when the layout engine resizes the axes)."""
+    from matplotlib.transforms import offset_copy
+
+    renderer = _renderer(ax.figure)
+    under = ax.get_tightbbox(renderer, bbox_extra_artists=[]).y0
+    drop = (ax.bbox.y0 - under) * 72.0 / ax.figure.dpi + 3.0
+    return offset_copy(ax.transAxes, fig=ax.figure, y=-drop, units="points")

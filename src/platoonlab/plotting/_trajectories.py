@@ -23,6 +23,7 @@ from platoonlab.plotting._style import (
     follower_colorbar,
     follower_style,
     paper_style,
+    place_legend,
     styled,
 )
 
@@ -59,7 +60,7 @@ def _title_of(result: SimulationResult, signal: str) -> str:
 
 @styled
 def plot_signal(result: SimulationResult, signal: str, ax: Any = None,
-                title: str | None = None, max_lines: int = 100) -> Any:
+                title: str | None = None, max_lines: int = 100, legend: bool = True) -> Any:
     """Plot one signal of every vehicle against time on ``ax`` (created if ``None``).
 
     Up to :data:`~platoonlab.plotting._style.MAX_LEGEND_FOLLOWERS` followers each get a
@@ -78,6 +79,10 @@ def plot_signal(result: SimulationResult, signal: str, ax: Any = None,
     max_lines : int
         Platoons of more followers: plot this many evenly spaced ones (the colour bar still
         gives each line's index).
+    legend : bool
+        Draw the legend: inside the axes where it covers no line, else under the axes. The
+        placement depends on the figure's layout; pass ``False`` to draw more first and
+        place it with :func:`~platoonlab.plotting.place_legend` afterwards.
 
     Returns
     -------
@@ -121,12 +126,18 @@ def plot_signal(result: SimulationResult, signal: str, ax: Any = None,
     if large:
         follower_colorbar(ax, n_followers, "follower i" if not per_follower
                           else "gap i (between vehicles i − 1 and i)")
-    handles = ax.get_legend_handles_labels()[0]
-    if handles:
-        ax.legend(loc="best", ncol=2 if len(handles) > 4 else 1)
     if title:
         ax.set_title(textwrap.fill(title, 60 if standalone else 80))
+    if legend:
+        _legend(ax)
     return ax
+
+
+def _legend(ax: Any) -> None:
+    """The legend of a signal axes, where it covers no line (:func:`place_legend`)."""
+    handles = ax.get_legend_handles_labels()[0]
+    if handles:
+        place_legend(ax, ncol=2 if len(handles) > 4 else 1)
 
 
 @styled
@@ -205,8 +216,10 @@ def plot_result(result: SimulationResult, kind: str = "overview", **kwargs: Any)
     fig, axes = plt.subplots(2, 2, figsize=(PAGE_WIDTH, 5.0), layout="constrained")
     for ax, signal in zip(axes.ravel(), ("position", "gap", "speed", "acceleration"),
                           strict=True):
-        plot_signal(result, signal, ax=ax)
+        plot_signal(result, signal, ax=ax, legend=False)
     fig.suptitle(f"{result.scenario.name}: status {result.status}")
+    for ax in axes.ravel():
+        _legend(ax)
     return fig
 
 
