@@ -151,3 +151,109 @@ def test_bar_chart_switches_to_log_when_one_bar_dwarfs_the_rest() -> None:
     labels = [t.get_text() for t in log_ax.texts]
     assert labels.count("0") == 2 and "119" in labels  # zero bars are still labelled
     plt.close(fig)
+
+
+# --- legends cover no data -----------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def seed_run() -> platoonlab.SimulationResult:
+    return platoonlab.simulate("paper-constant")  # the seed's Figs. 2-5 (60 s)
+
+
+def _axes_with_line(y_axes: float) -> plt.Axes:
+    """An axes with one horizontal line at ``y_axes`` (fraction of the height), labelled."""
+    _fig, ax = plt.subplots(figsize=(3.5, 2.6), layout="constrained")
+    ax.plot([0.0, 1.0], [y_axes, y_axes], label="a line")
+    ax.set_xlim(0.0, 1.0)
+    ax.set_ylim(0.0, 1.0)
+    return ax
+
+
+def test_overlap_check_sees_lines_through_the_legend() -> None:
+    # the oracle itself: a legend on the line overlaps it, one in the empty half does not
+    ax = _axes_with_line(0.5)
+    assert plotting.legend_overlaps_data(ax, ax.legend(loc="center"))
+    assert not plotting.legend_overlaps_data(ax, ax.legend(loc="upper right"))
+    assert not plotting.legend_overlaps_data(ax, ax.legend(loc="lower left"))
+    # a segment crossing the box counts even with no vertex inside it (two-point line)
+    ax.plot([0.0, 1.0], [0.95, 0.95])
+    assert plotting.legend_overlaps_data(ax, ax.legend(loc="upper right"))
+    plt.close(ax.figure)
+
+
+@pytest.mark.parametrize("signal", ["position", "gap", "speed", "acceleration",
+                                    "spacing_error"])
+def test_seed_figures_legends_cover_no_line(seed_run: platoonlab.SimulationResult,
+                                            signal: str) -> None:
+    ax = plotting.plot_signal(seed_run, signal, title="Fig. 3. Inter-vehicle gaps of the four "
+                              "followers and the leader, constant delay (paper-constant)")
+    assert ax.get_legend() is not None
+    assert not plotting.legend_overlaps_data(ax)
+    plt.close(ax.figure)
+
+
+def test_legend_goes_under_the_axes_when_no_corner_is_free() -> None:
+    _fig, ax = plt.subplots(figsize=(3.5, 2.6), layout="constrained")
+    for k, y in enumerate(np.linspace(0.05, 0.95, 7)):  # lines all over the axes
+        ax.plot([0.0, 1.0], [y, y], label=f"a long legend entry, line {k}")
+    ax.set_xlim(0.0, 1.0)
+    ax.set_ylim(0.0, 1.0)
+    ax.set_xlabel("time t (s)")
+    legend = plotting.place_legend(ax)
+    ax.figure.canvas.draw()
+    renderer = ax.figure.canvas.get_renderer()
+    box = legend.get_window_extent(renderer)
+    assert box.y1 < ax.xaxis.label.get_window_extent(renderer).y0  # under the x label
+    assert not box.overlaps(ax.bbox)
+    assert not plotting.legend_overlaps_data(ax)
+    assert box.width <= ax.figure.bbox.width  # fewer columns rather than a wider figure
+    assert ax.bbox.width > 0.6 * ax.figure.bbox.width
+    plt.close(ax.figure)
+
+
+def test_overview_legends_cover_no_line_and_name_the_scenario(
+        seed_run: platoonlab.SimulationResult) -> None:
+    fig = seed_run.plot()
+    axes = fig.axes
+    assert len(axes) == 4
+    assert all(ax.get_legend() is not None and not plotting.legend_overlaps_data(ax)
+               for ax in axes)
+    assert "paper-constant" in fig.get_suptitle()
+    plt.close(fig)
+
+
+def test_panels_with_the_same_entries_share_one_legend(
+        small: platoonlab.SimulationResult) -> None:
+    fig = plotting.plot_signal_panels([{"result": small, "title": "a"},
+                                       {"result": small, "title": "b"}], "speed",
+                                      title="two runs", ncols=2)
+    assert len(fig.legends) == 1 and all(ax.get_legend() is None for ax in fig.axes)
+    assert len(fig.legends[0].get_texts()) == small.n_vehicles
+    plt.close(fig)
+    # different entries: one legend per panel, each over no line
+    fig = plotting.plot_signal_panels([{"result": small, "title": "a"},
+                                       {"result": small, "title": "b",
+                                        "hlines": [(20.0, "leader speed")]}], "speed",
+                                      title="two runs", ncols=2)
+    assert not fig.legends
+    assert all(not plotting.legend_overlaps_data(ax) for ax in fig.axes)
+    plt.close(fig)
+
+
+def test_bar_panels_keep_labels_inside_and_legend_off_the_bars() -> None:
+    # Fig. 21's minimum-gap panel: two negative bars (collisions), a legend for the hatching
+    gaps = [-22.9, 14.7, 5.0, 18.0, 5.5, 5.5, 3.74, 5.5, -25.5, 5.5, 16.9]
+    cats = [f"scenario-{k}" for k in range(len(gaps))]
+    flags = [v < 0 for v in gaps]
+    fig = plotting.plot_bar_panels(
+        [{"title": "minimum gap", "ylabel": "minimum gap (m)", "categories": cats,
+          "series": {"min gap": gaps}, "flags": flags, "flag_label": "collision or diverged"}],
+        title="Fig. 21", ncols=1)
+    ax = fig.axes[0]
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    assert ax.get_legend() is not None and not plotting.legend_overlaps_data(ax)
+    for text in ax.texts:  # every value label, "−25.5" included, inside the axes
+        box = text.get_window_extent(renderer)
+        assert ax.bbox.y0 <= box.y0 and box.y1 <= ax.bbox.y1, text.get_text()
+    plt.close(fig)

@@ -164,3 +164,32 @@ def test_seed_and_beyond_figures_take_the_plot_format(tmp_path: Path) -> None:
     assert feature.figure is not None and feature.figure.file == "fig16.pdf"
     assert (tmp_path / "fig16.pdf").read_bytes().startswith(b"%PDF")
     assert not (tmp_path / "fig16.png").exists()
+
+
+def _seed_like(duration: float, final_gap_error: float, growth: float) -> SimpleNamespace:
+    """A stand-in seed run: 4 followers at 20 m/s behind a leader at 20 m/s, at rest in
+    acceleration, whose gap errors end at ``final_gap_error``."""
+    t = np.linspace(0.0, duration, int(duration * 10) + 1)
+    speed = np.full((t.size, 5), 20.0)
+    err = np.full((t.size, 4), 3.0)
+    err[-1] = final_gap_error
+    metrics = SimpleNamespace(min_gap=5.5, min_gap_pair=(3, 4), min_gap_time=0.0,
+                              growth_rate=growth)
+    return SimpleNamespace(time=t, speed=speed, acceleration=np.zeros((t.size, 5)),
+                           spacing_error=err, collisions=[], metrics=metrics)
+
+
+def test_seed_run_claims_check_the_gaps_at_the_end_and_cite_the_sections_figures() -> None:
+    from platoonlab.reproduce._seed_runs import run_claims
+
+    rows = run_claims("§5.1", _seed_like(60.0, 0.12, -0.1), first_figure=2)  # type: ignore[arg-type]
+    gap = next(r for r in rows if r.claim.startswith("the distance between"))
+    assert gap.agrees is True and "at 60 s = 0.12 m" in gap.we_get  # the last sample, not 3 m
+    assert "(Fig. 3)" in gap.seed_says
+    assert [r.seed_says for r in rows[:4]] == ["no collision (Fig. 3)", "gap → R (Fig. 3)",
+                                               "v → 20 m/s (Fig. 4)", "a → 0 (Fig. 5)"]
+    rows = run_claims("§5.2", _seed_like(60.0, 1.5, -0.1), first_figure=6)  # type: ignore[arg-type]
+    assert next(r for r in rows if r.claim.startswith("the distance")).agrees is False
+    assert rows[0].seed_says == "no collision (Fig. 7)"
+    rows = run_claims("§5.2", _seed_like(60.0, 0.5, 0.02))  # type: ignore[arg-type]
+    assert next(r for r in rows if r.claim.startswith("the distance")).agrees is False  # growing

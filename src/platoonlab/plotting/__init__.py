@@ -16,6 +16,7 @@ from platoonlab.plotting._style import (
     legend_overlaps_data,
     paper_style,
     place_legend,
+    place_legends,
 )
 from platoonlab.plotting._trajectories import (
     SIGNALS,
@@ -28,7 +29,7 @@ from platoonlab.plotting._trajectories import (
 
 __all__ = ["COLUMN_WIDTH", "METRIC_UNITS", "PAGE_WIDTH", "PANEL_SIGNALS", "PAPER_RC",
            "PLOT_FORMATS", "SIGNALS", "figure_path", "follower_style", "legend_overlaps_data",
-           "paper_style", "place_legend",
+           "paper_style", "place_legend", "place_legends",
            "plot_bar_panels",
            "plot_heatmap", "plot_result", "plot_signal", "plot_signal_panels",
            "plot_space_time", "plot_stability_map", "save_figure", "save_signal_figures"]

@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from platoonlab.plotting._style import PAGE_WIDTH, follower_style, place_legend, styled
+from platoonlab.plotting._style import PAGE_WIDTH, follower_style, place_legends, styled
 from platoonlab.plotting._trajectories import SIGNALS, _labels
 
 if TYPE_CHECKING:
@@ -112,9 +112,19 @@ def plot_signal_panels(panels: Sequence[Mapping[str, Any]], signal: str, *, titl
         if panel.get("title"):
             ax.set_title(_wrap(str(panel["title"]), int(16 * width / ncols)))
     fig.suptitle(_wrap(title, int(15 * width)))
-    for ax, ncol in inside:  # once the layout is final
-        place_legend(ax, ncol=ncol, outside_ncol=2)
+    _panel_legends(fig, [ax for ax, _n in inside], max(n for _a, n in inside) if inside else 1)
     return fig
+
+
+def _panel_legends(fig: Any, axes: Sequence[Any], ncol: int) -> None:
+    """One legend under the figure if every panel has the same entries, else one per panel
+    where it covers no line (once the layout is final)."""
+    entries = [ax.get_legend_handles_labels() for ax in axes]
+    if len(axes) > 1 and all(labels == entries[0][1] for _h, labels in entries):
+        handles, labels = entries[0]
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4))
+    else:
+        place_legends(axes, ncol=ncol, outside_ncol=2)
 
 
 def _bar_text(value: float) -> str:
@@ -218,12 +228,12 @@ def plot_bar_panels(panels: Sequence[Mapping[str, Any]], *, title: str, ncols: i
             ax.set_ylim(floor, top * 4)
         else:
             ax.axhline(0.0, color="black", linewidth=0.6)
-            ax.set_ylim(top=ax.get_ylim()[1] + 0.1 * top)
+            low, high = ax.get_ylim()  # room for the value labels above and below the bars
+            ax.set_ylim(low - (0.1 * top if min(finite, default=0.0) < 0 else 0.0),
+                        high + 0.1 * top)
         ax.grid(True, axis="y")
         if panel.get("title"):
             ax.set_title(_wrap(str(panel["title"]), int(16 * panel_size[0])))
     fig.suptitle(_wrap(title, int(15 * panel_size[0] * ncols)))
-    for ax in axes.ravel()[:len(panels)]:  # once the layout is final: over no bar or label
-        if ax.get_legend_handles_labels()[0]:
-            place_legend(ax, outside_ncol=2)
+    place_legends(axes.ravel()[:len(panels)], outside_ncol=2)  # over no bar or value label
     return fig

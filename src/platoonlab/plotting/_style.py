@@ -238,6 +238,9 @@ def place_legend(ax: Any, *, ncol: int = 1, outside_ncol: int = 3, **kwargs: Any
     """A legend that covers no line: inside the axes where a corner or edge is free, else
     under the axes (below the x label).
 
+    Call it once the figure's layout is final (titles, colour bars drawn): the placement is
+    checked on the figure as laid out.
+
     Parameters
     ----------
     ax : matplotlib Axes
@@ -252,17 +255,66 @@ def place_legend(ax: Any, *, ncol: int = 1, outside_ncol: int = 3, **kwargs: Any
     -------
     matplotlib Legend
     """
-    fig = ax.figure
-    engine = fig.get_layout_engine()
-    if engine is not None:  # lay the figure out first, so that the axes have their final size
+    return place_legends([ax], ncol=ncol, outside_ncol=outside_ncol, **kwargs)[0]
+
+
+def place_legends(axes: Any, *, ncol: int = 1, outside_ncol: int = 3, **kwargs: Any
+                  ) -> list[Any]:
+    """:func:`place_legend` on every axes of ``axes`` that has labelled artists, with one
+    layout pass for all (a legend moved under its axes changes the layout: the others are
+    checked again on the new one).
+
+    Returns
+    -------
+    list of matplotlib Legend
+        One per axes that got a legend, in order.
+    """
+    todo = [ax for ax in axes if kwargs.get("handles") or ax.get_legend_handles_labels()[0]]
+    if not todo:
+        return []
+    fig = todo[0].figure
+    laid_out = fig.get_layout_engine() is not None
+    if laid_out:  # lay the figure out first, so that the axes have their final size
         fig.canvas.draw()
+    legends: dict[Any, Any] = {}
+    outside: set[Any] = set()
+    for _ in range(3):
+        moved = False
+        for ax in todo:
+            if ax in outside or (ax in legends and not legend_overlaps_data(ax, legends[ax])):
+                continue
+            legends[ax] = _inside_legend(ax, ncol, **kwargs)
+            if legends[ax] is None:
+                legends[ax] = _outside_legend(ax, outside_ncol, **kwargs)
+                outside.add(ax)
+                moved = True
+        if not (moved and laid_out):
+            break
+        fig.canvas.draw()
+    return [legends[ax] for ax in todo]
+
+
+def _inside_legend(ax: Any, ncol: int, **kwargs: Any) -> Any | None:
+    """A legend at the first of :data:`_INSIDE_LOCATIONS` where it covers nothing, or
+    ``None`` (no legend left on ``ax``)."""
     for loc in _INSIDE_LOCATIONS:
         legend = ax.legend(loc=loc, ncol=ncol, **kwargs)
         if not legend_overlaps_data(ax, legend):
             return legend
     legend.remove()
-    return ax.legend(loc="upper center", ncol=outside_ncol, borderaxespad=0.0,
-                     bbox_to_anchor=(0.5, 0.0), bbox_transform=_under_labels(ax), **kwargs)
+    return None
+
+
+def _outside_legend(ax: Any, ncol: int, **kwargs: Any) -> Any:
+    """A legend under ``ax``, in at most ``ncol`` columns and no wider than the figure."""
+    under = _under_labels(ax)
+    width = ax.figure.bbox.width
+    for n in range(max(ncol, 1), 0, -1):
+        legend = ax.legend(loc="upper center", ncol=n, borderaxespad=0.0,
+                           bbox_to_anchor=(0.5, 0.0), bbox_transform=under, **kwargs)
+        if n == 1 or legend.get_window_extent(_renderer(ax.figure)).width <= 0.95 * width:
+            break
+    return legend
 
 
 def _under_labels(ax: Any) -> Any:

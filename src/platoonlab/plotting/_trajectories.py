@@ -24,6 +24,7 @@ from platoonlab.plotting._style import (
     follower_style,
     paper_style,
     place_legend,
+    place_legends,
     styled,
 )
 
@@ -218,8 +219,7 @@ def plot_result(result: SimulationResult, kind: str = "overview", **kwargs: Any)
                           strict=True):
         plot_signal(result, signal, ax=ax, legend=False)
     fig.suptitle(f"{result.scenario.name}: status {result.status}")
-    for ax in axes.ravel():
-        _legend(ax)
+    place_legends([ax for ax in axes.ravel()], ncol=2)
     return fig
 
 

@@ -14,6 +14,7 @@ import numpy as np
 
 from platoonlab.plotting import (
     paper_style,
+    place_legend,
     plot_bar_panels,
     plot_signal,
     plot_signal_panels,
@@ -84,11 +85,12 @@ def margin_figure(out_dir: Path, name: str, results: Sequence[tuple[str, Simulat
         for label, r in results:
             env = np.abs(r.position_error).max(axis=1)
             ax.semilogy(r.time, np.maximum(env, 1e-12), label=f"{label}: {r.status}")
+        ax.set_xlim(0.0, max(float(r.time[-1]) for _l, r in results))
         ax.set_xlabel("time t (s)")
         ax.set_ylabel("max$_i$ |position error| (m)")
         ax.set_title(textwrap.fill(title, 60))
         ax.grid(True, which="both")
-        ax.legend()
+        place_legend(ax)
     save_figure(fig, out_dir / name)
     return name
 

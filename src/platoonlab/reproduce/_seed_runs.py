@@ -21,14 +21,23 @@ END_TOLERANCE = 0.1
 """|v_i − v_L| (m/s) and |a_i| (m/s²) below this at the end of a run count as converged."""
 
 
-def run_claims(section: str, r: SimulationResult) -> list[ClaimRow]:
-    """No collision, speeds and accelerations converged at the end, peak acceleration.
+GAP_CRITERION = 1.0
+"""m: max |gap − R| at the end of a run below this (and a decaying error envelope) counts as
+"the distance converges to the desired value" (the criterion of §5.2's stable state)."""
+
+
+def run_claims(section: str, r: SimulationResult, first_figure: int | None = None
+               ) -> list[ClaimRow]:
+    """No collision; gaps, speeds and accelerations converged at the end; peak acceleration.
 
     Parameters
     ----------
     section : str
         ``"§5.1"`` or ``"§5.2"``.
     r : SimulationResult
+    first_figure : int, optional
+        Number of the section's position figure (Fig. 2 for §5.1, Fig. 6 for §5.2): the
+        gap, speed and acceleration figures follow it. Default: both sections' figures.
 
     Returns
     -------
@@ -36,18 +45,31 @@ def run_claims(section: str, r: SimulationResult) -> list[ClaimRow]:
     """
     v_err = float(np.abs(r.speed[-1, 1:] - r.speed[-1, 0]).max())
     a_end = float(np.abs(r.acceleration[-1, 1:]).max())
+    gap_end = float(np.abs(r.spacing_error[-1]).max())
     t_end = float(r.time[-1])
     peak = float(np.abs(r.acceleration[:, 1:]).max())
     m = r.metrics
+
+    def fig(k: int) -> str:
+        return f"Figs. {2 + k}/{6 + k}" if first_figure is None else f"Fig. {first_figure + k}"
+
     return [
-        ClaimRow(section, "no collision between consecutive vehicles", "no collision (Figs. 3/7)",
+        ClaimRow(section, "no collision between consecutive vehicles",
+                 f"no collision ({fig(1)})",
                  f"min gap {num(m.min_gap, 'm')} (vehicles {m.min_gap_pair[0]}–"
                  f"{m.min_gap_pair[1]} at {num(m.min_gap_time, 's')}), "
                  f"{len(r.collisions)} collisions", not r.collisions),
-        ClaimRow(section, "followers' speed converges to the leader's", "v → 20 m/s",
+        ClaimRow(section, "the distance between consecutive vehicles converges to the desired "
+                 "value", f"gap → R ({fig(1)})",
+                 f"max |gap − R| at {t_end:g} s = {num(gap_end, 'm')}; error envelope growth "
+                 f"rate over the second half {num(m.growth_rate, '1/s', 3)}",
+                 gap_end < GAP_CRITERION and m.growth_rate < 0,
+                 f"criterion: < {GAP_CRITERION:g} m at the end of the run and a decaying "
+                 "envelope (growth rate < 0)"),
+        ClaimRow(section, "followers' speed converges to the leader's", f"v → 20 m/s ({fig(2)})",
                  f"max |v_i − v_L| at {t_end:g} s = {num(v_err, 'm/s')}", v_err < END_TOLERANCE,
                  f"criterion: < {END_TOLERANCE:g} m/s at the end of the run"),
-        ClaimRow(section, "accelerations converge to zero", "a → 0",
+        ClaimRow(section, "accelerations converge to zero", f"a → 0 ({fig(3)})",
                  f"max |a_i| at {t_end:g} s = {num(a_end, 'm/s²')}", a_end < END_TOLERANCE,
                  f"criterion: < {END_TOLERANCE:g} m/s² at the end of the run"),
         ClaimRow(section, "peak follower acceleration (not stated by the seed)", "—",
@@ -93,4 +115,4 @@ def seed_case(case: SeedCase, sc: Scenario, out_dir: Path, plot_format: str = "p
     r = platoonlab.simulate(sc)
     figures = seed_figures(r, out_dir, first=case.first_figure, case=case.caption,
                            plot_format=plot_format)
-    return r, figures, run_claims(case.section, r)
+    return r, figures, run_claims(case.section, r, case.first_figure)

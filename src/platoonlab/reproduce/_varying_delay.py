@@ -14,7 +14,7 @@ import numpy as np
 
 from platoonlab.reproduce._format import num
 from platoonlab.reproduce._records import ClaimRow
-from platoonlab.reproduce._seed_runs import SeedCase
+from platoonlab.reproduce._seed_runs import GAP_CRITERION, SeedCase
 
 if TYPE_CHECKING:
     from platoonlab.simulation import SimulationResult
@@ -23,8 +23,8 @@ CASE = SeedCase("§5.2", "paper-varying", first_figure=6, caption="time-varying 
 """The seed's §5.2: τ(t) = 0.085|sin t|, β = 1.5."""
 SEED_SETTLE_TIME = 40.0
 """s, seed §5.2 ("stable state after 40 s")."""
-SETTLE_CRITERION = 1.0
-"""m: |gap − R| below this counts as "maintains the distance"."""
+SETTLE_CRITERION = GAP_CRITERION
+"""m: |gap − R| below this counts as "maintains the distance" (as for every seed run)."""
 
 
 def max_error_after(result: SimulationResult, t0: float) -> float:
