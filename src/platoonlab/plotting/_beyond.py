@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from platoonlab.plotting._style import PAGE_WIDTH, follower_style, styled
+from platoonlab.plotting._style import PAGE_WIDTH, follower_style, place_legends, styled
 from platoonlab.plotting._trajectories import SIGNALS, _labels
 
 if TYPE_CHECKING:
@@ -71,6 +71,7 @@ def plot_signal_panels(panels: Sequence[Mapping[str, Any]], signal: str, *, titl
                              squeeze=False, sharey=sharey, layout="constrained")
     for ax in axes.ravel()[len(panels):]:
         ax.set_visible(False)
+    inside: list[tuple[Any, int]] = []
     for ax, panel in zip(axes.ravel(), panels, strict=False):
         r: SimulationResult = panel["result"]
         data = np.asarray(getattr(r, attr))
@@ -107,11 +108,23 @@ def plot_signal_panels(panels: Sequence[Mapping[str, Any]], signal: str, *, titl
         if ncols == 1:  # beside the panel: inside, it covered the first seconds' transient
             ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), borderaxespad=0.0)
         else:
-            ax.legend(loc="best", ncol=2 if n_entries > 5 else 1)
+            inside.append((ax, 2 if n_entries > 5 else 1))
         if panel.get("title"):
             ax.set_title(_wrap(str(panel["title"]), int(16 * width / ncols)))
     fig.suptitle(_wrap(title, int(15 * width)))
+    _panel_legends(fig, [ax for ax, _n in inside], max(n for _a, n in inside) if inside else 1)
     return fig
+
+
+def _panel_legends(fig: Any, axes: Sequence[Any], ncol: int) -> None:
+    """One legend under the figure if every panel has the same entries, else one per panel
+    where it covers no line (once the layout is final)."""
+    entries = [ax.get_legend_handles_labels() for ax in axes]
+    if len(axes) > 1 and all(labels == entries[0][1] for _h, labels in entries):
+        handles, labels = entries[0]
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4))
+    else:
+        place_legends(axes, ncol=ncol, outside_ncol=2)
 
 
 def _bar_text(value: float) -> str:
@@ -215,11 +228,12 @@ def plot_bar_panels(panels: Sequence[Mapping[str, Any]], *, title: str, ncols: i
             ax.set_ylim(floor, top * 4)
         else:
             ax.axhline(0.0, color="black", linewidth=0.6)
-            ax.set_ylim(top=ax.get_ylim()[1] + 0.1 * top)
+            low, high = ax.get_ylim()  # room for the value labels above and below the bars
+            ax.set_ylim(low - (0.1 * top if min(finite, default=0.0) < 0 else 0.0),
+                        high + 0.1 * top)
         ax.grid(True, axis="y")
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="best")
         if panel.get("title"):
             ax.set_title(_wrap(str(panel["title"]), int(16 * panel_size[0])))
     fig.suptitle(_wrap(title, int(15 * panel_size[0] * ncols)))
+    place_legends(axes.ravel()[:len(panels)], outside_ncol=2)  # over no bar or value label
     return fig
