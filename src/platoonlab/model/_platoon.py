@@ -246,7 +246,9 @@ def follower_commands(P: Any, t: float, left: bool, y: Any, ws: Any, sig: Any,
             sig[0, i] = consensus_command(law, links, segment, i, ws[2, i], ws[3, i],
                                           ws[4, i], received, by_link)
         return
-    age = 0.0 if by_link else delay_value(t, left, P.delay)
+    age = delay_value(t, left, P.delay)  # the age of continuously delayed data
+    if by_link:
+        age = 0.0  # held packets: their age is [communication] compensate's
     if law.state_offset >= 0:
         dy[law.state_offset] = sig[0, 0]
     for i in range(1, n):
