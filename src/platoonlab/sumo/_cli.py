@@ -1,4 +1,4 @@
-"""``platoonlab sumo SCENARIO [--out DIR] [--gui] [--traci] [--traffic DENSITY]``."""
+"""``platoonlab sumo SCENARIO [--out DIR] [--gui] [--traci] [--traffic DENSITY] [--native]``."""
 
 from __future__ import annotations
 
@@ -20,6 +20,9 @@ def add_sumo_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--step", type=float, default=0.01, help="SUMO step length, s (0.01)")
     p.add_argument("--seed", type=int, default=42, help="SUMO random seed (42)")
     p.add_argument("--lanes", type=int, default=3, help="highway lanes (3)")
+    p.add_argument("--native", action="store_true",
+                   help="SUMO's own CC controller (Plexe's ACC/CACC/PLOEG/CONSENSUS/FLATBED) "
+                        "computes the followers' law, fed platoonlab's delayed data")
     p.set_defaults(func=cli_sumo)
     return p
 
@@ -28,17 +31,18 @@ def cli_sumo(args: argparse.Namespace) -> int:
     """Run the ``sumo`` sub-command; 0 ok, 1 collision or divergence. Input errors raise
     :class:`~platoonlab.errors.PlatoonlabInputError` (the CLI's exit code 2)."""
     import platoonlab
-    from platoonlab.sumo._cosim import run_sumo
+    from platoonlab.sumo._run import run_sumo
 
     scenario = platoonlab.load_scenario(args.scenario)
     backend = "traci" if (args.traci or args.gui) else "libsumo"
     run = run_sumo(scenario, step=args.step, traffic=args.traffic, lanes=args.lanes,
-                   seed=args.seed, backend=backend, gui=args.gui)
+                   seed=args.seed, backend=backend, gui=args.gui, native=args.native)
     out = Path(args.out)
     run.write(out)
     result = run.result
     m = result.metrics
-    print(f"{scenario.name} in SUMO ({backend}, step {args.step:g} s): {result.status}"
+    law = f", SUMO's {run.info['native']['controller']}" if args.native else ""
+    print(f"{scenario.name} in SUMO ({backend}{law}, step {args.step:g} s): {result.status}"
           + (f" ({result.divergence_reason})" if result.status == "diverged" else ""))
     for c in result.collisions[:5]:
         print(f"  collision: vehicles {c.front}-{c.rear} at t = {c.time:.3f} s")

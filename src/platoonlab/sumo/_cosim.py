@@ -18,7 +18,13 @@ vehicles being t = 0):
    drive backwards: the part of a step's displacement with negative speed is applied with
    ``moveTo`` (the seed's last follower backs up for a few seconds).
 
-Positions therefore come from SUMO; ξ (which SUMO has no notion of) is platoonlab's.
+Positions therefore come from SUMO; ξ (which SUMO has no notion of) is platoonlab's. A law
+with controller states (Ploeg) advances them by forward Euler with the rates of step 2; the
+leader follows its jerk profile exactly, a breakpoint inside a step cutting the step.
+
+:func:`drive_platoon` is the step loop; :class:`ModelDrive` is how the vehicles move in it
+(``platoonlab sumo``); :mod:`platoonlab.sumo._plexe` has SUMO's own CC controller move the
+followers instead (``--native``).
 """
 
 from __future__ import annotations
@@ -27,7 +33,6 @@ import itertools
 import math
 import os
 import socket
-import tempfile
 import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -40,6 +45,7 @@ from numba import njit
 
 from platoonlab import _jit_cache
 from platoonlab._io import write_json
+from platoonlab._tables import step_table
 from platoonlab.model import (
     WORKSPACE_ROWS,
     acceleration,
@@ -48,12 +54,10 @@ from platoonlab.model import (
     history_state,
     throttle_for_jerk,
 )
-from platoonlab.scenarios import Scenario, require_seed_model
 from platoonlab.simulation import (
     Problem,
     SimulationResult,
     SolverStats,
-    compile_problem,
 )
 from platoonlab.simulation._metrics import divergence_thresholds, finalize
 from platoonlab.sumo._errors import SumoError
@@ -61,12 +65,7 @@ from platoonlab.sumo._network import (
     EDGE,
     PLATOON_LANE,
     Layout,
-    generate_network,
-    plan_layout,
-    sumo_binary,
-    sumo_home,
     vehicle_id,
-    write_routes,
 )
 
 _jit_cache.refresh(__file__)
@@ -115,23 +114,30 @@ def vehicle_step(P, v, xi, u, h):  # type: ignore[no-untyped-def]
 
 
 class PlatoonController:
-    """The platoon's model (:func:`platoonlab.model.closed_loop_rhs`: eq. 13 and eq. 10) on a
-    buffer of sampled states: the history is read from the co-simulation's states instead of
-    the integrator's."""
+    """The platoon's model (:func:`platoonlab.model.closed_loop_rhs`: the followers' law and
+    eq. 10) on a buffer of sampled states: the history is read from the co-simulation's states
+    instead of the integrator's.
+
+    A buffer row is the model's whole state: [x, v, ξ] and, for a law with controller states
+    (Ploeg), those states after the vehicle block (``law.state_offset``).
+    """
 
     def __init__(self, problem: Problem, step: float, n_steps: int) -> None:
         self.problem = problem
         self.model = problem.model
         self.n = n = problem.n_vehicles
         self.h = step
-        self.buffer = np.empty((n_steps + 1, 3 * n))
+        self.width = int(problem.y0.size)
+        self.buffer = np.empty((n_steps + 1, self.width))
         self.delay = problem.delay
         self.workspace = np.zeros((WORKSPACE_ROWS, n + self.model.links.indices.size))
+        self.state_rate = np.zeros(self.width - 3 * n)
+        """Rates (1/s) of the controller states at the last :meth:`commands`."""
 
     def delayed(self, theta: float, k: int) -> FloatArray:
         """State at θ from the buffer (rows 0..k), linear between samples."""
         if theta <= 0.0:
-            out = np.empty(3 * self.n)
+            out = np.empty(self.width)
             history_state(self.model, theta, out)
             return out
         j = theta / self.h
@@ -142,19 +148,56 @@ class PlatoonController:
         return (1.0 - w) * self.buffer[k0] + w * self.buffer[k0 + 1]
 
     def commands(self, k: int, y: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """(a, u, α) at t_k for the current state y = [x, v, ξ]; buffer rows 0..k filled."""
+        """(a, u, α) at t_k for the current state y = [x, v, ξ, states]; buffer rows 0..k
+        filled. The controller states' rates are left in :attr:`state_rate`."""
         n = self.n
         t = k * self.h
         z = self.delayed(t - float(self.delay.value(t)), k)
-        dy = np.empty(3 * n)
+        dy = np.zeros(self.width)
         sig = np.zeros((3, n))
         _closed_loop(self.model, t, y, z, self.workspace, dy, sig)
+        self.state_rate = dy[3 * n:]
         return dy[n:2 * n], sig[0], sig[1]
+
+    def leader_segments(self, t: float, h: float, jerk: float) -> list[tuple[float, float]]:
+        """The step [t, t + h] cut at the leader's jerk breakpoints inside it: (duration s,
+        leader jerk m/s³) pieces, the first with the commanded ``jerk``."""
+        jt = self.model.leader.jerk_times
+        cuts = [float(c) for c in jt[(jt > t) & (jt < t + h)]] if not self.model.leader.tracking \
+            else []
+        edges = [t, *cuts, t + h]
+        out = []
+        for a, b in itertools.pairwise(edges):
+            j = jerk if a == t else float(step_table(a, jt, self.model.leader.jerk_values))
+            out.append((b - a, j))
+        return out
 
     def vehicle_step(self, v: FloatArray, xi: FloatArray, u: FloatArray,
                      h: float) -> tuple[FloatArray, FloatArray]:
         """(v, ξ) after ``h`` seconds with the command ``u`` held."""
         return vehicle_step(self.model, v, xi, u, h)  # type: ignore[no-any-return]
+
+    def advance(self, k: int, v: FloatArray, xi: FloatArray,
+                u: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(v, ξ) at t_{k+1}: the followers' commands held over the step (a sampled
+        controller), the leader's jerk profile followed exactly (a breakpoint inside the step
+        cuts it; holding the jerk of t_k would be a first-order error)."""
+        u = u.copy()
+        for h, jerk in self.leader_segments(k * self.h, self.h, float(u[0])):
+            u[0] = jerk
+            v, xi = self.vehicle_step(v, xi, u, h)
+        return v, xi
+
+    def advance_states(self, k: int, states: FloatArray, leader_jerk: float) -> FloatArray:
+        """Controller states at t_{k+1}: forward Euler on the rates of :meth:`commands` (the
+        sampled controller's own update); the leader's commanded acceleration (Ploeg's u_0)
+        integrates its jerk exactly."""
+        if states.size == 0:
+            return states
+        out = states + self.h * self.state_rate
+        out[0] = states[0] + sum(h * j for h, j in self.leader_segments(k * self.h, self.h,
+                                                                      leader_jerk))
+        return out
 
 
 # --- connection -----------------------------------------------------------------------------
@@ -281,92 +324,87 @@ def _check_net(net: Path) -> None:
         raise SumoError(f"sumo: SUMO failed to start: network {net} has no edge {EDGE!r}")
 
 
-# --- the co-simulation ----------------------------------------------------------------------
-def run_sumo(scenario: Scenario, *, step: float = DEFAULT_STEP, traffic: float = 0.0,
-             lanes: int = DEFAULT_LANES, seed: int = 42, backend: str = "libsumo",
-             gui: bool = False, binary: str | Path | None = None,
-             net_file: str | Path | None = None, workdir: str | Path | None = None,
-             progress: Callable[[float], None] | None = None) -> SumoRun:
-    """Run ``scenario`` in SUMO with platoonlab's controller driving the platoon.
+# --- the co-simulation's step --------------------------------------------------------------
+@dataclass
+class Observation:
+    """What SUMO reports after a step (lane positions m, speeds m/s, accelerations m/s²)."""
 
-    Parameters
-    ----------
-    scenario : Scenario
-    step : float
-        SUMO step length Δt, s (the controller's sample time too).
-    traffic : float
-        Background vehicles per hour per lane on the lanes other than the platoon's (0: none).
-    lanes : int
-        Lanes of the highway (platoon on lane 0).
-    seed : int
-        SUMO's random seed (background arrivals and speeds).
-    backend : {"libsumo", "traci"}
-        In-process libsumo, or a TraCI connection on loopback to a ``sumo`` process.
-    gui : bool
-        Run ``sumo-gui`` (implies TraCI).
-    binary : path, optional
-        SUMO executable for the TraCI backend (default: the installed ``sumo``/``sumo-gui``).
-    net_file : path, optional
-        Use this network instead of generating one (it must have edge ``A0B0``).
-    workdir : path, optional
-        Keep the generated network and routes here (default: a temporary directory).
+    position: FloatArray
+    speed: FloatArray
+    acceleration: FloatArray
 
-    Raises
-    ------
-    SumoError
-        The scenario cannot be represented in SUMO, or SUMO failed to start or hung.
+
+class ModelDrive:
+    """platoonlab's model drives every vehicle (the co-simulation of ``platoonlab sumo``).
+
+    Each step: the commands of the model at t_k (:meth:`commands`), the vehicles' model
+    advanced over the step and the speeds imposed on SUMO (:meth:`move`), SUMO's positions and
+    speeds read back into the buffer (:meth:`observe`).
     """
-    if not (step > 0 and math.isfinite(step)):
-        raise SumoError(f"sumo: step must be > 0 s (got {step!r})")
-    if traffic < 0 or not math.isfinite(traffic):
-        raise SumoError(f"sumo: traffic must be >= 0 vehicles/h/lane (got {traffic!r})")
-    require_seed_model(scenario, "sumo: the co-simulation", SumoError)
-    problem = compile_problem(scenario)
-    layout = plan_layout(problem, lanes)
-    if gui:
-        backend = "traci"
-    if workdir is None:
-        with tempfile.TemporaryDirectory(prefix="platoonlab-sumo-") as tmp:
-            return _run(problem, layout, Path(tmp), step, traffic, seed, backend, gui, binary,
-                        net_file, progress)
-    wd = Path(workdir)
-    wd.mkdir(parents=True, exist_ok=True)
-    return _run(problem, layout, wd, step, traffic, seed, backend, gui, binary, net_file,
-                progress)
+
+    dynamics = ("platoonlab nonlinear model (v, xi) integrated with RK4 per step, command held "
+                "over the step; speed imposed with setSpeed (speed mode 0)")
+
+    def __init__(self, api: Any, problem: Problem, ctrl: PlatoonController, ids: list[str],
+                 lane_id: str) -> None:
+        self.api = api
+        self.problem = problem
+        self.ctrl = ctrl
+        self.ids = ids
+        self.lane_id = lane_id
+        self.n = problem.n_vehicles
+        self.moves = 0
+        self.speed_mismatch = 0.0
+        self._next: tuple[FloatArray, FloatArray, FloatArray] | None = None
+
+    def start(self) -> None:
+        """Configure the inserted vehicles (speed mode 0: no SUMO safety checks)."""
+        for vid in self.ids:
+            self.api.vehicle.setSpeedMode(vid, 0)
+
+    def commands(self, k: int, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The recorded (u m/s³, α N) of every vehicle at t_k in state ``y``."""
+        _acc, u, alpha = self.ctrl.commands(k, y)
+        return u, alpha
+
+    def move(self, k: int, y: FloatArray, pos: FloatArray, u: FloatArray) -> None:
+        """Advance the model over the step and impose the new speeds on SUMO."""
+        n = self.n
+        v, xi = y[n:2 * n], y[2 * n:3 * n]
+        v1, xi1 = self.ctrl.advance(k, v, xi, u)
+        states1 = self.ctrl.advance_states(k, y[3 * n:], float(u[0]))
+        residual = 0.5 * self.ctrl.h * (np.minimum(v, 0.0) + np.minimum(v1, 0.0))
+        veh = self.api.vehicle
+        for i, vid in enumerate(self.ids):
+            veh.setSpeed(vid, max(float(v1[i]), 0.0))
+            if residual[i] != 0.0:
+                veh.moveTo(vid, self.lane_id, float(pos[i] + residual[i]))
+                self.moves += 1
+        self._next = (v1, xi1, states1)
+
+    def observe(self, k: int, x: FloatArray, obs: Observation) -> FloatArray:
+        """The buffer row at t_{k+1} from SUMO's positions ``x`` (platoon coordinates) and
+        speeds, the model's ξ and controller states."""
+        assert self._next is not None
+        v1, xi1, states1 = self._next
+        spd = obs.speed
+        self.speed_mismatch = max(self.speed_mismatch,
+                                  float(np.abs(spd - np.maximum(v1, 0.0)).max()))
+        speed = np.where(v1 >= 0.0, spd, v1)  # SUMO's speed where it has one
+        return np.concatenate([x, speed, xi1, states1])
+
+    def info(self) -> dict[str, Any]:
+        """Run information for ``summary.json``'s ``sumo`` block."""
+        return {"dynamics": self.dynamics, "reverse_moves": self.moves,
+                "max_speed_mismatch_m_s": self.speed_mismatch}
 
 
-def _run(problem: Problem, layout: Layout, wd: Path, step: float, traffic: float, seed: int,
-         backend: str, gui: bool, binary: str | Path | None, net_file: str | Path | None,
-         progress: Callable[[float], None] | None) -> SumoRun:
-    net = Path(net_file) if net_file is not None else generate_network(wd, layout)
-    if net_file is not None and backend == "libsumo":
-        _check_net(net)  # a malformed net can crash in-process libsumo: refuse it first
-    routes = write_routes(wd, problem, layout, traffic)
-    if binary is None:
-        binary = sumo_binary("sumo-gui" if gui else "sumo")
-    extra = ["--start", "true", "--quit-on-end", "true"] if gui else []
-    cmd = sumo_command(binary, net, routes, step, seed, extra)
-    os.environ.setdefault("SUMO_HOME", str(sumo_home()))
-    api = start_sumo(cmd, backend)
-    try:
-        return _loop(api, problem, layout, step, traffic, seed, backend, progress)
-    except SumoError:
-        raise
-    except (OSError, TimeoutError) as exc:
-        raise SumoError(f"sumo: lost the connection to SUMO: {_one_line(exc)}") from None
-    except Exception as exc:
-        if type(exc).__name__ in ("TraCIException", "FatalTraCIError"):
-            raise SumoError(f"sumo: SUMO error during the run: {_one_line(exc)}") from None
-        raise
-    finally:
-        try:
-            api.close()
-        except Exception:  # already closed or the process died
-            pass
-
-
-def _loop(api: Any, problem: Problem, layout: Layout, step: float, traffic: float, seed: int,
-          backend: str, progress: Callable[[float], None] | None) -> SumoRun:
+def drive_platoon(api: Any, problem: Problem, layout: Layout, step: float,
+                  make_drive: Callable[..., ModelDrive], backend: str = "libsumo",
+                  progress: Callable[[float], None] | None = None
+                  ) -> tuple[SimulationResult, dict[str, Any], dict[str, Any]]:
+    """Run the started SUMO (``api``) over the scenario, ``make_drive(api, problem, ctrl, ids,
+    lane_id)`` moving the vehicles; returns (result, emissions, run information)."""
     from traci import constants as tc  # type: ignore[import-untyped]
 
     sc = problem.scenario
@@ -377,7 +415,6 @@ def _loop(api: Any, problem: Problem, layout: Layout, step: float, traffic: floa
                         f"of {step:g} s")
     every = max(1, int(round(sc.solver.output_step / step)))
     ids = [vehicle_id(i) for i in range(n)]
-    lane_id = f"{EDGE}_{PLATOON_LANE}"
     veh = api.vehicle
 
     api.simulationStep()  # inserts the platoon: this SUMO time is platoon t = 0
@@ -386,27 +423,31 @@ def _loop(api: Any, problem: Problem, layout: Layout, step: float, traffic: floa
     if missing:
         raise SumoError(f"sumo: SUMO did not insert vehicle(s) {', '.join(missing[:5])} at "
                         "t = 0")
-    var = (tc.VAR_LANEPOSITION, tc.VAR_SPEED, tc.VAR_FUELCONSUMPTION, tc.VAR_CO2EMISSION)
+    var = (tc.VAR_LANEPOSITION, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_FUELCONSUMPTION,
+           tc.VAR_CO2EMISSION)
     for vid in ids:
-        veh.setSpeedMode(vid, 0)
         veh.setLaneChangeMode(vid, 0)
         veh.subscribe(vid, var)
     eclass = [veh.getEmissionClass(vid) for vid in ids]
 
-    def read() -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    def read() -> tuple[Observation, FloatArray, FloatArray]:
         res = veh.getAllSubscriptionResults()
         rows = [res[v] for v in ids]
-        return (np.array([r[tc.VAR_LANEPOSITION] for r in rows]),
-                np.array([r[tc.VAR_SPEED] for r in rows]),
-                np.array([r[tc.VAR_FUELCONSUMPTION] for r in rows]),
-                np.array([r[tc.VAR_CO2EMISSION] for r in rows]))
+
+        def column(key: int) -> FloatArray:
+            return np.array([r[key] for r in rows])
+
+        obs = Observation(column(tc.VAR_LANEPOSITION), column(tc.VAR_SPEED),
+                          column(tc.VAR_ACCELERATION))
+        return obs, column(tc.VAR_FUELCONSUMPTION), column(tc.VAR_CO2EMISSION)
 
     ctrl = PlatoonController(problem, step, n_steps)
-    pos, _spd, _f, _c = read()
-    x = pos - layout.shift
-    v = problem.y0[n:2 * n].copy()
-    xi = problem.y0[2 * n:].copy()
-    ctrl.buffer[0] = np.concatenate([x, v, xi])
+    obs, _f, _c = read()
+    x = obs.position - layout.shift
+    ctrl.buffer[0] = problem.y0
+    ctrl.buffer[0, :n] = x
+    drive = make_drive(api, problem, ctrl, ids, f"{EDGE}_{PLATOON_LANE}")
+    drive.start()
     div_pos, div_speed = divergence_thresholds(problem)
     fuel = np.zeros(n)
     co2 = np.zeros(n)
@@ -417,58 +458,40 @@ def _loop(api: Any, problem: Problem, layout: Layout, step: float, traffic: floa
     T: list[float] = []
     status = 0
     stop_reason = ""
-    moves = 0
-    speed_mismatch = 0.0
     k = 0
     departed = 0
     wall0 = _time.perf_counter()
     while True:
         y = ctrl.buffer[k]
-        _acc, u, alpha = ctrl.commands(k, y)
-        if k % every == 0 or k == n_steps:
+        u, alpha = drive.commands(k, y)
+        if k % every == 0 or k == n_steps or status:
             T.append(k * step)
             Y.append(y.copy())
             U.append(u)
             A.append(alpha)
-        if k == n_steps:
+        if k == n_steps or status:
             break
-        v1, xi1 = ctrl.vehicle_step(v, xi, u, step)
-        residual = 0.5 * step * (np.minimum(v, 0.0) + np.minimum(v1, 0.0))
-        for i, vid in enumerate(ids):
-            veh.setSpeed(vid, max(float(v1[i]), 0.0))
-            if residual[i] != 0.0:
-                veh.moveTo(vid, lane_id, float(pos[i] + residual[i]))
-                moves += 1
+        drive.move(k, y, obs.position, u)
         api.simulationStep()
         departed += api.simulation.getDepartedNumber()
-        pos, spd, f_rate, c_rate = read()
+        obs, f_rate, c_rate = read()
         fuel += f_rate * step / 1000.0  # mg/s × s → g
         co2 += c_rate * step / 1000.0
-        speed_mismatch = max(speed_mismatch, float(np.abs(spd - np.maximum(v1, 0.0)).max()))
-        v, xi = v1, xi1
         k += 1
-        x = pos - layout.shift
-        ctrl.buffer[k, :n] = x
-        ctrl.buffer[k, n:2 * n] = np.where(v >= 0.0, spd, v)  # SUMO's speed where it has one
-        ctrl.buffer[k, 2 * n:] = xi
+        x = obs.position - layout.shift
+        row = ctrl.buffer[k] = drive.observe(k - 1, x, obs)
         errs = np.abs(x[1:] + problem.offsets[1:] - x[0])
-        if (not np.all(np.isfinite(ctrl.buffer[k])) or errs.max() > div_pos
-                or np.abs(v[1:] - v[0]).max() > div_speed):
+        speed = row[n:2 * n]
+        if (not np.all(np.isfinite(row)) or errs.max() > div_pos
+                or np.abs(speed[1:] - speed[0]).max() > div_speed):
             status, stop_reason = 1, "spacing or speed error beyond the blow-up threshold"
-        elif pos.max() > layout.road_length - 1.0 or pos.min() < 0.0:
+        elif obs.position.max() > layout.road_length - 1.0 or obs.position.min() < 0.0:
             status, stop_reason = 1, "a vehicle reached an end of the SUMO road"
-        if status:
-            y = ctrl.buffer[k]
-            _acc, u, alpha = ctrl.commands(k, y)
-            T.append(k * step)
-            Y.append(y.copy())
-            U.append(u)
-            A.append(alpha)
-            break
         if progress is not None and k % 1000 == 0:
             progress(k * step)
     wall = _time.perf_counter() - wall0
-    stats = SolverStats(f"sumo-{backend}", k, 0, 0, int(problem.breakpoints.size), 0.0, 0.0)
+    stats = SolverStats(f"sumo-{backend}", k, 0, 0,
+                        int(problem.breakpoints.size), 0.0, 0.0)
     result = finalize(problem, np.array(T), np.array(Y), np.array(U), np.array(A), status,
                       k * step, stats)
     emissions = _emission_table(ids, fuel, co2, x - x_start, eclass)
@@ -478,15 +501,11 @@ def _loop(api: Any, problem: Problem, layout: Layout, step: float, traffic: floa
         version = ""
     info = {
         "backend": backend, "sumo_version": version, "step_length": step,
-        "position_update": "ballistic (x += dt (v_k + v_k+1)/2)",
-        "dynamics": "platoonlab nonlinear model (v, xi) integrated with RK4 per step, "
-                    "command held over the step; speed imposed with setSpeed (speed mode 0)",
+        "position_update": "ballistic (x += dt (v_k + v_k+1)/2)", **drive.info(),
         "lanes": layout.lanes, "platoon_lane": PLATOON_LANE, "road_length_m": layout.road_length,
-        "position_shift_m": layout.shift, "traffic_veh_per_h_per_lane": traffic,
-        "seed": seed, "background_vehicles": int(departed), "n_steps": k,
-        "reverse_moves": moves, "max_speed_mismatch_m_s": speed_mismatch,
+        "position_shift_m": layout.shift, "background_vehicles": int(departed), "n_steps": k,
         "stop_reason": stop_reason, "wall_time_s": wall,
         "real_time_factor": (k * step) / wall if wall > 0 else None,
         "vehicle_steps_per_s": (k * n) / wall if wall > 0 else None,
     }
-    return SumoRun(result, emissions, info)
+    return result, emissions, info

@@ -2,9 +2,11 @@
 
 * ``krauss``: SUMO's default model (the baseline of the vehicle-steps/s benchmark);
 * ``cacc``, ``ploeg``, ``consensus``: Plexe's cruise controllers of the ``CC`` car-following
-  model shipped with SUMO, fed automatically by SUMO (``ccaf``), for comparison.
+  model shipped with SUMO: the scenario with ``[controller] kind`` path-cacc, ploeg or
+  plexe-consensus run by ``run_sumo(..., native=True)`` (:mod:`platoonlab.sumo._plexe`).
 
-The leader follows the scenario's ideal speed profile (ȧ = jerk profile) through ``setSpeed``.
+The Krauss leader follows the scenario's ideal speed profile (ȧ = jerk profile, integrated
+exactly) through ``setSpeed``.
 SUMO has no engine state ξ: the result's engine force is ξ = a + resistance(v) from SUMO's
 acceleration, so the result's acceleration is SUMO's.
 """
@@ -33,20 +35,18 @@ from platoonlab.sumo._network import (
 )
 from platoonlab.vehicles._model import _resistance
 
-CC_CONTROLLERS = {"cacc": 2, "ploeg": 4, "consensus": 5}
-"""Plexe's ACTIVE_CONTROLLER codes (CC_Const.h)."""
-CONSENSUS_MAX_VEHICLES = 8
-"""Plexe's MAX_N_CARS: its CONSENSUS controller handles at most 8 vehicles."""
-_P = "carFollowModel."
+CC_CONTROLLERS = {"cacc": "path-cacc", "ploeg": "ploeg", "consensus": "plexe-consensus"}
+"""The older model names → ``[controller] kind`` run by ``run_sumo(..., native=True)``."""
 
 
 def cc_available() -> bool:
-    """Whether Plexe's ``CC`` car-following model runs in the installed SUMO (a 1 s CACC run
-    in a separate TraCI process). SUMO 1.28 loads ``carFollowModel="CC"`` but its process
-    exits as soon as a CC vehicle is configured or stepped: ``False`` there."""
-    sc = _tiny()
+    """Whether SUMO's ``CC`` car-following model runs in the installed SUMO: a 1 s native ACC
+    run in a separate TraCI process (a crash there cannot take Python down)."""
+    from platoonlab.sumo._run import run_sumo
+
+    sc = _tiny().replace(**{"controller.kind": "acc"})
     try:
-        run_sumo_native(sc, "cacc", step=0.1)
+        run_sumo(sc, step=0.1, native=True, backend="traci")
     except SumoError:
         return False
     return True
@@ -55,7 +55,7 @@ def cc_available() -> bool:
 def _tiny() -> Scenario:
     import platoonlab
 
-    return platoonlab.load_scenario("paper-varying").replace(duration=1.0)
+    return platoonlab.load_scenario("paper-constant").replace(duration=1.0)
 
 
 def run_sumo_native(scenario: Scenario, model: str = "krauss", *, step: float = DEFAULT_STEP,
@@ -69,23 +69,19 @@ def run_sumo_native(scenario: Scenario, model: str = "krauss", *, step: float = 
     model = model.lower()
     if model != "krauss" and model not in CC_CONTROLLERS:
         raise SumoError(f"sumo: unknown SUMO model {model!r} (krauss, cacc, ploeg, consensus)")
+    if model in CC_CONTROLLERS:
+        from platoonlab.sumo._run import run_sumo
+
+        sc = scenario.replace(**{"controller.kind": CC_CONTROLLERS[model]})
+        run = run_sumo(sc, step=step, backend=backend, lanes=lanes, seed=seed, native=True)
+        wall = run.info["wall_time_s"]
+        return {"result": run.result, "model": model, "wall_time_s": wall,
+                "real_time_factor": run.info["real_time_factor"],
+                "vehicle_steps_per_s": run.info["vehicle_steps_per_s"]}
     require_seed_model(scenario, "sumo: the co-simulation", SumoError)
     problem = compile_problem(scenario)
-    n = problem.n_vehicles
-    if model == "consensus" and n > CONSENSUS_MAX_VEHICLES:
-        raise SumoError(f"sumo: Plexe's CONSENSUS handles at most {CONSENSUS_MAX_VEHICLES} "
-                        f"vehicles (the platoon has {n})")
     layout = plan_layout(problem, lanes)
-    if model in CC_CONTROLLERS:
-        # SUMO 1.28's CC model crashed the SUMO process in our tests; in-process libsumo would
-        # take the Python interpreter down with it, so CC runs always use a TraCI process.
-        backend = "traci"
-    mu = float(problem.vehicles[1].engine_time_constant(20.0)) if n > 1 else 0.1
-    if model == "krauss":
-        follower_type = 'carFollowModel="Krauss" sigma="0" tau="1.0"'
-    else:
-        follower_type = (f'carFollowModel="CC" lanesCount="{lanes}" tauEngine="{mu:g}" '
-                         'omegaN="0.2" xi="1" c1="0.5"')
+    follower_type = 'carFollowModel="Krauss" sigma="0" tau="1.0"'
     with tempfile.TemporaryDirectory(prefix="platoonlab-sumo-native-") as tmp:
         wd = Path(tmp)
         net = generate_network(wd, layout)
@@ -139,18 +135,6 @@ def _loop(api: Any, problem: Any, layout: Any, step: float, model: str,
     for vid in ids:
         veh.setLaneChangeMode(vid, 0)
         veh.subscribe(vid, (tc.VAR_LANEPOSITION, tc.VAR_SPEED, tc.VAR_ACCELERATION))
-    if model in CC_CONTROLLERS:
-        for i in range(1, n):
-            vid = ids[i]
-            veh.setParameter(vid, _P + "ccaf", f"1:{ids[0]}:{ids[i - 1]}")
-            veh.setParameter(vid, _P + "ccsp", f"{sc.spacing_gap:g}")
-            veh.setParameter(vid, _P + "ccds", f"{sc.leader.speed + 10:g}")
-            if model == "consensus":
-                veh.setParameter(vid, _P + "ccps", str(n))
-                veh.setParameter(vid, _P + "ccvp", str(i))
-                for j in range(n):
-                    veh.setParameter(vid, _P + "ccam", f"{ids[j]}:{j}")
-            veh.setParameter(vid, _P + "ccac", str(CC_CONTROLLERS[model]))
     T, Y = [], []
 
     def sample(k: int) -> None:

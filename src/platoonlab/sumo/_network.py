@@ -77,18 +77,22 @@ class Layout:
 
 
 def leader_profile(problem: Problem, dt: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-    """The leader's ideal speed and position (m/s, m) on a grid: ȧ = jerk profile, eq. (10)."""
+    """The leader's ideal speed and position (m/s, m) on the grid t_k = k·dt: ȧ = jerk profile
+    (eq. 10), integrated exactly.
+
+    The jerk is piecewise constant, a sum of steps Δj_k H(t − t_k); each step adds
+    Δj_k (t − t_k)₊ to the acceleration, Δj_k (t − t_k)₊²/2 to the speed and Δj_k (t − t_k)₊³/6
+    to the position, wherever its breakpoint t_k falls (on the grid or not). A rectangle rule
+    on the grid would be off by a first-order term (≈ Δa·dt/2 in speed over a ramp).
+    """
     sc = problem.scenario
     t = np.arange(0.0, sc.duration + dt, dt)
     jt = np.asarray(sc.leader.jerk_times, float)
-    jv = np.asarray(sc.leader.jerk_values, float)
-    jerk = np.zeros_like(t)
-    if jt.size:
-        idx = np.searchsorted(jt, t, side="right") - 1
-        jerk = np.where(idx >= 0, jv[np.clip(idx, 0, None)], 0.0)
-    acc = sc.leader.acceleration + np.concatenate([[0.0], np.cumsum(jerk[:-1]) * dt])
-    v = sc.leader.speed + np.concatenate([[0.0], np.cumsum(acc[:-1]) * dt])
-    x = sc.leader.position + np.concatenate([[0.0], np.cumsum(v[:-1]) * dt])
+    steps = np.diff(np.asarray(sc.leader.jerk_values, float), prepend=0.0)
+    ramp = np.clip(t[:, None] - jt[None, :], 0.0, None)  # (t − t_k)₊, shape (grid, breakpoints)
+    a0 = sc.leader.acceleration
+    v = sc.leader.speed + a0 * t + (ramp ** 2 / 2.0) @ steps
+    x = sc.leader.position + sc.leader.speed * t + a0 * t ** 2 / 2.0 + (ramp ** 3 / 6.0) @ steps
     return v, x
 
 
@@ -152,37 +156,44 @@ def vehicle_id(i: int) -> str:
     return f"p{i}"
 
 
-def _vtype_attrs(length: float) -> str:
+def _vtype_attrs(length: float, min_gap: float = 0.0) -> str:
     # Huge accel/decel bounds: with speed mode 0 SUMO applies the commanded speed as given,
     # and these keep it from printing emergency-braking warnings about the model's decelerations.
-    return (f'length="{length:.6g}" minGap="0" accel="1000" decel="1000" '
+    return (f'length="{length:.6g}" minGap="{min_gap:.17g}" accel="1000" decel="1000" '
             'emergencyDecel="1000" apparentDecel="1000" maxSpeed="200" sigma="0" '
             'lcStrategic="-1" lcCooperative="0" lcSpeedGain="0" lcKeepRight="0"')
 
 
 def write_routes(directory: Path, problem: Problem, layout: Layout, traffic: float,
-                 extra_vtype: str = "") -> Path:
+                 extra_vtype: str = "", follower_vtype: str = "",
+                 follower_min_gap: float = 0.0) -> Path:
     """Route file: the platoon on lane 0 (one vType per length) and optional background flows.
 
     ``traffic``: vehicles per hour per lane on lanes 1.. (Poisson arrivals, SUMO's seed).
-    ``extra_vtype``: attributes replacing the platoon vTypes' car-following (e.g. CC).
+    ``extra_vtype``: attributes added to every platoon vType. ``follower_vtype``: if given, the
+    followers get vTypes of their own with these attributes (e.g. SUMO's ``CC`` car-following
+    model) and a ``minGap`` of ``follower_min_gap`` (m: SUMO's radar gap is the gap minus it).
     """
     n = problem.n_vehicles
     x0 = problem.y0[:n]
     v0 = problem.y0[n:2 * n]
     lines = ["<routes>"]
-    types: dict[float, str] = {}
-    for p in problem.vehicles:
-        if p.length not in types:
-            tid = f"platoon{len(types)}"
-            types[p.length] = tid
-            lines.append(f'  <vType id="{tid}" {_vtype_attrs(p.length)} {extra_vtype}/>')
+    types: dict[tuple[bool, float], str] = {}
+    for i, p in enumerate(problem.vehicles):
+        own = bool(follower_vtype) and i > 0
+        if (own, p.length) not in types:
+            tid = f"{'follower' if own else 'platoon'}{len(types)}"
+            types[own, p.length] = tid
+            attrs = (f"{_vtype_attrs(p.length, follower_min_gap)} {follower_vtype}" if own
+                     else f"{_vtype_attrs(p.length)} {extra_vtype}")
+            lines.append(f'  <vType id="{tid}" {attrs}/>')
     lines.append('  <vType id="background" length="4.5" minGap="2.5" maxSpeed="36" '
                  'speedFactor="normc(1,0.1,0.8,1.2)" lcStrategic="-1" lcCooperative="0" '
                  'lcSpeedGain="0" lcKeepRight="0"/>')
     lines.append(f'  <route id="highway" edges="{EDGE}"/>')
     for i, p in enumerate(problem.vehicles):
-        lines.append(f'  <vehicle id="{vehicle_id(i)}" type="{types[p.length]}" route="highway" '
+        tid = types[bool(follower_vtype) and i > 0, p.length]
+        lines.append(f'  <vehicle id="{vehicle_id(i)}" type="{tid}" route="highway" '
                      f'depart="0" departLane="{PLATOON_LANE}" '
                      f'departPos="{x0[i] + layout.shift:.17g}" departSpeed="{v0[i]:.17g}" '
                      'insertionChecks="none"/>')

@@ -1,0 +1,305 @@
+"""SUMO's own CC controller in the loop (``platoonlab sumo --native``).
+
+SUMO ships Plexe's cruise controllers as the ``CC`` car-following model
+(``MSCFModel_CC``). With ``--native`` the followers are ``CC`` vehicles and SUMO computes their
+law: ``[controller] kind`` acc → ACC, path-cacc → CACC, ploeg → PLOEG, plexe-consensus →
+CONSENSUS, flatbed → FLATBED. platoonlab sets the scenario's parameters on every follower,
+and feeds, before every SUMO step, what the follower *received*: the values at t − τ(t) of
+platoonlab's delay (the buffer of SUMO's own states, linear between steps, the model's
+history before t = 0), as platoonlab's law reads them (:func:`platoonlab.model.gather_delayed`).
+SUMO's auto-feeding (``ccaf``, which reads the other vehicles now, undelayed, and requires
+every vehicle it names to be a ``CC`` vehicle) is not used. The leader is platoonlab's model
+(its jerk profile), imposed with ``setSpeed``.
+
+Facts of SUMO 1.28's ``MSCFModel_CC`` this relies on (read from its source, none copied):
+
+* ``lanesCount`` is mandatory in a CC vType (SUMO refuses the route file without it);
+* ACC and PLOEG use SUMO's radar: the gap to the vehicle ahead *minus the follower's minGap*
+  and its speed now; both hard-code a standstill distance of 2 m, CONSENSUS 15 m (in
+  ``d_i_j``); CONSENSUS's gains, graph and headway (b = 1800, K, L, h = 0.8 s) are fixed
+  arrays, not parameters, and it handles at most 8 cars;
+* the engine is a first-order lag ``a_{k+1} = α u + (1 − α) a_k``, α = Δt/(τ + Δt)
+  (``ccem`` 0, ``cctau`` τ), then ``v_{k+1} = v_k + Δt a_{k+1}``;
+* CACC's and FLATBED's received data are ``cclsa``/``ccpsa`` (speed : acceleration : x : y :
+  time : controller acceleration : …), CONSENSUS's ``ccvd`` per vehicle (index : speed :
+  acceleration : x : y : time : length : u : vx : vy : angle) with ``ccps``/``ccvp``;
+  prediction by the data's age uses the ``time`` field (current time − time);
+* a CC vehicle's speed is capped at ``ccds``/lane speed × lane speed (``ccds`` 14 m/s by
+  default), and ACC's output is the minimum of ACC and a cruise control towards ``ccds``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from platoonlab.controllers import ClassicController, PlexeConsensus
+from platoonlab.model import WORKSPACE_ROWS, gather_delayed, resistance, throttle_for_jerk
+from platoonlab.simulation import Problem
+from platoonlab.sumo._cosim import ModelDrive, Observation, PlatoonController
+from platoonlab.sumo._errors import SumoError
+from platoonlab.sumo._network import LANE_SPEED
+
+FloatArray = np.ndarray
+
+PLEXE_CONTROLLERS = {"acc": (1, "ACC"), "path-cacc": (2, "CACC"), "ploeg": (4, "PLOEG"),
+                     "plexe-consensus": (5, "CONSENSUS"), "flatbed": (6, "FLATBED")}
+"""``[controller] kind`` → Plexe's ACTIVE_CONTROLLER code and name (``CC_Const.h``)."""
+PLEXE_STANDSTILL = {"acc": 2.0, "ploeg": 2.0, "plexe-consensus": 15.0}
+"""Standstill distances (m) hard-coded in ``MSCFModel_CC`` (``_acc``, ``_ploeg``, ``d_i_j``)."""
+PLEXE_MAX_CARS = 8
+"""``MAX_N_CARS``: CONSENSUS's arrays hold at most 8 vehicles."""
+_P = "carFollowModel."
+_HUGE = 1000.0
+"""Accelerations (m/s²) no law reaches: SUMO's bounds and ACC's cruise-control cap."""
+
+
+@dataclass(frozen=True)
+class PlexeSetup:
+    """How a scenario's controller is set up in SUMO's CC model.
+
+    Attributes
+    ----------
+    kind : str
+        ``[controller] kind``.
+    code : int
+        Plexe's ACTIVE_CONTROLLER code (``ccac``).
+    vtype : str
+        Attributes of the followers' vType (``carFollowModel="CC"`` ...).
+    parameters : tuple of (str, str)
+        CC parameters set on every follower after insertion (key without the
+        ``carFollowModel.`` prefix, value).
+    lags : tuple of float
+        Engine time constant τ (s, ``cctau``) of followers 1..n.
+    min_gap : float
+        The followers' minGap, m: SUMO's radar gap is the gap minus it, which moves Plexe's
+        hard-coded standstill distance to the scenario's (ACC, PLOEG).
+    length_offset : float
+        Added to the vehicle lengths fed to CONSENSUS (m), which moves its hard-coded 15 m to
+        the scenario's standstill distance.
+    standstill_offset : float
+        What remains (m): SUMO's desired gap minus the scenario's (0 when aligned).
+    predict : bool
+        Whether the law extrapolates received data by their age (the ``time`` fed).
+    """
+
+    kind: str
+    code: int
+    vtype: str
+    parameters: tuple[tuple[str, str], ...]
+    lags: tuple[float, ...]
+    min_gap: float
+    length_offset: float
+    standstill_offset: float
+    predict: bool
+
+    def summary(self) -> dict[str, Any]:
+        """The setup for ``summary.json`` (``sumo.native``)."""
+        name = PLEXE_CONTROLLERS[self.kind][1]
+        return {"controller": name, "ccac": self.code, "vtype": self.vtype,
+                "parameters": dict(self.parameters), "engine_tau_s": list(self.lags),
+                "min_gap_m": self.min_gap, "consensus_length_offset_m": self.length_offset,
+                "standstill_offset_m": self.standstill_offset, "predict": self.predict,
+                "feed": "platoonlab's delayed data (no ccaf auto-feeding)"}
+
+
+def _fmt(value: float) -> str:
+    return f"{float(value):.17g}"
+
+
+def _refuse(message: str) -> SumoError:
+    return SumoError(f"sumo --native: {message}")
+
+
+def _radar_standstill(kind: str, r: float) -> tuple[float, float]:
+    """(minGap, remaining offset) that move Plexe's hard-coded standstill to ``r`` (m)."""
+    plexe = PLEXE_STANDSTILL[kind]
+    return (r - plexe, 0.0) if r >= plexe else (0.0, plexe - r)
+
+
+def _check_consensus(problem: Problem) -> None:
+    """CONSENSUS's gains and graph are fixed in SUMO: refuse anything else."""
+    c = problem.scenario.controller
+    plexe = PlexeConsensus()
+    n = problem.n_vehicles
+    if n > PLEXE_MAX_CARS:
+        raise _refuse(f"Plexe's CONSENSUS handles at most {PLEXE_MAX_CARS} vehicles (the "
+                      f"platoon has {n})")
+    for name in ("b", "k_first", "k_leader", "k_predecessor", "time_headway", "scale"):
+        if getattr(c, name) != getattr(plexe, name):
+            raise _refuse(f"controller.{name} = {getattr(c, name):g}: SUMO's CONSENSUS has "
+                          f"it fixed at {getattr(plexe, name):g}")
+    links = problem.model.links
+    for i in range(1, n):
+        q = slice(links.indptr[i - 1], links.indptr[i])
+        senders = sorted(int(j) for j, w in zip(links.indices[q], links.weights[0, q],
+                                                strict=True) if w != 0.0)
+        weights = {float(w) for w in links.weights[0, q] if w != 0.0}
+        if senders != sorted({0, i - 1}) or weights != {1.0}:
+            raise _refuse("SUMO's CONSENSUS has a fixed graph (every follower hears the leader "
+                          "and its predecessor, weight 1): set [topology] kind = "
+                          "\"predecessor-leader\"")
+
+
+def plexe_setup(problem: Problem, lanes: int) -> PlexeSetup:
+    """The CC setup of the scenario's controller; raises :class:`SumoError` (one line) for a
+    law SUMO does not have or parameters its implementation fixes otherwise."""
+    c = problem.scenario.controller
+    if not isinstance(c, ClassicController) or c.kind not in PLEXE_CONTROLLERS:
+        raise _refuse("SUMO has no counterpart of controller.kind = \"consensus\" (the seed's "
+                      "eq. 13); use acc, path-cacc, ploeg, plexe-consensus or flatbed, or run "
+                      "without --native")
+    kind = c.kind
+    law = problem.model.law
+    r = float(law.standstill)
+    params: list[tuple[str, str]] = [("ccds", _fmt(LANE_SPEED)), ("ccem", "0")]
+    min_gap, offset, length_offset = 0.0, 0.0, 0.0
+    predict = bool(getattr(c, "predict", False))
+    lam = 0.1
+    if kind == "acc":
+        params += [("ccaht", _fmt(c.time_headway))]
+        lam = float(c.spacing_gain)
+        min_gap, offset = _radar_standstill(kind, r)
+    elif kind == "path-cacc":
+        params += [("ccc1", _fmt(c.c1)), ("ccxi", _fmt(c.xi)), ("ccon", _fmt(c.omega_n)),
+                   ("ccsp", _fmt(r)), ("ccca", "0"), ("ccup", "0")]
+    elif kind == "ploeg":
+        params += [("ccph", _fmt(c.time_headway)), ("ccpkp", _fmt(c.kp)),
+                   ("ccpkd", _fmt(c.kd)), ("ccca", "1")]
+        min_gap, offset = _radar_standstill(kind, r)
+    elif kind == "flatbed":
+        params += [("ccfka", _fmt(c.ka)), ("ccfkv", _fmt(c.kv)), ("ccfkp", _fmt(c.kp)),
+                   ("ccfh", _fmt(c.time_headway)), ("ccfd", _fmt(r)),
+                   ("ccup", "1" if predict else "0")]
+    else:
+        _check_consensus(problem)
+        length_offset = r - PLEXE_STANDSTILL[kind]
+    code = PLEXE_CONTROLLERS[kind][0]
+    params.append(("ccac", str(code)))
+    lags = tuple(float(t) for t in law.lag[1:])
+    vtype = (f'carFollowModel="CC" lanesCount="{int(lanes)}" tauEngine="{_fmt(lags[0])}" '
+             f'ccAccel="{_HUGE:g}" ccDecel="{_HUGE:g}" lambda="{_fmt(lam)}"')
+    return PlexeSetup(kind, code, vtype, tuple(params), lags, min_gap, length_offset, offset,
+                      predict)
+
+
+class PlexeDrive(ModelDrive):
+    """SUMO's CC model moves the followers; platoonlab's model the leader, and it feeds every
+    follower its received data each step."""
+
+    dynamics = ("followers: SUMO's CC car-following model (Plexe) computes the law and "
+                "applies it through its first-order engine lag; leader: platoonlab's model "
+                "(jerk profile, RK4 per step) imposed with setSpeed")
+
+    def __init__(self, api: Any, problem: Problem, ctrl: PlatoonController, ids: list[str],
+                 lane_id: str, *, setup: PlexeSetup) -> None:
+        super().__init__(api, problem, ctrl, ids, lane_id)
+        self.setup = setup
+        self.workspace = np.zeros((WORKSPACE_ROWS, self.n))
+        self.controller_acc = np.zeros(self.n)
+        self.lengths = np.array([p.length for p in problem.vehicles])
+        self.x_shift = 0.0
+        """Network x coordinate minus platoon position (m): the road runs along x."""
+        self.y_lane = 0.0
+
+    def start(self) -> None:
+        veh = self.api.vehicle
+        veh.setSpeedMode(self.ids[0], 0)
+        x, y = veh.getPosition(self.ids[0])
+        self.x_shift = float(x) - float(self.ctrl.buffer[0, 0])
+        self.y_lane = float(y)
+        for i, vid in enumerate(self.ids[1:], start=1):
+            veh.setParameter(vid, _P + "cctau", _fmt(self.setup.lags[i - 1]))
+            for key, value in self.setup.parameters:
+                veh.setParameter(vid, _P + key, value)
+            if self.setup.kind == "plexe-consensus":
+                veh.setParameter(vid, _P + "ccps", str(self.n))
+                veh.setParameter(vid, _P + "ccvp", str(i))
+
+    def commands(self, k: int, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The leader's (u, α) from platoonlab's model; a follower's u is the jerk its SUMO
+        controller asks of the lag, (u_ctrl − a)/τ, α the throttle of eq. (10) for it."""
+        u, alpha = super().commands(k, y)
+        n = self.n
+        model = self.problem.model
+        a = y[2 * n:3 * n] - np.array([float(resistance(model.vehicles, j, y[n + j]))
+                                       for j in range(n)])
+        for j in range(1, n):
+            u[j] = (self.controller_acc[j] - a[j]) / self.setup.lags[j - 1]
+            alpha[j] = float(throttle_for_jerk(model.nominal, j, y[n + j], a[j], u[j]))
+        return u, alpha
+
+    def _received(self, k: int) -> tuple[FloatArray, float]:
+        """Every vehicle's received (x m, v m/s, a m/s²) at t_k − τ(t_k), rows of a (3, n)
+        array, and the age τ (s)."""
+        t = k * self.ctrl.h
+        tau = float(self.ctrl.delay.value(t))
+        z = self.ctrl.delayed(t - tau, k)
+        gather_delayed(self.problem.model, z, self.workspace)
+        return self.workspace[5:8], tau
+
+    def _feed(self, k: int) -> None:
+        """Hand every follower what it has received (nothing for ACC)."""
+        kind = self.setup.kind
+        if kind == "acc":
+            return
+        veh = self.api.vehicle
+        got, tau = self._received(k)
+        # SUMO predicts by (its current time + Δt) − time: feed time so that the age is τ
+        now = float(self.api.simulation.getTime()) + self.ctrl.h
+        sent = now - (tau if self.setup.predict else 0.0)
+
+        def data(j: int) -> list[str]:
+            x = got[0, j] + self.x_shift
+            return [_fmt(got[1, j]), _fmt(got[2, j]), _fmt(x), _fmt(self.y_lane), _fmt(sent),
+                    _fmt(got[2, j]), _fmt(got[1, j]), "0", "0"]
+
+        for i, vid in enumerate(self.ids[1:], start=1):
+            if kind == "plexe-consensus":
+                for j in range(self.n):
+                    if j == i:
+                        continue
+                    d = data(j)
+                    length = self.lengths[j] + self.setup.length_offset
+                    vd = [str(j), d[0], d[1], d[2], d[3], d[4], _fmt(length), d[1], d[0], "0",
+                          "0"]
+                    veh.setParameter(vid, _P + "ccvd", ":".join(vd))
+                continue
+            if kind != "ploeg":
+                veh.setParameter(vid, _P + "cclsa", ":".join(data(0)))
+            veh.setParameter(vid, _P + "ccpsa", ":".join(data(i - 1)))
+
+    def move(self, k: int, y: FloatArray, pos: FloatArray, u: FloatArray) -> None:
+        """Feed the followers, advance the leader's model and impose its speed."""
+        self._feed(k)
+        n = self.n
+        v1, xi1 = self.ctrl.advance(k, y[n:2 * n], y[2 * n:3 * n], u)
+        states1 = self.ctrl.advance_states(k, y[3 * n:], float(u[0]))
+        self.api.vehicle.setSpeed(self.ids[0], max(float(v1[0]), 0.0))
+        self._next = (v1, xi1, states1)
+
+    def observe(self, k: int, x: FloatArray, obs: Observation) -> FloatArray:
+        """The buffer row: SUMO's positions and speeds; the leader's ξ from the model, the
+        followers' from SUMO's acceleration (ξ = a + r(v)); controller states: the leader's
+        commanded acceleration, the followers' SUMO controller accelerations."""
+        assert self._next is not None
+        v1, xi1, states1 = self._next
+        n = self.n
+        veh = self.api.vehicle
+        for j in range(1, n):
+            fields = veh.getParameter(self.ids[j], _P + "ccsa").split(":")
+            self.controller_acc[j] = float(fields[2])
+        model = self.problem.model
+        xi = obs.acceleration + np.array([float(resistance(model.vehicles, j, obs.speed[j]))
+                                          for j in range(n)])
+        xi[0] = xi1[0]
+        self.speed_mismatch = max(self.speed_mismatch, abs(float(obs.speed[0]) - max(v1[0], 0)))
+        states = states1.copy()
+        if states.size:
+            states[1:] = self.controller_acc[1:]
+        return np.concatenate([x, obs.speed, xi, states])
+
+    def info(self) -> dict[str, Any]:
+        return {**super().info(), "native": self.setup.summary()}
