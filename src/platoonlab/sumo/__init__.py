@@ -16,7 +16,12 @@ from platoonlab.sumo._cosim import (
 from platoonlab.sumo._errors import SumoError
 from platoonlab.sumo._native import cc_available, run_sumo_native
 from platoonlab.sumo._network import sumo_binary, sumo_home
-from platoonlab.sumo._plexe import PLEXE_CONTROLLERS, PlexeSetup, plexe_setup
+from platoonlab.sumo._plexe import (
+    PLEXE_CONTROLLERS,
+    PlexeSetup,
+    plexe_check_scenario,
+    plexe_setup,
+)
 from platoonlab.sumo._run import run_sumo
 
 __all__ = [
@@ -29,6 +34,7 @@ __all__ = [
     "add_sumo_parser",
     "cc_available",
     "cli_sumo",
+    "plexe_check_scenario",
     "plexe_setup",
     "run_sumo",
     "run_sumo_native",

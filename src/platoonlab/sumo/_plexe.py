@@ -35,7 +35,14 @@ from typing import Any
 
 import numpy as np
 
-from platoonlab.controllers import ClassicController, PlexeConsensus
+from platoonlab.controllers import (
+    ACC,
+    ClassicController,
+    Flatbed,
+    PathCACC,
+    PlexeConsensus,
+    PloegCACC,
+)
 from platoonlab.model import WORKSPACE_ROWS, gather_delayed, resistance, throttle_for_jerk
 from platoonlab.simulation import Problem
 from platoonlab.sumo._cosim import ModelDrive, Observation, PlatoonController
@@ -143,6 +150,23 @@ def _check_consensus(problem: Problem) -> None:
                           "\"predecessor-leader\"")
 
 
+def _law_parameters(c: ClassicController, r: float) -> list[tuple[str, str]]:
+    """SUMO's parameter keys for the law's parameters (``r``: its distance parameter, m)."""
+    if isinstance(c, ACC):
+        return [("ccaht", _fmt(c.time_headway))]
+    if isinstance(c, PathCACC):
+        return [("ccc1", _fmt(c.c1)), ("ccxi", _fmt(c.xi)), ("ccon", _fmt(c.omega_n)),
+                ("ccsp", _fmt(r)), ("ccca", "0"), ("ccup", "0")]
+    if isinstance(c, PloegCACC):
+        return [("ccph", _fmt(c.time_headway)), ("ccpkp", _fmt(c.kp)), ("ccpkd", _fmt(c.kd)),
+                ("ccca", "1")]
+    if isinstance(c, Flatbed):
+        return [("ccfka", _fmt(c.ka)), ("ccfkv", _fmt(c.kv)), ("ccfkp", _fmt(c.kp)),
+                ("ccfh", _fmt(c.time_headway)), ("ccfd", _fmt(r)),
+                ("ccup", "1" if c.predict else "0")]
+    return []  # CONSENSUS: nothing is settable
+
+
 def plexe_setup(problem: Problem, lanes: int) -> PlexeSetup:
     """The CC setup of the scenario's controller; raises :class:`SumoError` (one line) for a
     law SUMO does not have or parameters its implementation fixes otherwise."""
@@ -154,28 +178,15 @@ def plexe_setup(problem: Problem, lanes: int) -> PlexeSetup:
     kind = c.kind
     law = problem.model.law
     r = float(law.standstill)
-    params: list[tuple[str, str]] = [("ccds", _fmt(LANE_SPEED)), ("ccem", "0")]
+    params = [("ccds", _fmt(LANE_SPEED)), ("ccem", "0"), *_law_parameters(c, r)]
     min_gap, offset, length_offset = 0.0, 0.0, 0.0
-    predict = bool(getattr(c, "predict", False))
-    lam = 0.1
-    if kind == "acc":
-        params += [("ccaht", _fmt(c.time_headway))]
-        lam = float(c.spacing_gain)
+    if kind in ("acc", "ploeg"):
         min_gap, offset = _radar_standstill(kind, r)
-    elif kind == "path-cacc":
-        params += [("ccc1", _fmt(c.c1)), ("ccxi", _fmt(c.xi)), ("ccon", _fmt(c.omega_n)),
-                   ("ccsp", _fmt(r)), ("ccca", "0"), ("ccup", "0")]
-    elif kind == "ploeg":
-        params += [("ccph", _fmt(c.time_headway)), ("ccpkp", _fmt(c.kp)),
-                   ("ccpkd", _fmt(c.kd)), ("ccca", "1")]
-        min_gap, offset = _radar_standstill(kind, r)
-    elif kind == "flatbed":
-        params += [("ccfka", _fmt(c.ka)), ("ccfkv", _fmt(c.kv)), ("ccfkp", _fmt(c.kp)),
-                   ("ccfh", _fmt(c.time_headway)), ("ccfd", _fmt(r)),
-                   ("ccup", "1" if predict else "0")]
-    else:
+    elif kind == "plexe-consensus":
         _check_consensus(problem)
         length_offset = r - PLEXE_STANDSTILL[kind]
+    predict = bool(getattr(c, "predict", False))
+    lam = float(c.spacing_gain) if isinstance(c, ACC) else 0.1
     code = PLEXE_CONTROLLERS[kind][0]
     params.append(("ccac", str(code)))
     lags = tuple(float(t) for t in law.lag[1:])
@@ -247,9 +258,11 @@ class PlexeDrive(ModelDrive):
             return
         veh = self.api.vehicle
         got, tau = self._received(k)
-        # SUMO predicts by (its current time + Δt) − time: feed time so that the age is τ
-        now = float(self.api.simulation.getTime()) + self.ctrl.h
-        sent = now - (tau if self.setup.predict else 0.0)
+        # The data's own time stamp, t_k − τ on SUMO's clock. SUMO predicts received data by
+        # (its time + Δt) − stamp = τ + Δt, to the time its command acts, as it predicts the
+        # own position by Δt (CONSENSUS); without prediction the stamp is that time (age 0).
+        now = float(self.api.simulation.getTime())
+        sent = now - tau if self.setup.predict else now + self.ctrl.h
 
         def data(j: int) -> list[str]:
             x = got[0, j] + self.x_shift
@@ -303,3 +316,40 @@ class PlexeDrive(ModelDrive):
 
     def info(self) -> dict[str, Any]:
         return {**super().info(), "native": self.setup.summary()}
+
+
+CHECK_JERK_TIMES = (2.0, 3.0, 5.0, 6.0, 10.0, 11.0, 13.0, 14.0)
+"""The cross-check's leader manoeuvre (s): +1 m/s² ramp-hold-ramp to +3 m/s, then back."""
+CHECK_JERK_VALUES = (1.0, 0.0, -1.0, 0.0, -1.0, 0.0, 1.0, 0.0)
+"""Its jerk (m/s³) from each of :data:`CHECK_JERK_TIMES` on."""
+CHECK_DISTANCES = {"acc": ("controller.standstill", 2.0), "ploeg": ("controller.standstill", 2.0),
+                   "plexe-consensus": ("controller.standstill", 15.0),
+                   "path-cacc": ("controller.gap", 5.0), "flatbed": ("controller.standstill", 5.0)}
+"""Plexe's distance parameter of each kind (m): its hard-coded value or its default."""
+
+
+def plexe_check_scenario(kind: str, duration: float = 20.0, delay: float = 0.1,
+                         lag: float = 0.5) -> Any:
+    """The scenario of the ``simulate`` vs ``sumo --native`` cross-check for ``kind``.
+
+    The seed's vehicles (``paper-constant``), leader + 4 followers in formation at the law's
+    equilibrium gap at 20 m/s, a constant communication delay ``delay`` (s), engine lag
+    ``lag`` (s, Plexe's default 0.5), Plexe's distance parameters (:data:`CHECK_DISTANCES`),
+    the leader speeding up by 3 m/s and back (:data:`CHECK_JERK_TIMES`), ``duration`` s.
+    """
+    import platoonlab
+
+    key, distance = CHECK_DISTANCES[kind]
+    changes: dict[str, Any] = {"controller.kind": kind, "controller.lag": lag, key: distance,
+                               "duration": duration, "delay.value": delay,
+                               "leader.jerk_times": list(CHECK_JERK_TIMES),
+                               "leader.jerk_values": list(CHECK_JERK_VALUES)}
+    if kind == "plexe-consensus":
+        changes["topology.kind"] = "predecessor-leader"
+    sc = platoonlab.load_scenario("paper-constant").replace(**changes)
+    v = sc.leader.speed
+    gap = float(sc.spacing_policy.desired_gap(v, v))
+    n = len(sc.followers.positions)
+    length = sc.vehicle.length
+    positions = [sc.leader.position - (i + 1) * (gap + length) for i in range(n)]
+    return sc.replace(**{"followers.positions": positions, "followers.speeds": [v] * n})
