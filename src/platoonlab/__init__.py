@@ -11,11 +11,13 @@ controller tolerates, and reproduce published results.
 """
 
 from platoonlab._version import __version__
+from platoonlab.design import DesignResult, design
 from platoonlab.errors import PlatoonlabInputError, ScenarioError, TopologyError
 from platoonlab.scenarios import Scenario, builtin_names, load_scenario
 from platoonlab.simulation import SimulationResult, simulate, simulate_batch
 
 __all__ = [
+    "DesignResult",
     "PlatoonlabInputError",
     "Scenario",
     "ScenarioError",
@@ -23,6 +25,7 @@ __all__ = [
     "TopologyError",
     "__version__",
     "builtin_names",
+    "design",
     "load_scenario",
     "simulate",
     "simulate_batch",

@@ -1,6 +1,7 @@
-"""``platoonlab`` command line: scenarios, simulate, certify, sweep, sumo, reproduce.
+"""``platoonlab`` command line: scenarios, simulate, certify, design, sweep, sumo, reproduce.
 
-Exit codes: 0 success, 1 the run ended in collision or divergence, 2 bad input (one line on
+Exit codes: 0 success, 1 the run ended in collision or divergence (``design``: no design
+meets the requirements), 2 bad input (one line on
 stderr naming the file, the key and the reason), 130 interrupted.
 
 Results (summaries, JSON, the paths written) go to stdout; notes on what is being done go to
@@ -34,7 +35,8 @@ DESCRIPTION = ("Vehicle platoons under communication delay: simulate scenarios, 
 """The top-level help's description (plain text)."""
 
 EPILOG = ("Run 'platoonlab COMMAND --help' for a command's options. Exit codes: 0 success, "
-          "1 the run ended in collision or divergence, 2 bad input, 130 interrupted.")
+          "1 the run ended in collision or divergence (design: no design meets the "
+          "requirements), 2 bad input, 130 interrupted.")
 
 log = logging.getLogger("platoonlab")
 
@@ -118,6 +120,29 @@ def _cmd_certify(args: argparse.Namespace) -> int:
         print(json.dumps(cert.to_dict(), indent=2, allow_nan=False))
     else:
         print("\n".join(cert.summary_lines()))
+    return EXIT_OK
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    from platoonlab.design import parse_vary
+
+    bounds = [parse_vary(text) for text in args.vary]
+    scenario = _load(args.scenario)
+    result = platoonlab.design(
+        scenario, vary={b.key: (b.low, b.high) for b in bounds}, objective=args.objective,
+        constraints=args.constraint, min_margin=args.min_margin, rate=args.rate,
+        criterion=args.criterion, solver=args.solver, grid=args.grid, seed=args.seed)
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2, allow_nan=False))
+    else:
+        print("\n".join(result.summary_lines()))
+    if args.out is not None:
+        for path in result.write(Path(args.out), plot_format=args.plot_format or "png"):
+            log.info("wrote %s", path)
+    if not result.feasible:
+        assert result.binding is not None
+        print(f"platoonlab: no feasible design: {result.binding.message()}", file=sys.stderr)
+        return EXIT_RUN_FAILED
     return EXIT_OK
 
 
@@ -230,6 +255,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--solver", default="CLARABEL", help="SDP solver: CLARABEL, SCS or MOSEK")
     p.set_defaults(func=_cmd_certify)
+
+    p = add("design", "choose scenario parameters (gains, headway) that maximise a certified "
+                      "delay margin or another objective")
+    p.add_argument("scenario", help="built-in scenario name or path of a TOML scenario file")
+    p.add_argument("--vary", action="append", required=True, metavar="KEY=LO:HI",
+                   help="a real-valued dotted scenario key and its range (repeatable), "
+                        "e.g. controller.beta=0.5:8")
+    p.add_argument("--objective", default="delay-margin",
+                   help="delay-margin (default), tv-delay, decay-rate, string-gain or "
+                        "settling-time")
+    p.add_argument("--min-margin", type=float, default=None, metavar="SECONDS",
+                   help="exact delay margin the design must reach (s)")
+    p.add_argument("--constraint", action="append", default=[], metavar="EXPR",
+                   help="a requirement (repeatable): string_stable, decay_rate>=0.2, "
+                        "peak_acceleration<=2.5, ...")
+    p.add_argument("--rate", type=float, default=None,
+                   help="rate bound h of the time-varying delay for tv-delay (default: the "
+                        "scenario's own)")
+    p.add_argument("--criterion", default="jensen",
+                   help="LMI criterion for tv-delay: jensen (default), wirtinger, theorem2")
+    p.add_argument("--solver", default="CLARABEL", help="SDP solver: CLARABEL, SCS or MOSEK")
+    p.add_argument("--grid", type=int, default=None, help="grid points per parameter")
+    p.add_argument("--seed", type=int, default=0, help="seed of the differential evolution")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--out", default=None,
+                   help="write the designed scenario.toml, certificate.json, design.json and "
+                        "a figure of the objective here")
+    _add_plot_format(p)
+    p.set_defaults(func=_cmd_design)
 
     p = add("sweep", "run a parameter sweep or Monte Carlo study on dask")
     p.add_argument("sweep", help="sweep TOML file")

@@ -5,6 +5,7 @@ saved by :func:`save_figure` as PNG (300 dpi), PDF or SVG.
 """
 
 from platoonlab.plotting._beyond import PANEL_SIGNALS, plot_bar_panels, plot_signal_panels
+from platoonlab.plotting._design import plot_design, plot_objective_curve
 from platoonlab.plotting._maps import METRIC_UNITS, plot_heatmap, plot_stability_map
 from platoonlab.plotting._style import (
     COLUMN_WIDTH,
@@ -26,6 +27,6 @@ from platoonlab.plotting._trajectories import (
 
 __all__ = ["COLUMN_WIDTH", "METRIC_UNITS", "PAGE_WIDTH", "PANEL_SIGNALS", "PAPER_RC",
            "PLOT_FORMATS", "SIGNALS", "figure_path", "follower_style", "paper_style",
-           "plot_bar_panels",
-           "plot_heatmap", "plot_result", "plot_signal", "plot_signal_panels",
+           "plot_bar_panels", "plot_design",
+           "plot_heatmap", "plot_objective_curve", "plot_result", "plot_signal", "plot_signal_panels",
            "plot_space_time", "plot_stability_map", "save_figure", "save_signal_figures"]

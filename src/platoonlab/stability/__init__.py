@@ -9,7 +9,12 @@ Automatica 49 (2013) and Systems & Control Letters 81 (2015). Park, Ko, Jeong, A
 (2011).
 """
 
-from platoonlab.stability._certificate import Coverage, PlatoonCertificate, certify_platoon
+from platoonlab.stability._certificate import (
+    Coverage,
+    PlatoonCertificate,
+    certify_platoon,
+    platoon_margin,
+)
 from platoonlab.stability._lmi import CRITERIA, LmiResult, MaxDelayResult
 from platoonlab.stability._margin import (
     DelayMargin,
@@ -23,6 +28,14 @@ from platoonlab.stability._modal import modal_max_delay
 from platoonlab.stability._offset import SampledOffset, mean_age, sampled_offset, steady_offset
 from platoonlab.stability._scenario_certificate import ScenarioCertificate, certify_scenario
 from platoonlab.stability._scenario_delay import delay_bounds
+from platoonlab.stability._scenario_measures import (
+    delay_free_decay_rate,
+    scenario_decay_rate,
+    scenario_gains,
+    scenario_margin,
+    scenario_string_stability,
+    scenario_tv_delay,
+)
 from platoonlab.stability._spectral import CharacteristicRoots, rightmost_roots
 from platoonlab.stability._string import (
     StringInstabilityWarning,
@@ -73,6 +86,7 @@ __all__ = [
     "common_lyapunov",
     "common_max_delay",
     "delay_bounds",
+    "delay_free_decay_rate",
     "dwell_time_bound",
     "factorised_delay_margin",
     "h_eigenvalues",
@@ -80,9 +94,15 @@ __all__ = [
     "modal_max_delay",
     "mode_delay_margins",
     "mode_matrices",
+    "platoon_margin",
     "platoon_matrices",
     "rightmost_roots",
     "sampled_offset",
+    "scenario_decay_rate",
+    "scenario_gains",
+    "scenario_margin",
+    "scenario_string_stability",
+    "scenario_tv_delay",
     "single_link_failures",
     "steady_offset",
     "string_gain",

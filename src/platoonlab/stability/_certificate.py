@@ -9,14 +9,14 @@ from typing import Any
 
 import numpy as np
 
-from platoonlab.stability._margin import factorised_delay_margin
+from platoonlab.stability._margin import DelayMargin, factorised_delay_margin
 from platoonlab.stability._matrices import platoon_matrices
 from platoonlab.stability._string import StringInstabilityWarning, string_stability
 from platoonlab.stability._system import DelaySystem
 from platoonlab.stability._theorem1 import theorem1_bound
 from platoonlab.stability._theorem2 import theorem2_platoon
 
-__all__ = ["Coverage", "PlatoonCertificate", "certify_platoon"]
+__all__ = ["Coverage", "PlatoonCertificate", "certify_platoon", "platoon_margin"]
 
 FULL_LMI_MAX_N = 8
 THEOREM1_MAX_N = 40
@@ -135,6 +135,29 @@ class PlatoonCertificate:
         return lines
 
 
+def platoon_margin(H: Any, kx: float, kv: float, ka: float, states: str = "all") -> DelayMargin:
+    """The exact constant-delay margin the certificate reports (one home for both).
+
+    Parameters
+    ----------
+    H : array_like, shape (n, n)
+        ``H = L + P`` of the topology.
+    kx, kv, ka : float
+        Gains (1/s³, 1/s², 1/s).
+    states : {"all", "received"}
+        Which states are delayed: all (seed eq. 17; factorised over the eigenvalues of H)
+        or only the received ones (general delay system).
+
+    Returns
+    -------
+    DelayMargin
+    """
+    if states == "all":
+        return factorised_delay_margin(H, kx, kv, ka)
+    A0, A1 = platoon_matrices(H, kx, kv, ka, states=states)
+    return DelaySystem(A0, A1).exact_margin()
+
+
 def certify_platoon(topology: Any, kx: float = 1.0, kv: float = 1.0, ka: float = 1.5,
                     tau: float = 0.0, h: float = 0.0, constant: bool = True,
                     states: str = "all", r: float = 2.0,
@@ -166,10 +189,8 @@ def certify_platoon(topology: Any, kx: float = 1.0, kv: float = 1.0, ka: float =
     n = Hm.shape[0]
     symmetric = bool(np.array_equal(Hm, Hm.T))
     A0, A1 = platoon_matrices(Hm, kx, kv, ka, states=states)  # type: ignore[arg-type]
-    if states == "all":
-        dm = factorised_delay_margin(Hm, kx, kv, ka)
-    else:
-        dm = DelaySystem(A0, A1).exact_margin()
+    dm = platoon_margin(Hm, kx, kv, ka, states)
+    if states != "all":
         notes.append("received mode: margin from the general delay system")
     t1: float | None = None
     t2: float | None = None

@@ -1,0 +1,257 @@
+"""``platoonlab.design``: choose scenario parameters that optimise a certified objective."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from platoonlab.design._measures import (
+    MEASURES,
+    OBJECTIVES,
+    Candidate,
+    Objective,
+    Settings,
+    measure_value,
+)
+from platoonlab.design._result import Binding, DesignResult, Evaluation
+from platoonlab.design._search import Budget, search
+from platoonlab.design._spec import Bound, Requirement, parse_constraint
+from platoonlab.errors import PlatoonlabInputError
+from platoonlab.scenarios import Scenario, dotted_value, load_scenario, with_numbers
+from platoonlab.stability import CRITERIA, certify_scenario
+
+FloatArray = npt.NDArray[np.float64]
+
+__all__ = ["design"]
+
+_STABLE = Requirement("delay_free_stable", label="delay-free stability")
+"""Every design must be stable without delay (its margin is 0 otherwise)."""
+
+
+class _Evaluator:
+    """The search's problem: maps [0, 1]^d to the parameters, evaluates, keeps the history."""
+
+    def __init__(self, base: Scenario, bounds: tuple[Bound, ...], objective: Objective,
+                 requirements: tuple[Requirement, ...], settings: Settings) -> None:
+        self.base, self.bounds, self.objective = base, bounds, objective
+        self.requirements, self.settings = requirements, settings
+        self.low = np.array([b.low for b in bounds])
+        self.span = np.array([b.high - b.low for b in bounds])
+        self.history: list[Evaluation] = []
+        self._cache: dict[tuple[float, ...], Evaluation] = {}
+
+    def keys(self) -> list[str]:
+        return [b.key for b in self.bounds]
+
+    def scenario(self, x: tuple[float, ...]) -> Scenario:
+        return with_numbers(self.base, dict(zip((b.key for b in self.bounds), x, strict=True)),
+                            source="--vary")
+
+    def measure(self, candidate: Candidate) -> Evaluation:
+        """The objective and requirements of one candidate (simulations only when the
+        requirements that need none are met)."""
+        values, short = [], []
+        for r in self.requirements:
+            if any(short) and MEASURES[r.measure].simulated:
+                v = math.nan
+            else:
+                v = measure_value(candidate, r.measure)
+            values.append(v)
+            short.append(r.shortfall(v))
+        skip = any(short) and (MEASURES[self.objective.measure].simulated or self.objective.costly)
+        value = math.nan if skip else measure_value(candidate, self.objective.measure)
+        return Evaluation((), value, not any(short), float(sum(short)), tuple(values), "")
+
+    def at(self, x: tuple[float, ...], stage: str) -> Evaluation:
+        if x in self._cache:
+            return self._cache[x]
+        try:
+            e = self.measure(Candidate(self.scenario(x), self.settings))
+        except PlatoonlabInputError as exc:  # a combination of values the scenario refuses
+            e = Evaluation((), math.nan, False, 1e6, (), "", str(exc))
+        e = Evaluation(x, e.value, e.feasible, e.shortfall, e.measures, stage, e.note)
+        self._cache[x] = e
+        self.history.append(e)
+        return e
+
+    def point(self, u: FloatArray) -> tuple[float, ...]:
+        x = self.low + np.clip(np.asarray(u, dtype=float), 0.0, 1.0) * self.span
+        return tuple(float(v) for v in x)
+
+    def rank(self, e: Evaluation) -> float:
+        """Larger is better; every infeasible point ranks below every feasible one."""
+        if e.feasible:
+            return self.objective.score(e.value)
+        return -2e12 - 1e6 * min(e.shortfall, 1e6)
+
+    def cost(self, u: FloatArray, stage: str) -> float:
+        return -self.rank(self.at(self.point(u), stage))
+
+    def feasible(self, u: FloatArray, stage: str) -> bool:
+        return self.at(self.point(u), stage).feasible
+
+
+def _bounds(vary: Mapping[str, tuple[float, float]] | Iterable[Bound]) -> tuple[Bound, ...]:
+    items = ([Bound(k, float(lo), float(hi)) for k, (lo, hi) in vary.items()]
+             if isinstance(vary, Mapping) else list(vary))
+    if not items:
+        raise PlatoonlabInputError("--vary: give at least one KEY=LO:HI")
+    keys = [b.key for b in items]
+    if len(set(keys)) != len(keys):
+        raise PlatoonlabInputError(f"--vary: a key is given twice ({', '.join(keys)})")
+    return tuple(items)
+
+
+def _requirements(constraints: Iterable[str | Requirement],
+                  min_margin: float | None) -> tuple[Requirement, ...]:
+    def boolean(name: str) -> bool | None:
+        return MEASURES[name].boolean if name in MEASURES else None
+
+    reqs = [_STABLE]
+    if min_margin is not None:
+        if not (math.isfinite(min_margin) and min_margin >= 0):
+            raise PlatoonlabInputError(f"--min-margin: must be a number >= 0 s, got {min_margin}")
+        reqs.append(Requirement("delay_margin", ">=", float(min_margin),
+                                f"--min-margin {min_margin:g}"))
+    for c in constraints:
+        reqs.append(c if isinstance(c, Requirement) else parse_constraint(str(c), boolean))
+    return tuple(reqs)
+
+
+def _check_settings(rate: float | None, criterion: str, grid: int | None) -> None:
+    if rate is not None and not (math.isfinite(rate) and 0.0 <= rate < 1.0):
+        raise PlatoonlabInputError(f"--rate: must be in [0, 1), got {rate}")
+    if criterion not in CRITERIA:
+        raise PlatoonlabInputError(f"--criterion: must be one of {', '.join(CRITERIA)}; "
+                                   f"got {criterion!r}")
+    if grid is not None and grid < 3:
+        raise PlatoonlabInputError(f"--grid: needs at least 3 points per parameter, got {grid}")
+
+
+def _check_base(ev: _Evaluator) -> Evaluation:
+    """Validate the keys at both ends of their range and evaluate the scenario as given, so
+    that bad input is reported (naming the flag) before any search."""
+    for b in ev.bounds:
+        with_numbers(ev.base, {b.key: b.low}, source="--vary")
+        with_numbers(ev.base, {b.key: b.high}, source="--vary")
+    cand = Candidate(ev.base, ev.settings)
+    for r in ev.requirements:
+        try:
+            measure_value(cand, r.measure)
+        except PlatoonlabInputError as exc:
+            raise PlatoonlabInputError(f"--constraint {r.label}: {exc}") from None
+    try:
+        e = ev.measure(cand)
+    except PlatoonlabInputError as exc:
+        raise PlatoonlabInputError(f"--objective {ev.objective.name}: {exc}") from None
+    data = ev.base.to_dict()
+    current = tuple(float(v) if isinstance(v, int | float) else math.nan
+                    for v in (dotted_value(data, b.key) for b in ev.bounds))
+    return Evaluation(current, e.value, e.feasible, e.shortfall, e.measures, "baseline")
+
+
+def _binding(ev: _Evaluator, best: Evaluation) -> Binding:
+    """The requirement that fails most at the best point, and the best reached for it."""
+    searched = [e for e in ev.history if len(e.measures) == len(ev.requirements)]
+    k = int(np.argmax([ev.requirements[i].shortfall(v) for i, v in enumerate(best.measures)])
+            ) if best.measures else 0
+    r = ev.requirements[k]
+    values = np.array([e.measures[k] for e in searched]) if searched else np.array([math.nan])
+    finite = values[~np.isnan(values)]
+    if r.op is None or finite.size == 0:
+        top = float(finite.max()) if finite.size else math.nan
+    else:
+        top = float(finite.max() if r.op in (">=", ">") else finite.min())
+    met = bool(finite.size and any(r.holds(float(v)) for v in finite))
+    unit = "yes/no" if r.op is None else MEASURES[r.measure].unit
+    return Binding(r.label, top, unit, met)
+
+
+def design(scenario: Scenario | str | Path, vary: Mapping[str, tuple[float, float]],
+           objective: str = "delay-margin", constraints: Iterable[str | Requirement] = (),
+           min_margin: float | None = None, *, rate: float | None = None,
+           criterion: str = "jensen", solver: str = "CLARABEL", grid: int | None = None,
+           seed: int = 0) -> DesignResult:
+    """Choose the values of scenario keys that optimise a certified objective.
+
+    Parameters
+    ----------
+    scenario : Scenario, str or Path
+        The scenario to design (a built-in name or a TOML file is loaded).
+    vary : Mapping
+        Dotted key (any real-valued scenario key: ``"controller.beta"``,
+        ``"controller.position_gain"``, ``"spacing.headway"``, ...) to its ``(low, high)``
+        range, in the key's own SI unit. Every value is applied through the scenario's
+        validation, as if written in the file.
+    objective : str
+        ``"delay-margin"`` (maximise the exact constant-delay margin, s), ``"tv-delay"``
+        (maximise the time-varying delay the LMI certifies for the rate bound ``rate``, s),
+        ``"decay-rate"`` (maximise the delay-free decay rate, 1/s), ``"string-gain"``
+        (minimise the peak string gain at the scenario's delay) or ``"settling-time"``
+        (minimise the settling time of the scenario's own run, s). See
+        :data:`platoonlab.design.OBJECTIVES`.
+    constraints : iterable of str or Requirement
+        Requirements: ``"string_stable"``, ``"decay_rate>=0.2"``,
+        ``"peak_acceleration<=2.5"`` (simulated), ... over
+        :data:`platoonlab.design.MEASURES`.
+    min_margin : float, optional
+        The exact delay margin the design must reach, s.
+    rate : float, optional
+        Rate bound h of the time-varying delay (``0 <= h < 1``) for ``tv-delay``; default the
+        scenario's own (0 for a constant delay).
+    criterion : str
+        LMI criterion for ``tv-delay`` (:data:`platoonlab.stability.CRITERIA`).
+    solver : str
+        SDP solver for the LMIs and the certificate.
+    grid : int, optional
+        Grid points per parameter (default 401 for one parameter, 21 for several; 13 and 4
+        for costly objectives or simulated requirements).
+    seed : int
+        Seed of the differential evolution (several parameters).
+
+    Returns
+    -------
+    DesignResult
+        The best design found (the feasible one with the best objective, or, if none is
+        feasible, the one closest to feasible, with the requirement that binds), its
+        certificate and the search history.
+
+    Raises
+    ------
+    PlatoonlabInputError
+        On a bad key, range, objective, requirement or setting (one line naming the flag).
+    """
+    start = time.perf_counter()
+    if objective not in OBJECTIVES:
+        raise PlatoonlabInputError(f"--objective: must be one of {', '.join(OBJECTIVES)}; "
+                                   f"got {objective!r}")
+    _check_settings(rate, criterion, grid)
+    base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    obj = OBJECTIVES[objective]
+    reqs = _requirements(constraints, min_margin)
+    ev = _Evaluator(base, _bounds(vary), obj, reqs, Settings(rate, criterion, solver))
+    baseline = _check_base(ev)
+    costly = obj.costly or any(MEASURES[r.measure].simulated for r in reqs)
+    budget = Budget.costly() if costly else Budget()
+    if grid is not None:
+        budget = Budget(grid, grid, budget.refine, budget.keep, budget.generations,
+                        budget.population, budget.local)
+    method = search(ev, len(ev.bounds), budget, seed)
+    best = max(ev.history, key=ev.rank)
+    designed = ev.scenario(best.parameters)
+    cert = certify_scenario(designed, solver=solver)
+    return DesignResult(
+        objective=obj.name, value=best.value,
+        parameters=dict(zip(ev.keys(), best.parameters, strict=True)),
+        feasible=best.feasible, certificate=cert, scenario=designed, maximise=obj.maximise,
+        unit=MEASURES[obj.measure].unit, bounds=ev.bounds, requirements=reqs,
+        baseline=baseline, history=tuple(ev.history),
+        binding=None if best.feasible else _binding(ev, best), method=method,
+        runtime=time.perf_counter() - start)
+

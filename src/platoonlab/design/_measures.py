@@ -1,0 +1,217 @@
+"""What a design can optimise and require: measures of one scenario, and the objectives.
+
+A :class:`Candidate` is one scenario of the search; its measures are computed on demand and
+kept (one margin, one simulation per candidate, whatever needs them). Every stability
+measure goes through the public stability API (:func:`~platoonlab.stability.scenario_margin`
+and its siblings: the same code as ``platoonlab certify``), every simulated one through
+:func:`~platoonlab.simulate` of the candidate scenario itself, so its manoeuvre, delay and
+vehicles are those of the file. New controller kinds need only their certificate there.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING, Any
+
+from platoonlab.errors import PlatoonlabInputError
+from platoonlab.stability import (
+    DelayMargin,
+    StringStability,
+    scenario_decay_rate,
+    scenario_margin,
+    scenario_string_stability,
+    scenario_tv_delay,
+)
+
+if TYPE_CHECKING:
+    from platoonlab.scenarios import Scenario
+    from platoonlab.simulation import SimulationResult
+
+__all__ = ["MEASURES", "OBJECTIVES", "Candidate", "Measure", "Objective", "Settings"]
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How the measures that need settings are computed.
+
+    Attributes
+    ----------
+    rate : float or None
+        Rate bound h of the time-varying delay for ``tv_delay`` (dimensionless, ``0 <= h < 1``;
+        ``None``: the scenario's own).
+    criterion : str
+        LMI criterion of ``tv_delay`` (:data:`platoonlab.stability.CRITERIA`).
+    solver : str
+        SDP solver of the LMIs.
+    """
+
+    rate: float | None = None
+    criterion: str = "jensen"
+    solver: str = "CLARABEL"
+
+
+class Candidate:
+    """One scenario of a design, with its measures computed once, when first asked for.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    settings : Settings
+    """
+
+    def __init__(self, scenario: Scenario, settings: Settings) -> None:
+        self.scenario = scenario
+        self.settings = settings
+
+    @cached_property
+    def margin(self) -> DelayMargin:
+        """Exact constant-delay margin (the certificate's)."""
+        return scenario_margin(self.scenario)
+
+    @cached_property
+    def string(self) -> StringStability:
+        """String stability at the scenario's delay."""
+        return scenario_string_stability(self.scenario)
+
+    @cached_property
+    def simulation(self) -> SimulationResult:
+        """The scenario simulated as it is (its own manoeuvre, delay and duration)."""
+        from platoonlab.simulation import simulate
+
+        return simulate(self.scenario)
+
+
+@dataclass(frozen=True)
+class Measure:
+    """A number (or yes/no) of a candidate.
+
+    Attributes
+    ----------
+    name : str
+    unit : str
+        SI unit (``""``: dimensionless; yes/no measures are 1.0 or 0.0).
+    compute : callable
+        ``compute(candidate) -> float``.
+    boolean : bool
+        Yes/no measure.
+    simulated : bool
+        Needs a simulation of the candidate (costly).
+    description : str
+    """
+
+    name: str
+    unit: str
+    compute: Callable[[Candidate], float]
+    boolean: bool = False
+    simulated: bool = False
+    description: str = ""
+
+
+def _string(c: Candidate) -> StringStability:
+    if not c.string.applicable:
+        raise PlatoonlabInputError(f"string stability: {c.string.note} (topology "
+                                   f"{c.scenario.topology.kind!r})")
+    return c.string
+
+
+def _metric(name: str) -> Callable[[Candidate], float]:
+    def compute(c: Candidate) -> float:
+        value = getattr(c.simulation.metrics, name)
+        return math.inf if value is None else float(value)
+
+    return compute
+
+
+def _measures() -> dict[str, Measure]:
+    items = [
+        Measure("delay_margin", "s", lambda c: float(c.margin.tau),
+                description="exact constant-delay margin"),
+        Measure("delay_free_stable", "", lambda c: float(c.margin.delay_free_stable), True,
+                description="asymptotically stable without delay"),
+        Measure("decay_rate", "1/s", lambda c: scenario_decay_rate(c.scenario),
+                description="delay-free decay rate (-max Re of the closed-loop roots)"),
+        Measure("tv_delay", "s", lambda c: scenario_tv_delay(
+            c.scenario, c.settings.rate, c.settings.criterion, c.settings.solver),
+            description="largest time-varying delay certified by the LMI for the rate bound"),
+        Measure("string_stable", "", lambda c: float(bool(_string(c).string_stable)), True,
+                description="string stable at the scenario's delay (predecessor-type graphs)"),
+        Measure("string_gain", "", lambda c: float(_string(c).peak_gain),
+                description="peak string gain at the scenario's delay"),
+        Measure("run_ok", "", lambda c: float(c.simulation.status == "ok"), True, True,
+                description="the simulated run ends ok (no collision, no divergence)"),
+    ]
+    simulated = {"settling_time": ("settling_time", "s"),
+                 "peak_acceleration": ("max_abs_acceleration", "m/s^2"),
+                 "peak_jerk": ("max_abs_jerk", "m/s^3"),
+                 "min_gap": ("min_gap", "m"),
+                 "min_ttc": ("min_ttc", "s"),
+                 "max_spacing_error": ("max_abs_spacing_error", "m"),
+                 "final_spacing_error": ("final_max_abs_spacing_error", "m"),
+                 "string_amplification": ("max_string_amplification", ""),
+                 "control_effort": ("control_effort", "")}
+    items += [Measure(name, unit, _metric(field), simulated=True,
+                      description=f"simulated: metrics.{field}")
+              for name, (field, unit) in simulated.items()]
+    return {m.name: m for m in items}
+
+
+MEASURES: dict[str, Measure] = _measures()
+"""Every measure by name (what ``--constraint`` may name)."""
+
+
+@dataclass(frozen=True)
+class Objective:
+    """What a design optimises.
+
+    Attributes
+    ----------
+    name : str
+        As given to ``--objective``.
+    measure : str
+        The measure (:data:`MEASURES`).
+    maximise : bool
+        Larger is better (else smaller).
+    costly : bool
+        One evaluation takes long (LMI bisection, simulation): a coarser search.
+    description : str
+    """
+
+    name: str
+    measure: str
+    maximise: bool
+    costly: bool = False
+    description: str = ""
+
+    def score(self, value: float) -> float:
+        """Larger-is-better version of ``value`` (finite: ±1e12 at most)."""
+        v = value if self.maximise else -value
+        return -1e12 if math.isnan(v) else max(min(v, 1e12), -1e12)
+
+
+OBJECTIVES: dict[str, Objective] = {o.name: o for o in (
+    Objective("delay-margin", "delay_margin", True,
+              description="maximise the exact constant-delay margin (s)"),
+    Objective("tv-delay", "tv_delay", True, costly=True,
+              description="maximise the time-varying delay certified by the LMI for --rate"),
+    Objective("decay-rate", "decay_rate", True,
+              description="maximise the delay-free decay rate (1/s), e.g. at --min-margin"),
+    Objective("string-gain", "string_gain", False,
+              description="minimise the peak string gain at the scenario's delay"),
+    Objective("settling-time", "settling_time", False, costly=True,
+              description="minimise the settling time of the scenario's own run (s)"),
+)}
+"""Every objective by name (``--objective``)."""
+
+
+def measure_value(candidate: Candidate, name: str) -> float:
+    """The measure ``name`` of ``candidate`` (a yes/no one as 1.0 or 0.0)."""
+    return float(MEASURES[name].compute(candidate))
+
+
+def describe(name: str) -> dict[str, Any]:
+    """Unit and kind of a measure, for the JSON output."""
+    m = MEASURES[name]
+    return {"unit": m.unit, "boolean": m.boolean, "simulated": m.simulated}

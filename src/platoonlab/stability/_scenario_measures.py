@@ -1,0 +1,115 @@
+"""Stability measures of a scenario, one call each: what ``platoonlab design`` optimises.
+
+Each function reads the scenario's topology, controller gains and delay the way
+:func:`~platoonlab.stability.certify_scenario` does (through :func:`scenario_gains` and
+:func:`~platoonlab.stability._certificate.platoon_margin`), so that a measure and the
+certificate of the same scenario agree exactly: ``scenario_margin(s).tau ==
+certify_scenario(s).exact_margin``. A new controller kind adds its branch to
+:func:`scenario_gains` (or its own certificate) and every measure follows.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+
+from platoonlab.errors import PlatoonlabInputError
+from platoonlab.stability._certificate import platoon_margin
+from platoonlab.stability._margin import DelayMargin, h_eigenvalues
+from platoonlab.stability._matrices import platoon_matrices
+from platoonlab.stability._modal import modal_max_delay
+from platoonlab.stability._scenario_delay import delay_bounds, lmi_rate_bound
+from platoonlab.stability._string import StringInstabilityWarning, StringStability, string_stability
+from platoonlab.stability._system import DelaySystem
+
+__all__ = ["delay_free_decay_rate", "scenario_decay_rate", "scenario_gains", "scenario_margin",
+           "scenario_string_stability", "scenario_tv_delay"]
+
+
+def scenario_gains(scenario: Any) -> tuple[float, float, float]:
+    """(k_x 1/s³, k_v 1/s², k_a 1/s) of the scenario's consensus law (eq. 13).
+
+    Raises
+    ------
+    PlatoonlabInputError
+        For a controller kind the certificates do not cover.
+    """
+    c = scenario.controller
+    if c.kind != "consensus":
+        raise PlatoonlabInputError(f"stability: no certificate for controller kind {c.kind!r}")
+    return float(c.position_gain), float(c.speed_gain), float(c.acceleration_gain)
+
+
+def scenario_margin(scenario: Any) -> DelayMargin:
+    """Exact constant-delay margin (s) of the scenario's platoon: the certificate's
+    ``exact_margin`` (0 if unstable without delay)."""
+    kx, kv, ka = scenario_gains(scenario)
+    return platoon_margin(scenario.build_topology().H, kx, kv, ka, scenario.delay.states)
+
+
+def delay_free_decay_rate(H: Any, kx: float, kv: float, ka: float) -> float:
+    """Decay rate (1/s) of the platoon without delay: ``-max Re s`` over the roots of
+    ``s³ + λ (k_a s² + k_v s + k_x)`` for every eigenvalue λ of H (the spectrum of A0 + A1 of
+    eq. 16 at τ = 0, which is block triangular over the modes). Negative if unstable.
+    """
+    lam = h_eigenvalues(np.asarray(getattr(H, "H", H), dtype=float))
+    comp = np.zeros((lam.size, 3, 3), dtype=complex)
+    comp[:, 0, 0] = -lam * ka
+    comp[:, 0, 1] = -lam * kv
+    comp[:, 0, 2] = -lam * kx
+    comp[:, 1, 0] = 1.0
+    comp[:, 2, 1] = 1.0
+    return float(-np.max(np.linalg.eigvals(comp).real))
+
+
+def scenario_decay_rate(scenario: Any) -> float:
+    """Delay-free decay rate (1/s) of the scenario's platoon (see :func:`delay_free_decay_rate`)."""
+    return delay_free_decay_rate(scenario.build_topology().H, *scenario_gains(scenario))
+
+
+def scenario_tv_delay(scenario: Any, rate: float | None = None, criterion: str = "jensen",
+                      solver: str = "CLARABEL") -> float:
+    """Largest delay bound (s) an LMI criterion certifies for a time-varying delay.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    rate : float, optional
+        Bound h on the delay's derivative (``0 <= h < 1``; default the scenario's own,
+        0 for a constant delay).
+    criterion : str
+        One of :data:`~platoonlab.stability.CRITERIA` (``"jensen"``: Park et al. 2011
+        reciprocally convex Jensen bound for h > 0).
+    solver : str
+        SDP solver.
+
+    Returns
+    -------
+    float
+        Certified τ_max (s): stable for every delay with ``0 <= τ(t) <= τ_max``,
+        ``τ'(t) <= h``. Symmetric H: by modes (exact reduction); otherwise the full LMI.
+    """
+    if rate is None:
+        _tau, h, constant, _note = delay_bounds(scenario)
+        rate = lmi_rate_bound(h, constant)
+    if not 0.0 <= rate < 1.0:
+        raise PlatoonlabInputError(f"stability: rate bound must be in [0, 1), got {rate}")
+    kx, kv, ka = scenario_gains(scenario)
+    H = scenario.build_topology().H
+    if scenario.delay.states == "all" and np.array_equal(H, H.T):
+        return modal_max_delay(H, kx, kv, ka, criterion, h=rate, solver=solver)
+    A0, A1 = platoon_matrices(H, kx, kv, ka, states=scenario.delay.states)
+    return float(DelaySystem(A0, A1).max_delay(criterion, h=rate, solver=solver).tau)
+
+
+def scenario_string_stability(scenario: Any) -> StringStability:
+    """String stability at the scenario's delay (its maximum), as the certificate reports it
+    (``applicable`` is false for a topology that is not of predecessor type)."""
+    kx, kv, ka = scenario_gains(scenario)
+    tau = delay_bounds(scenario)[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StringInstabilityWarning)
+        return string_stability(scenario.build_topology(), tau, kx, kv, ka,
+                                states=scenario.delay.states, warn=False)
