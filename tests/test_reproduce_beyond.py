@@ -19,7 +19,8 @@ from platoonlab.reproduce._records import Bullets, Paragraph, Table
 from test_reproduce_report import check_markdown_tables
 
 TITLES = ["Actuator saturation", "Lossy 10 Hz communication", "Switching topology",
-          "Heterogeneous platoon", "Leader manoeuvres", "Safety and comfort", "Energy"]
+          "Heterogeneous platoon", "Leader manoeuvres", "Safety and comfort", "Energy",
+          "Designing β for the largest delay margin"]
 
 
 @pytest.fixture(scope="module")

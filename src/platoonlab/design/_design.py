@@ -34,6 +34,11 @@ _STABLE = Requirement("delay_free_stable", label="delay-free stability")
 """Every design must be stable without delay (its margin is 0 otherwise)."""
 
 
+_INNER = 0.3819660112501051
+"""Fraction of a range where a key is also tried before the search (not a whole number for
+any integer range, so an integer key is refused up front)."""
+
+
 class _Evaluator:
     """The search's problem: maps [0, 1]^d to the parameters, evaluates, keeps the history."""
 
@@ -137,9 +142,9 @@ def _check_settings(rate: float | None, criterion: str, grid: int | None) -> Non
 def _check_base(ev: _Evaluator) -> Evaluation:
     """Validate the keys at both ends of their range and evaluate the scenario as given, so
     that bad input is reported (naming the flag) before any search."""
-    for b in ev.bounds:
-        with_numbers(ev.base, {b.key: b.low}, source="--vary")
-        with_numbers(ev.base, {b.key: b.high}, source="--vary")
+    for b in ev.bounds:  # the ends, and an inner value no integer key accepts
+        for x in (b.low, b.high, b.low + _INNER * (b.high - b.low)):
+            with_numbers(ev.base, {b.key: x}, source="--vary")
     cand = Candidate(ev.base, ev.settings)
     for r in ev.requirements:
         try:

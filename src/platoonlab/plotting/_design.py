@@ -103,12 +103,18 @@ def _plot_history(result: DesignResult) -> Any:
     return fig
 
 
+def _given_in_range(result: DesignResult) -> bool:
+    """Whether the scenario's own value of the one varied key lies in its range."""
+    b, x = result.bounds[0], result.baseline.parameters[0]
+    return bool(np.isfinite(x) and b.low <= x <= b.high)
+
+
 def plot_design(result: DesignResult,
                 marks: Mapping[str, float] | None = None) -> Any:
     """The objective of a design over its varied range.
 
     One parameter: the grid curve with the optimum (and ``marks``: label to parameter value,
-    the objective read from the nearest grid point); two: the grid as a map; more: the
+    the objective read from the nearest grid point; default the scenario's own value); two: the grid as a map; more: the
     objective of every feasible evaluation in search order.
 
     Returns
@@ -122,6 +128,8 @@ def plot_design(result: DesignResult,
     grid = result.grid()
     x = [e.parameters[0] for e in grid]
     y = [e.value for e in grid]
+    if marks is None and _given_in_range(result):
+        marks = {"as given": result.baseline.parameters[0]}
     at = {}
     for label, xm in (marks or {}).items():
         k = int(np.argmin(np.abs(np.asarray(x) - xm)))

@@ -15,6 +15,7 @@ import numpy as np
 from platoonlab.plotting import (
     paper_style,
     plot_bar_panels,
+    plot_objective_curve,
     plot_signal,
     plot_signal_panels,
     save_figure,
@@ -101,7 +102,8 @@ def beyond_figures(features: Sequence[BeyondFeature], out_dir: Path,
     ``figure.file`` is updated to the name written.
     """
     draw: dict[str, Callable[..., Any]] = {"signal_panels": plot_signal_panels,
-                                           "bar_panels": plot_bar_panels}
+                                           "bar_panels": plot_bar_panels,
+                                           "objective_curve": plot_objective_curve}
     for f in features:
         if f.figure is not None:
             path = save_figure(draw[f.figure.kind](**f.figure.args), out_dir / f.figure.file,

@@ -83,8 +83,8 @@ Block = Paragraph | Bullets | Table
 class FigureSpec:
     """A figure of the "Beyond the seed" section as plain data.
 
-    ``kind`` names the :mod:`platoonlab.plotting` function (``"signal_panels"`` or
-    ``"bar_panels"``) and ``args`` its keyword arguments.
+    ``kind`` names the :mod:`platoonlab.plotting` function (``"signal_panels"``,
+    ``"bar_panels"`` or ``"objective_curve"``) and ``args`` its keyword arguments.
     """
 
     file: str

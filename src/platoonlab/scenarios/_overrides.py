@@ -3,8 +3,8 @@
 ``with_numbers(s, {"controller.beta": 2.0})`` writes the values into ``s.to_dict()``
 (with the tables' replace rules, :meth:`Scenario.replace`), re-reads the mapping with
 :func:`~platoonlab.scenarios.from_mapping` and checks that every key reads back as the value
-given, so a key that does not hold a real number (a string, an integer count, a key the
-format does not have) is refused with a one-line :class:`~platoonlab.errors.ScenarioError`
+given (when the mapping writes it), so a key that does not hold a real number (a string, a
+key the format does not have, a non-integer value for an integer key) is refused with a one-line :class:`~platoonlab.errors.ScenarioError`
 naming it. Sweeps and designs share it.
 """
 
@@ -67,8 +67,9 @@ def with_numbers(scenario: Scenario, values: Mapping[str, float], source: str = 
         raise ScenarioError(where, exc.key, exc.reason) from None
     data = changed.to_dict()
     for key, value in values.items():
-        got = dotted_value(data, key)
-        if isinstance(got, bool) or not isinstance(got, int | float) or float(got) != float(value):
+        got = dotted_value(data, key)  # None: a default the mapping leaves out (headway 0)
+        if got is not None and (isinstance(got, bool) or not isinstance(got, int | float)
+                                or float(got) != float(value)):
             raise ScenarioError(where, key, "is not a real-valued key of the scenario "
                                             f"(reads back as {got!r})")
     return changed

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from platoonlab.reproduce._beyond._design import gain_design
 from platoonlab.reproduce._beyond._energy import energy
 from platoonlab.reproduce._beyond._heterogeneous import heterogeneous
 from platoonlab.reproduce._beyond._lossy import lossy
@@ -21,14 +22,14 @@ from platoonlab.reproduce._beyond._switching import switching, visited_topologie
 from platoonlab.reproduce._records import BeyondFeature, Paragraph
 
 __all__ = ["BRAKE_WINDOW", "FEATURES", "FIRST_FIGURE", "NOISE_FLOOR", "TAIL", "RunFailure", "Runs",
-           "compute_beyond", "energy", "heterogeneous", "lossy", "manoeuvres", "safety",
+           "compute_beyond", "energy", "gain_design", "heterogeneous", "lossy", "manoeuvres", "safety",
            "saturation", "switching", "visited_topologies"]
 
 FIRST_FIGURE = 16
 """Number of the first figure of the section (fig02–fig15 are the seed's and the margins')."""
 
 FEATURES: tuple[Callable[[Runs, int], BeyondFeature], ...] = (
-    saturation, lossy, switching, heterogeneous, manoeuvres, safety, energy)
+    saturation, lossy, switching, heterogeneous, manoeuvres, safety, energy, gain_design)
 """The features in the order of the section."""
 
 
