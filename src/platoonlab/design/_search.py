@@ -59,12 +59,12 @@ class Budget:
     """
 
     grid: int = 401
-    grid_nd: int = 21
+    grid_nd: int = 15
     refine: int = 40
     keep: int = 3
-    generations: int = 60
-    population: int = 15
-    local: int = 200
+    generations: int = 40
+    population: int = 10
+    local: int = 150
 
     @classmethod
     def costly(cls) -> Budget:

@@ -58,9 +58,6 @@ def with_numbers(scenario: Scenario, values: Mapping[str, float], source: str = 
             raise ScenarioError(where, key, "must be a dotted key of a table (e.g. controller.beta)")
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
             raise ScenarioError(where, key, f"must be set to a finite number, got {value!r}")
-        current = dotted_value(scenario.to_dict(), key)
-        if isinstance(current, int) and not isinstance(current, bool):
-            raise ScenarioError(where, key, "holds an integer, not a real number")
     try:
         changed = scenario.replace(**{k: float(v) for k, v in values.items()})
     except ScenarioError as exc:
