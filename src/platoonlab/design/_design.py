@@ -6,7 +6,6 @@ import math
 import time
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -61,7 +60,8 @@ class _Evaluator:
     def measure(self, candidate: Candidate) -> Evaluation:
         """The objective and requirements of one candidate (simulations only when the
         requirements that need none are met)."""
-        values, short = [], []
+        values: list[float] = []
+        short: list[float] = []
         for r in self.requirements:
             if any(short) and MEASURES[r.measure].simulated:
                 v = math.nan

@@ -114,8 +114,8 @@ def plot_design(result: DesignResult,
     """The objective of a design over its varied range.
 
     One parameter: the grid curve with the optimum (and ``marks``: label to parameter value,
-    the objective read from the nearest grid point; default the scenario's own value); two: the grid as a map; more: the
-    objective of every feasible evaluation in search order.
+    the objective read from the nearest grid point; default the scenario's own value); two:
+    the grid as a map; more: the objective of every feasible evaluation in search order.
 
     Returns
     -------

@@ -6,8 +6,8 @@ Each table of the format (``docs/scenarios.md``) has one module in
 :meth:`Scenario.to_toml` write them back.
 """
 
-from platoonlab.scenarios._overrides import dotted_value, with_numbers
 from platoonlab.scenarios._load import builtin_description, builtin_names, load_scenario
+from platoonlab.scenarios._overrides import dotted_value, with_numbers
 from platoonlab.scenarios._scenario import Scenario, from_mapping, set_dotted
 from platoonlab.scenarios._seed_model import beyond_seed_features, require_seed_model
 from platoonlab.scenarios._tables.actuator import ActuatorSpec
@@ -40,10 +40,10 @@ __all__ = [
     "beyond_seed_features",
     "builtin_description",
     "builtin_names",
+    "dotted_value",
     "from_mapping",
     "load_scenario",
     "require_seed_model",
-    "dotted_value",
     "set_dotted",
     "with_numbers",
 ]

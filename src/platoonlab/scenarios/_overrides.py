@@ -4,8 +4,8 @@
 (with the tables' replace rules, :meth:`Scenario.replace`), re-reads the mapping with
 :func:`~platoonlab.scenarios.from_mapping` and checks that every key reads back as the value
 given (when the mapping writes it), so a key that does not hold a real number (a string, a
-key the format does not have, a non-integer value for an integer key) is refused with a one-line :class:`~platoonlab.errors.ScenarioError`
-naming it. Sweeps and designs share it.
+key the format does not have, a non-integer value for an integer key) is refused with a
+one-line :class:`~platoonlab.errors.ScenarioError` naming it. Sweeps and designs share it.
 """
 
 from __future__ import annotations

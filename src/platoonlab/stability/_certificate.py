@@ -154,7 +154,7 @@ def platoon_margin(H: Any, kx: float, kv: float, ka: float, states: str = "all")
     """
     if states == "all":
         return factorised_delay_margin(H, kx, kv, ka)
-    A0, A1 = platoon_matrices(H, kx, kv, ka, states=states)
+    A0, A1 = platoon_matrices(H, kx, kv, ka, states=states)  # type: ignore[arg-type]
     return DelaySystem(A0, A1).exact_margin()
 
 

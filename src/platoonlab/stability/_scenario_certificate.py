@@ -6,8 +6,8 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from platoonlab.stability._certificate import Coverage, PlatoonCertificate, certify_platoon
-from platoonlab.stability._scenario_measures import scenario_gains
 from platoonlab.stability._scenario_delay import MAX_RATE_BOUND, delay_bounds, has_switching
+from platoonlab.stability._scenario_measures import scenario_gains
 from platoonlab.stability._switching import SwitchingCertificate, certify_switching
 
 __all__ = ["ScenarioCertificate", "certify_scenario"]
@@ -104,7 +104,8 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
     """
     tau, h, constant, note = delay_bounds(scenario)
     kx, kv, ka = scenario_gains(scenario)
-    cert = certify_platoon(scenario.build_topology(), kx=kx, kv=kv, ka=ka, tau=tau, h=min(h, MAX_RATE_BOUND), constant=constant,
+    cert = certify_platoon(scenario.build_topology(), kx=kx, kv=kv, ka=ka, tau=tau,
+                           h=min(h, MAX_RATE_BOUND), constant=constant,
                            states=scenario.delay.states, r=r, solver=solver)
     if note:
         cov = cert.covered

@@ -50,19 +50,20 @@ def gain_design(runs: Runs, number: int) -> BeyondFeature:
     seed = {label: scenario_margin(sc.replace(**{"controller.beta": b})).tau
             for label, b in SEED_BETAS.items()}
     checks = _checks(r.scenario, margin)
-    numbers = {"beta": beta, "margin": margin, "certified": r.certificate.exact_margin,
+    unstable_below = max((p[0] for p in r.delay_free_unstable()), default=None)
+    numbers: dict[str, Any] = {"beta": beta, "margin": margin, "certified": r.certificate.exact_margin,
                "seed": {str(SEED_BETAS[k]): v for k, v in seed.items()},
                "ratio": {str(SEED_BETAS[k]): margin / v for k, v in seed.items()},
                "checks": {str(f): {"status": run.status, "growth": run.metrics.growth_rate}
                           for f, run in checks},
-               "unstable_below": max((p[0] for p in r.delay_free_unstable()), default=None)}
+               "unstable_below": unstable_below}
     intro = Paragraph(
         f"Fig. {number}: the exact constant-delay margin of the seed's platoon (`{SCENARIO}`: "
         "four followers, complete graph, k_x = k_v = 1) against β, from "
         f"`platoonlab design {SCENARIO} --vary controller.beta={BETA_RANGE[0]:g}:"
         f"{BETA_RANGE[1]:g}` ({r.method}, {len(r.history)} margins)."
-        + (f" Up to β = {num(numbers['unstable_below'])} (the last such grid point) the platoon "
-           "is unstable without delay: margin 0, shaded." if numbers["unstable_below"] else ""))
+        + (f" Up to β = {num(unstable_below)} (the last such grid point) the platoon "
+           "is unstable without delay: margin 0, shaded." if unstable_below else ""))
     items = [f"The margin is largest at **β = {num(beta)}**: {num(margin, 's')} "
              f"(certificate: {num(r.certificate.exact_margin, 's')})."]
     items += [f"The seed's {label}: margin {num(m, 's')}; β = {num(beta)} tolerates "
