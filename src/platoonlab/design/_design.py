@@ -23,7 +23,6 @@ from platoonlab.design._search import Budget, search
 from platoonlab.design._spec import Bound, Requirement, parse_constraint
 from platoonlab.errors import PlatoonlabInputError
 from platoonlab.scenarios import Scenario, dotted_value, load_scenario, with_numbers
-from platoonlab.stability import CRITERIA, certify_scenario
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -130,6 +129,8 @@ def _requirements(constraints: Iterable[str | Requirement],
 
 
 def _check_settings(rate: float | None, criterion: str, grid: int | None) -> None:
+    from platoonlab.stability import CRITERIA
+
     if rate is not None and not (math.isfinite(rate) and 0.0 <= rate < 1.0):
         raise PlatoonlabInputError(f"--rate: must be in [0, 1), got {rate}")
     if criterion not in CRITERIA:
@@ -242,7 +243,9 @@ def design(scenario: Scenario | str | Path, vary: Mapping[str, tuple[float, floa
     reqs = _requirements(constraints, min_margin)
     ev = _Evaluator(base, _bounds(vary), obj, reqs, Settings(rate, criterion, solver))
     baseline = _check_base(ev)
-    costly = obj.costly or any(MEASURES[r.measure].simulated for r in reqs)
+    # received-only delays have no factorised margin: the general method is slow per point
+    costly = (obj.costly or any(MEASURES[r.measure].simulated for r in reqs)
+              or base.delay.states != "all")
     budget = Budget.costly() if costly else Budget()
     if grid is not None:
         budget = Budget(grid, grid, budget.refine, budget.keep, budget.generations,
@@ -250,6 +253,8 @@ def design(scenario: Scenario | str | Path, vary: Mapping[str, tuple[float, floa
     method = search(ev, len(ev.bounds), budget, seed)
     best = max(ev.history, key=ev.rank)
     designed = ev.scenario(best.parameters)
+    from platoonlab.stability import certify_scenario
+
     cert = certify_scenario(designed, solver=solver)
     return DesignResult(
         objective=obj.name, value=best.value,

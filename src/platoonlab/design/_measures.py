@@ -6,6 +6,8 @@ measure goes through the public stability API (:func:`~platoonlab.stability.scen
 and its siblings: the same code as ``platoonlab certify``), every simulated one through
 :func:`~platoonlab.simulate` of the candidate scenario itself, so its manoeuvre, delay and
 vehicles are those of the file. New controller kinds need only their certificate there.
+The stability package (and its SDP solvers) is imported when a measure is first computed,
+so that ``import platoonlab`` stays light.
 """
 
 from __future__ import annotations
@@ -17,18 +19,11 @@ from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 from platoonlab.errors import PlatoonlabInputError
-from platoonlab.stability import (
-    DelayMargin,
-    StringStability,
-    scenario_decay_rate,
-    scenario_margin,
-    scenario_string_stability,
-    scenario_tv_delay,
-)
 
 if TYPE_CHECKING:
     from platoonlab.scenarios import Scenario
     from platoonlab.simulation import SimulationResult
+    from platoonlab.stability import DelayMargin, StringStability
 
 __all__ = ["MEASURES", "OBJECTIVES", "Candidate", "Measure", "Objective", "Settings"]
 
@@ -69,11 +64,15 @@ class Candidate:
     @cached_property
     def margin(self) -> DelayMargin:
         """Exact constant-delay margin (the certificate's)."""
+        from platoonlab.stability import scenario_margin
+
         return scenario_margin(self.scenario)
 
     @cached_property
     def string(self) -> StringStability:
         """String stability at the scenario's delay."""
+        from platoonlab.stability import scenario_string_stability
+
         return scenario_string_stability(self.scenario)
 
     @cached_property
@@ -117,6 +116,18 @@ def _string(c: Candidate) -> StringStability:
     return c.string
 
 
+def _decay_rate(c: Candidate) -> float:
+    from platoonlab.stability import scenario_decay_rate
+
+    return scenario_decay_rate(c.scenario)
+
+
+def _tv_delay(c: Candidate) -> float:
+    from platoonlab.stability import scenario_tv_delay
+
+    return scenario_tv_delay(c.scenario, c.settings.rate, c.settings.criterion, c.settings.solver)
+
+
 def _metric(name: str) -> Callable[[Candidate], float]:
     def compute(c: Candidate) -> float:
         value = getattr(c.simulation.metrics, name)
@@ -131,11 +142,10 @@ def _measures() -> dict[str, Measure]:
                 description="exact constant-delay margin"),
         Measure("delay_free_stable", "", lambda c: float(c.margin.delay_free_stable), True,
                 description="asymptotically stable without delay"),
-        Measure("decay_rate", "1/s", lambda c: scenario_decay_rate(c.scenario),
+        Measure("decay_rate", "1/s", _decay_rate,
                 description="delay-free decay rate (-max Re of the closed-loop roots)"),
-        Measure("tv_delay", "s", lambda c: scenario_tv_delay(
-            c.scenario, c.settings.rate, c.settings.criterion, c.settings.solver),
-            description="largest time-varying delay certified by the LMI for the rate bound"),
+        Measure("tv_delay", "s", _tv_delay,
+                description="largest time-varying delay certified by the LMI for the rate bound"),
         Measure("string_stable", "", lambda c: float(bool(_string(c).string_stable)), True,
                 description="string stable at the scenario's delay (predecessor-type graphs)"),
         Measure("string_gain", "", lambda c: float(_string(c).peak_gain),

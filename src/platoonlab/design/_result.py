@@ -22,6 +22,17 @@ def _finite(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
+def _json_safe(data: Any) -> Any:
+    """``data`` with every non-finite float as ``None`` (strict JSON; an infinite margin)."""
+    if isinstance(data, dict):
+        return {k: _json_safe(v) for k, v in data.items()}
+    if isinstance(data, list):
+        return [_json_safe(v) for v in data]
+    if isinstance(data, float):
+        return _finite(data)
+    return data
+
+
 @dataclass(frozen=True)
 class Evaluation:
     """One scenario the search evaluated.
@@ -154,7 +165,8 @@ class DesignResult:
         return [e.parameters for e in self.grid() if e.measures and e.measures[0] != 1.0]
 
     def _point(self, e: Evaluation) -> dict[str, Any]:
-        return {"parameters": dict(zip(self.keys, e.parameters, strict=True)),
+        return {"parameters": {k: _finite(v) for k, v in zip(self.keys, e.parameters,
+                                                              strict=True)},
                 "value": _finite(e.value), "feasible": e.feasible, "stage": e.stage}
 
     def to_dict(self, history: bool = True) -> dict[str, Any]:
@@ -166,7 +178,7 @@ class DesignResult:
         out: dict[str, Any] = {
             "objective": self.objective, "value": _finite(self.value),
             "parameters": dict(self.parameters), "feasible": self.feasible,
-            "certificate": self.certificate.to_dict(),
+            "certificate": _json_safe(self.certificate.to_dict()),
             "unit": self.unit, "maximise": self.maximise,
             "bounds": {b.key: [b.low, b.high] for b in self.bounds},
             "requirements": [r.label for r in self.requirements],
@@ -216,7 +228,8 @@ class DesignResult:
         toml = out / "scenario.toml"
         with atomic_path(toml) as tmp:
             tmp.write_text(self.scenario.to_toml(), encoding="utf-8")
-        paths = [toml, write_json(out / "certificate.json", self.certificate.to_dict()),
+        paths = [toml, write_json(out / "certificate.json",
+                                  _json_safe(self.certificate.to_dict())),
                  write_json(out / "design.json", self.to_dict())]
         paths.append(plotting.save_figure(self.plot(), out / "objective.png",
                                           plot_format=plot_format))

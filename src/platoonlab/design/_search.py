@@ -19,7 +19,6 @@ from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import differential_evolution, minimize, minimize_scalar
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -93,11 +92,16 @@ def _bisect_edge(problem: Problem, inside: float, outside: float, iterations: in
 
 
 def _search_1d(problem: Problem, budget: Budget) -> None:
+    from scipy.optimize import minimize_scalar
+
     us = np.linspace(0.0, 1.0, budget.grid)
     costs = np.array([problem.cost(np.array([u]), "grid") for u in us])
     ok = np.array([problem.feasible(np.array([u]), "grid") for u in us])
     for i in _best_cells(costs, budget.keep):
-        lo, hi = us[max(i - 1, 0)], us[min(i + 1, us.size - 1)]
+        a, b = max(i - 1, 0), min(i + 1, us.size - 1)
+        lo, hi = us[a], us[b]
+        if costs[a] == costs[i] == costs[b]:
+            continue  # flat (e.g. an infinite margin): nothing to refine
         minimize_scalar(lambda u: problem.cost(np.array([u]), "refine"), bounds=(lo, hi),
                         method="bounded", options={"xatol": 1e-10, "maxiter": budget.refine})
         for j in (i - 1, i + 1):
@@ -106,6 +110,8 @@ def _search_1d(problem: Problem, budget: Budget) -> None:
 
 
 def _search_nd(problem: Problem, d: int, budget: Budget, seed: int) -> None:
+    from scipy.optimize import differential_evolution, minimize
+
     axis = np.linspace(0.0, 1.0, budget.grid_nd)
     pts = np.array(list(itertools.product(axis, repeat=d)))
     costs = np.array([problem.cost(p, "grid") for p in pts])
