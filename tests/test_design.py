@@ -29,6 +29,7 @@ from platoonlab.stability import (
     mode_delay_margins,
     platoon_matrices,
     scenario_tv_delay,
+    string_stability,
 )
 
 BETA = (0.5, 8.0)
@@ -165,6 +166,22 @@ def test_tv_delay_objective_is_the_lmi_bound_of_the_design() -> None:
     assert r.value == scenario_tv_delay(r.scenario)
     assert 0 < r.value <= r.certificate.exact_margin  # a certificate for every delay <= exact
     assert r.value >= r.baseline.value
+
+
+@pytest.mark.slow
+def test_string_stable_requirement() -> None:
+    """Predecessor-leader following at 0.05 s: the largest margin among string-stable β
+    (slow only because the certificate of a non-symmetric H runs the full LMI)."""
+    sc = _seed_platoon("predecessor-leader").replace(**{"delay.value": 0.05})
+    r = platoonlab.design(sc, vary={"controller.beta": BETA}, constraints=["string_stable"],
+                          grid=41)
+    assert r.feasible and r.certificate.string_stable is True
+    assert r.certificate.exact_margin == r.value
+    top = sc.build_topology()
+    lam = closed_form_eigenvalues("predecessor-leader", sc.n_followers)
+    for b in np.linspace(*BETA, 151):
+        if string_stability(top, 0.05, 1.0, 1.0, b, warn=False).string_stable:
+            assert mode_delay_margins(lam, 1.0, 1.0, b).tau <= r.value * (1 + 1e-9), b
 
 
 def test_vary_goes_through_the_scenario_validation() -> None:

@@ -200,9 +200,10 @@ class DesignResult:
         """Human-readable lines for the CLI."""
         params = ", ".join(f"{k} = {v:.6g}" for k, v in self.parameters.items())
         head = "design" if self.feasible else "no feasible design; best reached"
+        unit = f" {self.unit}" if self.unit else ""
         lines = [f"{head}: {params}",
-                 f"{self.objective}: {self.value:.6g} {self.unit} (as given: "
-                 f"{self.baseline.value:.6g} {self.unit})".replace("  ", " "),
+                 f"{self.objective}: {self.value:.6g}{unit} (as given: "
+                 f"{self.baseline.value:.6g}{unit})",
                  f"requirements: {', '.join(r.label for r in self.requirements)}",
                  f"search: {self.method}, {len(self.history)} evaluations, "
                  f"{self.runtime:.2f} s"]
