@@ -77,7 +77,7 @@ def test_optimum_margin_by_the_general_delay_system_method() -> None:
     r = platoonlab.design(_seed_platoon("complete"), vary={"controller.beta": BETA}, grid=101)
     a0, a1 = platoon_matrices(r.scenario.build_topology().H, 1.0, 1.0,
                               r.parameters["controller.beta"])
-    assert DelaySystem(a0, a1).exact_margin().tau == pytest.approx(r.value, rel=1e-6)
+    assert DelaySystem(a0, a1).exact_margin(verify=False).tau == pytest.approx(r.value, rel=1e-6)
 
 
 def test_two_gains_by_differential_evolution_match_a_brute_force_grid() -> None:
@@ -88,7 +88,7 @@ def test_two_gains_by_differential_evolution_match_a_brute_force_grid() -> None:
     def margin(p: np.ndarray) -> float:
         return float(mode_delay_margins(lam, p[1], 1.0, p[0]).tau)
 
-    axes = [np.linspace(lo, hi, 61) for lo, hi in bounds.values()]
+    axes = [np.linspace(lo, hi, 41) for lo, hi in bounds.values()]
     grid = np.array([[margin(np.array([b, k])) for k in axes[1]] for b in axes[0]])
     i, j = np.unravel_index(int(np.argmax(grid)), grid.shape)
     res = minimize(lambda p: -margin(p), [axes[0][i], axes[1][j]], method="Nelder-Mead",

@@ -87,7 +87,7 @@ def _plot_map(result: DesignResult) -> Any:
     ax.set_xlabel(result.keys[0])
     ax.set_ylabel(result.keys[1])
     ax.set_title(f"{result.scenario.name}: {result.objective} over the grid")
-    ax.legend()
+    ax.legend(loc="upper right", framealpha=0.9)
     return fig
 
 
