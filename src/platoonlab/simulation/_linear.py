@@ -22,8 +22,9 @@ def linear_reason(problem: Problem) -> str | None:
 
     Inside: every controller kind (each law is linear in the states) with a continuous
     delay (any form, either delayed-state mode), any topology schedule and link failures,
-    either spacing policy, the leader on its jerk table or its speed-tracking law, the feedback linearisation built from the true
-    parameters (so ȧ = u exactly, eq. 10), ideal actuators and the built-in initial history.
+    either spacing policy, the leader on its jerk table or its speed-tracking law, the
+    feedback linearisation built from the true parameters (so ȧ = u exactly, eq. 10), ideal
+    actuators and the built-in initial history.
     Outside (the nonlinear model is needed): actuator limits or lag, sampled communication,
     a linearisation from other parameters, a user-supplied history.
     """
