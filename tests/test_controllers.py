@@ -292,3 +292,24 @@ def test_lossy_communication_runs_every_kind(seed: platoonlab.Scenario) -> None:
         r = platoonlab.simulate(sc)
         assert r.status == "ok", kind
         assert np.all(np.isfinite(r.position)), kind
+
+
+def test_a_sweep_varies_a_classic_controllers_parameter(seed: platoonlab.Scenario,
+                                                        tmp_path: Any) -> None:
+    """``sweep`` runs a classic kind and varies its keys like any scenario key; each row
+    equals a direct ``simulate`` of its point."""
+    from platoonlab import sweep
+
+    base = _kind(seed, "ploeg").replace(duration=8.0)
+    (tmp_path / "ploeg.toml").write_text(base.to_toml())
+    (tmp_path / "s.toml").write_text('base = "ploeg.toml"\n[grid]\n'
+                                      '"controller.time_headway" = [0.4, 0.8]\n'
+                                      '[options]\noutput_step = 0.05\n')
+    df = sweep.run(tmp_path / "s.toml", tmp_path / "out", progress=False)
+    assert list(df["status"]) == ["ok", "ok"]
+    for _, row in df.iterrows():
+        direct = platoonlab.simulate(base.replace(**{"controller.time_headway":
+                                                     row["controller.time_headway"]}),
+                                     output_step=0.05)
+        assert row["max_abs_spacing_error"] == pytest.approx(
+            float(np.abs(direct.spacing_error).max()), rel=1e-9)
