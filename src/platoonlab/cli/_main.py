@@ -110,10 +110,20 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_certify(args: argparse.Namespace) -> int:
-    from platoonlab.stability import certify_scenario
+    from platoonlab.controllers import ClassicController
+    from platoonlab.stability import (
+        ClassicCertificate,
+        ScenarioCertificate,
+        certify_classic,
+        certify_scenario,
+    )
 
     scenario = _load(args.scenario)
-    cert = certify_scenario(scenario, solver=args.solver)
+    cert: ScenarioCertificate | ClassicCertificate
+    if isinstance(scenario.controller, ClassicController):
+        cert = certify_classic(scenario)
+    else:
+        cert = certify_scenario(scenario, solver=args.solver)
     if args.json:
         print(json.dumps(cert.to_dict(), indent=2, allow_nan=False))
     else:

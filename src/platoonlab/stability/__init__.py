@@ -10,6 +10,16 @@ Automatica 49 (2013) and Systems & Control Letters 81 (2015). Park, Ko, Jeong, A
 """
 
 from platoonlab.stability._certificate import Coverage, PlatoonCertificate, certify_platoon
+from platoonlab.stability._classic import (
+    ClassicCertificate,
+    HeadwayBound,
+    StringPeak,
+    certify_classic,
+    min_string_stable_headway,
+    string_peak,
+)
+from platoonlab.stability._classic_loop import ClassicLoop, classic_loop
+from platoonlab.stability._classic_margin import ClassicMargin, classic_margin, rhp_count
 from platoonlab.stability._lmi import CRITERIA, LmiResult, MaxDelayResult
 from platoonlab.stability._margin import (
     DelayMargin,
@@ -49,11 +59,15 @@ from platoonlab.stability._theorem2 import Theorem2Result, theorem2_platoon
 __all__ = [
     "CRITERIA",
     "CharacteristicRoots",
+    "ClassicCertificate",
+    "ClassicLoop",
+    "ClassicMargin",
     "CommonCertificate",
     "Coverage",
     "DelayMargin",
     "DelaySystem",
     "DwellTimeBound",
+    "HeadwayBound",
     "LinkFailure",
     "LmiResult",
     "MaxDelayResult",
@@ -61,14 +75,18 @@ __all__ = [
     "SampledOffset",
     "ScenarioCertificate",
     "StringInstabilityWarning",
+    "StringPeak",
     "StringStability",
     "SwitchingCertificate",
     "SwitchingMode",
     "Theorem1Result",
     "Theorem2Result",
+    "certify_classic",
     "certify_platoon",
     "certify_scenario",
     "certify_switching",
+    "classic_loop",
+    "classic_margin",
     "closed_form_eigenvalues",
     "common_lyapunov",
     "common_max_delay",
@@ -77,15 +95,18 @@ __all__ = [
     "factorised_delay_margin",
     "h_eigenvalues",
     "mean_age",
+    "min_string_stable_headway",
     "modal_max_delay",
     "mode_delay_margins",
     "mode_matrices",
     "platoon_matrices",
+    "rhp_count",
     "rightmost_roots",
     "sampled_offset",
     "single_link_failures",
     "steady_offset",
     "string_gain",
+    "string_peak",
     "string_stability",
     "theorem1_bound",
     "theorem1_tau",
