@@ -5,6 +5,7 @@ saved by :func:`save_figure` as PNG (300 dpi), PDF or SVG.
 """
 
 from platoonlab.plotting._beyond import PANEL_SIGNALS, plot_bar_panels, plot_signal_panels
+from platoonlab.plotting._comparison import MAP_CLASSES, plot_class_maps, plot_error_overlay
 from platoonlab.plotting._maps import METRIC_UNITS, plot_heatmap, plot_stability_map
 from platoonlab.plotting._style import (
     COLUMN_WIDTH,
@@ -24,8 +25,8 @@ from platoonlab.plotting._trajectories import (
     save_signal_figures,
 )
 
-__all__ = ["COLUMN_WIDTH", "METRIC_UNITS", "PAGE_WIDTH", "PANEL_SIGNALS", "PAPER_RC",
+__all__ = ["COLUMN_WIDTH", "MAP_CLASSES", "METRIC_UNITS", "PAGE_WIDTH", "PANEL_SIGNALS", "PAPER_RC",
            "PLOT_FORMATS", "SIGNALS", "figure_path", "follower_style", "paper_style",
-           "plot_bar_panels",
+           "plot_bar_panels", "plot_class_maps", "plot_error_overlay",
            "plot_heatmap", "plot_result", "plot_signal", "plot_signal_panels",
            "plot_space_time", "plot_stability_map", "save_figure", "save_signal_figures"]

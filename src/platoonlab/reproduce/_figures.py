@@ -15,6 +15,8 @@ import numpy as np
 from platoonlab.plotting import (
     paper_style,
     plot_bar_panels,
+    plot_class_maps,
+    plot_error_overlay,
     plot_signal,
     plot_signal_panels,
     save_figure,
@@ -107,3 +109,29 @@ def beyond_figures(features: Sequence[BeyondFeature], out_dir: Path,
             path = save_figure(draw[f.figure.kind](**f.figure.args), out_dir / f.figure.file,
                                plot_format=plot_format)
             f.figure = dataclasses.replace(f.figure, file=path.name)
+
+
+def comparison_figures(runs: dict[str, SimulationResult], maps: Sequence[dict[str, Any]],
+                       out_dir: Path, first: int, plot_format: str = "png"
+                       ) -> list[FigureEntry]:
+    """§5.3: the spacing-error overlay of every controller (fig ``first``) and their
+    stability maps, two per figure (the next figures)."""
+    entries = []
+    series = [(f"{kind}: {r.status}", r.time, np.abs(r.spacing_error).max(axis=1))
+              for kind, r in runs.items()]
+    title = (f"Fig. {first}. Spacing errors (against each law's own policy) of every "
+             "controller, τ(t) = 0.085|sin t| (paper-varying)")
+    path = save_figure(plot_error_overlay(series, title=title).figure,
+                       out_dir / f"fig{first:02d}.png", plot_format=plot_format)
+    entries.append(FigureEntry(path.name, title,
+                               "[27] cannot form the platoon (Figs. 10–13); these are not [27]"))
+    for k in range(0, len(maps), 2):
+        number = first + 1 + k // 2
+        pair = maps[k:k + 2]
+        title = (f"Fig. {number}. Stability maps from the certificates: "
+                 + ", ".join(p["title"] for p in pair))
+        path = save_figure(plot_class_maps(pair, title=title).figure,
+                           out_dir / f"fig{number:02d}.png", plot_format=plot_format)
+        entries.append(FigureEntry(path.name, title,
+                                   "no counterpart in the seed (its §5.3 runs [27] only)"))
+    return entries

@@ -7,7 +7,7 @@ every "we get" value is computed by this run. One module per chapter:
 * §5.2 time-varying delay — :mod:`platoonlab.reproduce._varying_delay`
   (both simulated by :func:`platoonlab.reproduce._seed_runs.seed_case`)
 * Theorems 1 and 2, Remarks 8 and 9, conservatism — :mod:`platoonlab.reproduce._certificates`
-* §5.3 baseline comparison — :mod:`platoonlab.reproduce._baselines`
+* §5.3 comparison of every controller — :mod:`platoonlab.reproduce._baselines`
 * runs at the exact margin — :mod:`platoonlab.reproduce._margins`
 * beyond the seed (§6, future work) — :mod:`platoonlab.reproduce._beyond`
 * discrepancies — :mod:`platoonlab.reproduce._discrepancies`
@@ -118,7 +118,7 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True,
         rep.rows += certificate_claims(certs[0])
 
     def baselines() -> None:
-        rep.baselines, figures, rows = baseline_section(sc52, out_dir, plot_format)
+        rep.baselines, figures, rows = baseline_section(sc52, out_dir, plot_format, quick)
         rep.figures += figures
         rep.rows += rows
 

@@ -15,6 +15,7 @@ from platoonlab.stability._classic import (
     HeadwayBound,
     StringPeak,
     certify_classic,
+    classic_stable,
     min_string_stable_headway,
     string_peak,
 )
@@ -87,6 +88,7 @@ __all__ = [
     "certify_switching",
     "classic_loop",
     "classic_margin",
+    "classic_stable",
     "closed_form_eigenvalues",
     "common_lyapunov",
     "common_max_delay",

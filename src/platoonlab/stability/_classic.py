@@ -37,7 +37,7 @@ from platoonlab.stability._classic_margin import (
 )
 from platoonlab.stability._scenario_delay import delay_bounds, has_switching
 
-__all__ = ["ClassicCertificate", "HeadwayBound", "StringPeak", "certify_classic",
+__all__ = ["ClassicCertificate", "HeadwayBound", "StringPeak", "certify_classic", "classic_stable",
            "min_string_stable_headway", "string_peak"]
 
 STRING_TOLERANCE = 1e-6
@@ -129,8 +129,9 @@ class HeadwayBound:
     note: str
 
 
-def _stable(loop: ClassicLoop, tau: float) -> bool:
-    """Asymptotic stability at the constant delay ``tau`` (s)."""
+def classic_stable(loop: ClassicLoop, tau: float) -> bool:
+    """Asymptotic stability of ``loop`` at the constant delay ``tau`` (s): delay-free
+    stable, and, unless the delay enters feed-forward only, no root in Re s >= 0 at ``tau``."""
     A1_0, _B1 = loop.delayed(0.0)
     if np.max(np.linalg.eigvals(loop.A0 + A1_0).real) >= 0.0:
         return False
@@ -139,7 +140,7 @@ def _stable(loop: ClassicLoop, tau: float) -> bool:
 
 def _string_ok(scenario: Any, h: float, tau: float) -> bool:
     loop = classic_loop(scenario.replace(**{"controller.time_headway": h}))
-    return _stable(loop, tau) and bool(string_peak(loop, tau).stable)
+    return classic_stable(loop, tau) and bool(string_peak(loop, tau).stable)
 
 
 def min_string_stable_headway(scenario: Any, tau: float, rtol: float = 1e-7) -> HeadwayBound:
