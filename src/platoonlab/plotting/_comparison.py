@@ -35,7 +35,7 @@ def plot_error_overlay(series: Sequence[tuple[str, Any, Any]], *, title: str) ->
     """
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 3.0), layout="constrained")
+    _fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 3.0), layout="constrained")
     for label, t, env in series:
         ax.semilogy(np.asarray(t), np.maximum(np.asarray(env), 1e-9), label=label)
     ax.set_xlabel("time t (s)")

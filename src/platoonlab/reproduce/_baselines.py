@@ -88,7 +88,7 @@ def _classic_map(sc: Scenario, kind: str, n: int) -> dict[str, Any]:
         for j, tau in enumerate(y):
             if classic_stable(loop, float(tau)):
                 classes[j, k] = {True: 2, False: 1, None: 3}[string_peak(loop, float(tau)).stable]
-    own = base.controller.to_dict()[axis.key.split(".", 1)[1]]
+    own = float(getattr(base.controller, axis.key.split(".", 1)[1]))
     return {"x": x, "y": y, "classes": classes, "point": (own, sc.build_delay().max_value)}
 
 

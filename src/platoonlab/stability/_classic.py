@@ -99,7 +99,7 @@ def string_peak(loop: ClassicLoop, tau: float) -> StringPeak:
                           "the spacing errors of followers 2..n vanish identically in the "
                           "linear model (perfect feed-forward): nothing propagates")
     flat = np.where(np.isfinite(R), R, -np.inf)
-    row, col = np.unravel_index(int(np.argmax(flat)), flat.shape)
+    row, col = (int(k) for k in np.unravel_index(int(np.argmax(flat)), flat.shape))
     lo, hi = _GRID[max(col - 1, 0)], _GRID[min(col + 1, _GRID.size - 1)]
     res = minimize_scalar(lambda w: -float(np.nan_to_num(_ratios(loop, np.array([w]), tau)[row, 0],
                                                          nan=-np.inf)),
@@ -110,7 +110,7 @@ def string_peak(loop: ClassicLoop, tau: float) -> StringPeak:
     note = "" if np.all(usable) else ("pairs with a vanishing E_{i-1} left out (followers "
                                       + ", ".join(str(i + 2) for i in np.flatnonzero(~usable))
                                       + ")")
-    return StringPeak(peak, freq, int(row) + 2, note)
+    return StringPeak(peak, freq, row + 2, note)
 
 
 @dataclass(frozen=True)
