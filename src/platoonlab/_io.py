@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import secrets
 from collections.abc import Iterator
@@ -56,8 +57,21 @@ def atomic_path(path: Path, scratch: Path | None = None) -> Iterator[Path]:
             tmp.unlink()
 
 
+def json_safe(data: Any) -> Any:
+    """``data`` with every non-finite float as ``None`` (strict JSON: an infinite margin is
+    ``null``), through dicts, lists and tuples."""
+    if isinstance(data, dict):
+        return {k: json_safe(v) for k, v in data.items()}
+    if isinstance(data, list | tuple):
+        return [json_safe(v) for v in data]
+    if isinstance(data, float) and not math.isfinite(data):
+        return None
+    return data
+
+
 def write_json(path: Path, data: Any) -> Path:
-    """Write ``data`` as indented JSON atomically."""
+    """Write ``data`` as indented, strict JSON atomically (non-finite floats as ``null``)."""
     with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        tmp.write_text(json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n",
+                       encoding="utf-8")
     return path

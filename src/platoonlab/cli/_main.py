@@ -112,22 +112,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_certify(args: argparse.Namespace) -> int:
-    from platoonlab.controllers import ClassicController
-    from platoonlab.stability import (
-        ClassicCertificate,
-        ScenarioCertificate,
-        certify_classic,
-        certify_scenario,
-    )
+    from platoonlab._io import json_safe
+    from platoonlab.stability import certify
 
-    scenario = _load(args.scenario)
-    cert: ScenarioCertificate | ClassicCertificate
-    if isinstance(scenario.controller, ClassicController):
-        cert = certify_classic(scenario)
-    else:
-        cert = certify_scenario(scenario, solver=args.solver)
+    cert = certify(_load(args.scenario), solver=args.solver)
     if args.json:
-        print(json.dumps(cert.to_dict(), indent=2, allow_nan=False))
+        print(json.dumps(json_safe(cert.to_dict()), indent=2, allow_nan=False))
     else:
         print("\n".join(cert.summary_lines()))
     return EXIT_OK

@@ -253,9 +253,9 @@ def design(scenario: Scenario | str | Path, vary: Mapping[str, tuple[float, floa
     method = search(ev, len(ev.bounds), budget, seed)
     best = max(ev.history, key=ev.rank)
     designed = ev.scenario(best.parameters)
-    from platoonlab.stability import certify_scenario
+    from platoonlab.stability import certify
 
-    cert = certify_scenario(designed, solver=solver)
+    cert = certify(designed, solver=solver)
     return DesignResult(
         objective=obj.name, value=best.value,
         parameters=dict(zip(ev.keys(), best.parameters, strict=True)),

@@ -61,16 +61,35 @@ class Candidate:
         self.scenario = scenario
         self.settings = settings
 
+    @property
+    def classic(self) -> bool:
+        """Whether the followers run a classic controller (certified by ``certify_classic``)."""
+        return not self.scenario.controller.kind == "consensus"
+
+    @cached_property
+    def classic_loop(self) -> Any:
+        """The classic law's linear closed loop (:func:`platoonlab.stability.classic_loop`)."""
+        from platoonlab.stability import classic_loop
+
+        return classic_loop(self.scenario)
+
     @cached_property
     def margin(self) -> DelayMargin:
-        """Exact constant-delay margin (the certificate's)."""
+        """Exact constant-delay margin (the certificate's; ``inf`` for a classic law whose
+        delay enters feed-forward only)."""
+        if self.classic:
+            from platoonlab.stability import classic_margin
+
+            return classic_margin(self.classic_loop)  # type: ignore[return-value]
         from platoonlab.stability import scenario_margin
 
         return scenario_margin(self.scenario)
 
     @cached_property
     def string(self) -> StringStability:
-        """String stability at the scenario's delay."""
+        """String stability at the scenario's delay (its maximum)."""
+        if self.classic:
+            return _classic_string(self)  # type: ignore[return-value]
         from platoonlab.stability import scenario_string_stability
 
         return scenario_string_stability(self.scenario)
@@ -116,13 +135,39 @@ def _string(c: Candidate) -> StringStability:
     return c.string
 
 
+@dataclass(frozen=True)
+class _ClassicString:
+    """A classic law's string peak in the shape the design reads (as ``StringStability``)."""
+
+    applicable: bool
+    string_stable: bool
+    peak_gain: float
+    note: str
+
+
+def _classic_string(c: Candidate) -> _ClassicString:
+    from platoonlab.stability import string_peak
+    from platoonlab.stability._scenario_delay import delay_bounds
+
+    peak = string_peak(c.classic_loop, delay_bounds(c.scenario)[0])
+    return _ClassicString(True, bool(peak.stable), float(peak.peak), peak.note)
+
+
 def _decay_rate(c: Candidate) -> float:
+    if c.classic:  # -max Re of the delay-free closed loop's roots: eig(A0 + A1(0))
+        import numpy as np
+
+        loop = c.classic_loop
+        return float(-np.max(np.linalg.eigvals(loop.A0 + loop.delayed(0.0)[0]).real))
     from platoonlab.stability import scenario_decay_rate
 
     return scenario_decay_rate(c.scenario)
 
 
 def _tv_delay(c: Candidate) -> float:
+    if c.classic:
+        raise PlatoonlabInputError("tv-delay: the LMI criteria cover the consensus law only "
+                                   f"(controller.kind = {c.scenario.controller.kind!r})")
     from platoonlab.stability import scenario_tv_delay
 
     return scenario_tv_delay(c.scenario, c.settings.rate, c.settings.criterion, c.settings.solver)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from platoonlab._io import atomic_path, write_json
+from platoonlab._io import atomic_path, json_safe, write_json
 from platoonlab.design._spec import Bound, Requirement
 
 if TYPE_CHECKING:
@@ -20,17 +20,6 @@ __all__ = ["Binding", "DesignResult", "Evaluation"]
 def _finite(x: float) -> float | None:
     """A number for JSON: ``None`` for nan and ±inf."""
     return float(x) if math.isfinite(x) else None
-
-
-def _json_safe(data: Any) -> Any:
-    """``data`` with every non-finite float as ``None`` (strict JSON; an infinite margin)."""
-    if isinstance(data, dict):
-        return {k: _json_safe(v) for k, v in data.items()}
-    if isinstance(data, list):
-        return [_json_safe(v) for v in data]
-    if isinstance(data, float):
-        return _finite(data)
-    return data
 
 
 @dataclass(frozen=True)
@@ -178,7 +167,7 @@ class DesignResult:
         out: dict[str, Any] = {
             "objective": self.objective, "value": _finite(self.value),
             "parameters": dict(self.parameters), "feasible": self.feasible,
-            "certificate": _json_safe(self.certificate.to_dict()),
+            "certificate": json_safe(self.certificate.to_dict()),
             "unit": self.unit, "maximise": self.maximise,
             "bounds": {b.key: [b.low, b.high] for b in self.bounds},
             "requirements": [r.label for r in self.requirements],
@@ -230,7 +219,7 @@ class DesignResult:
         with atomic_path(toml) as tmp:
             tmp.write_text(self.scenario.to_toml(), encoding="utf-8")
         paths = [toml, write_json(out / "certificate.json",
-                                  _json_safe(self.certificate.to_dict())),
+                                  json_safe(self.certificate.to_dict())),
                  write_json(out / "design.json", self.to_dict())]
         paths.append(plotting.save_figure(self.plot(), out / "objective.png",
                                           plot_format=plot_format))

@@ -37,7 +37,11 @@ from platoonlab.stability._margin import (
 from platoonlab.stability._matrices import mode_matrices, platoon_matrices
 from platoonlab.stability._modal import modal_max_delay
 from platoonlab.stability._offset import SampledOffset, mean_age, sampled_offset, steady_offset
-from platoonlab.stability._scenario_certificate import ScenarioCertificate, certify_scenario
+from platoonlab.stability._scenario_certificate import (
+    ScenarioCertificate,
+    certify,
+    certify_scenario,
+)
 from platoonlab.stability._scenario_delay import delay_bounds
 from platoonlab.stability._scenario_measures import (
     delay_free_decay_rate,
@@ -95,6 +99,7 @@ __all__ = [
     "SwitchingMode",
     "Theorem1Result",
     "Theorem2Result",
+    "certify",
     "certify_classic",
     "certify_platoon",
     "certify_scenario",

@@ -119,3 +119,25 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
                                    failure_modes=failure_modes, r=r, base=cert)
     fields = {k: getattr(cert, k) for k in PlatoonCertificate.__dataclass_fields__}
     return ScenarioCertificate(**fields, switching=sw)
+
+
+def certify(scenario: Any, solver: str = "CLARABEL") -> Any:
+    """The certificate of a scenario, whatever its controller: :func:`certify_scenario` for the
+    consensus law, :func:`~platoonlab.stability.certify_classic` for a classic controller.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    solver : str
+        SDP solver of the LMI criteria (the consensus law's).
+
+    Returns
+    -------
+    ScenarioCertificate or ClassicCertificate
+        Both give ``to_dict()`` (the ``certify --json`` object) and ``summary_lines()``.
+    """
+    if scenario.controller.kind != "consensus":
+        from platoonlab.stability._classic import certify_classic
+
+        return certify_classic(scenario)
+    return certify_scenario(scenario, solver=solver)
