@@ -6,7 +6,32 @@ CLI turns one into a single line on stderr and exit code 2.
 
 from __future__ import annotations
 
-__all__ = ["PlatoonlabInputError", "ScenarioError", "TopologyError"]
+import reprlib
+from typing import Any
+
+__all__ = ["PlatoonlabInputError", "ScenarioError", "TopologyError", "shorten", "show_value"]
+
+SHOWN_CHARS = 80
+"""Characters of a value (or key) an error line shows; longer ones are cut, ending in "…"."""
+
+_REASON_CHARS = 400
+"""Longest reason an error line holds (a safety net: values are cut to :data:`SHOWN_CHARS`)."""
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel = 3
+_REPR.maxstring = _REPR.maxother = _REPR.maxlong = SHOWN_CHARS
+_REPR.maxlist = _REPR.maxdict = _REPR.maxtuple = 8
+
+
+def shorten(text: str, limit: int = SHOWN_CHARS) -> str:
+    """``text`` on one line, cut to its first ``limit`` characters plus "…" if longer."""
+    flat = " ".join(str(text).splitlines())
+    return flat if len(flat) <= limit else flat[:limit] + "…"
+
+
+def show_value(value: Any) -> str:
+    """A short repr of a (possibly huge or deeply nested) value for an error line."""
+    return shorten(_REPR.repr(value))
 
 
 class PlatoonlabInputError(ValueError):
@@ -30,8 +55,10 @@ class ScenarioError(PlatoonlabInputError):
         self.source = source
         self.key = key
         self.reason = reason
-        where = f"{source}: {key}" if key else source
-        super().__init__(f"{where}: {reason}")
+        where = shorten(source, 2 * SHOWN_CHARS)
+        if key:
+            where = f"{where}: {shorten(key)}"
+        super().__init__(f"{where}: {shorten(reason, _REASON_CHARS)}")
 
 
 class TopologyError(PlatoonlabInputError):

@@ -5,7 +5,9 @@ from __future__ import annotations
 import tomllib
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
+from platoonlab._files import input_problem, read_input_text
 from platoonlab.errors import ScenarioError
 from platoonlab.scenarios._scenario import Scenario, from_mapping
 
@@ -44,12 +46,29 @@ def builtin_description(name: str) -> str:
     return ""
 
 
-def _parse(text: str, source: str, base_dir: Path | None = None) -> Scenario:
+def parse_toml(text: str, source: str) -> dict[str, Any]:
+    """Parse TOML text, any failure (syntax, nesting too deep to parse) as one-line error.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``source``: not valid TOML, or nested deeper than Python's recursion allows.
+    """
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(source, "", f"not valid TOML ({exc})") from None
-    return from_mapping(data, source=source, base_dir=base_dir)
+    except RecursionError:
+        raise ScenarioError(source, "", "not valid TOML here (arrays or tables nested too "
+                                        "deeply to read)") from None
+
+
+def _parse(text: str, source: str, base_dir: Path | None = None) -> Scenario:
+    data = parse_toml(text, source)
+    try:
+        return from_mapping(data, source=source, base_dir=base_dir)
+    except RecursionError:
+        raise ScenarioError(source, "", "values nested too deeply") from None
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -68,21 +87,20 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     Raises
     ------
     ScenarioError
-        If the file does not exist, is not TOML, or a key is invalid (names file and key);
-        a file the scenario refers to (``leader.profile.file``) is read relative to the
-        scenario file's directory.
+        If the file does not exist, is a directory or not a regular file, is larger than
+        :data:`platoonlab._files.MAX_INPUT_BYTES`, is not UTF-8 TOML, or a key is invalid
+        (names file and key); a file the scenario refers to (``leader.profile.file``) is read
+        relative to the scenario file's directory.
     """
     text_name = str(name_or_path)
     if text_name in builtin_names():
         text = resources.files(_BUILTIN_PACKAGE).joinpath(f"{text_name}.toml").read_text("utf-8")
         return _parse(text, f"<builtin:{text_name}>")
     path = Path(name_or_path)
-    if not path.is_file():
+    problem = input_problem(path)
+    if problem == "no such file":
         known = ", ".join(builtin_names())
         raise ScenarioError(text_name, "", f"no such file, and not a built-in scenario ({known})")
-    try:
-        text = path.read_text("utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(str(path), "", f"cannot be read ({exc})") from None
+    text = read_input_text(path, text_name)
     # relative file names inside the scenario (leader.profile.file) refer to its directory
     return _parse(text, str(path), path.parent)

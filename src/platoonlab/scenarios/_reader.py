@@ -6,7 +6,7 @@ import math
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from platoonlab.errors import ScenarioError
+from platoonlab.errors import ScenarioError, show_value
 
 
 class Reader:
@@ -77,7 +77,7 @@ class Reader:
             return float(default)
         value = self.raw(name)
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.error(name, f"must be a number, got {value!r}")
+            raise self.error(name, f"must be a number, got {show_value(value)}")
         value = float(value)
         if not math.isfinite(value) and not (infinite and value == math.inf):
             raise self.error(name, f"must be finite, got {value}")
@@ -108,7 +108,7 @@ class Reader:
             if isinstance(value, float) and value.is_integer():
                 value = int(value)
             else:
-                raise self.error(name, f"must be an integer, got {value!r}")
+                raise self.error(name, f"must be an integer, got {show_value(value)}")
         if minimum is not None and value < minimum:
             raise self.error(name, f"must be >= {minimum}, got {value}")
         return int(value)
@@ -125,7 +125,7 @@ class Reader:
             return default
         value = self.raw(name)
         if not isinstance(value, bool):
-            raise self.error(name, f"must be true or false, got {value!r}")
+            raise self.error(name, f"must be true or false, got {show_value(value)}")
         return value
 
     def string(self, name: str, default: str | None = None,
@@ -137,11 +137,11 @@ class Reader:
             return default
         value = self.raw(name)
         if not isinstance(value, str):
-            raise self.error(name, f"must be a string, got {value!r}")
+            raise self.error(name, f"must be a string, got {show_value(value)}")
         if choices is not None:
             options = tuple(choices)
             if value not in options:
-                raise self.error(name, f"must be one of {', '.join(options)}; got {value!r}")
+                raise self.error(name, f"must be one of {', '.join(options)}; got {show_value(value)}")
         return value
 
     def numbers(self, name: str, default: list[float] | None = None, *,
@@ -153,11 +153,11 @@ class Reader:
             return tuple(default)
         value = self.raw(name)
         if not isinstance(value, list):
-            raise self.error(name, f"must be a list of numbers, got {value!r}")
+            raise self.error(name, f"must be a list of numbers, got {show_value(value)}")
         out = []
         for idx, item in enumerate(value):
             if isinstance(item, bool) or not isinstance(item, int | float):
-                raise self.error(name, f"entry {idx} must be a number, got {item!r}")
+                raise self.error(name, f"entry {idx} must be a number, got {show_value(item)}")
             item = float(item)
             if not math.isfinite(item):
                 raise self.error(name, f"entry {idx} must be finite, got {item}")

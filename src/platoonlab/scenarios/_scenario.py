@@ -9,12 +9,14 @@ spec, reader and writer in one module of :mod:`platoonlab.scenarios._tables`.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 from platoonlab.delays import Delay
 from platoonlab.scenarios import _toml
+from platoonlab.errors import PlatoonlabInputError, ScenarioError
+from platoonlab.scenarios._overrides import apply_overrides
 from platoonlab.scenarios._reader import Reader
 from platoonlab.scenarios._tables import TABLES, ReadContext
 from platoonlab.scenarios._tables.actuator import ActuatorSpec
@@ -106,8 +108,10 @@ class Scenario:
     def replace(self, **changes: Any) -> Scenario:
         """A validated copy with fields or dotted keys changed.
 
-        ``scenario.replace(duration=10.0)`` changes a field; dotted keys as in the TOML file go
-        through the same validation as a file: ``scenario.replace(**{"controller.beta": 2.0})``.
+        Keys of the TOML file, plain (``scenario.replace(duration=10.0)``) or dotted
+        (``scenario.replace(**{"controller.beta": 2.0})``), go through the same validation as
+        a file (:func:`~platoonlab.scenarios._overrides.apply_overrides`); a field given a typed
+        object (``actuator=ActuatorSpec(...)``) is checked by reading the result back as a file.
 
         A new ``delay.kind``, ``topology.kind``, ``leader.profile.kind`` or
         ``communication.loss.kind`` discards the old kind's parameters; a new
@@ -130,17 +134,17 @@ class Scenario:
         ScenarioError
             If a changed value is invalid (naming the dotted key).
         """
-        dotted = {k: v for k, v in changes.items() if "." in k}
-        plain = {k: v for k, v in changes.items() if "." not in k}
-        scenario = replace(self, **plain) if plain else self
-        if dotted:
-            data = scenario.to_dict()
-            for table in TABLES:
-                if table.prepare is not None:
-                    table.prepare(data, dotted)
-            for key, value in dotted.items():
-                set_dotted(data, key, value)
-            scenario = from_mapping(data, source=self.source)
+        keys = {k: v for k, v in changes.items() if "." in k or k in _TOP_LEVEL_KEYS}
+        typed = {k: v for k, v in changes.items() if k not in keys}
+        scenario = self
+        if typed:
+            unknown = sorted(set(typed) - {f.name for f in fields(Scenario)} - {"source"})
+            if unknown:
+                raise ScenarioError(self.source, unknown[0], "is not a key of a scenario file")
+            scenario = replace(self, **typed)
+            _validate(scenario, sorted(typed)[0])
+        if keys:
+            scenario = apply_overrides(scenario, keys)
         return scenario
 
     def to_dict(self) -> dict[str, Any]:
@@ -178,6 +182,21 @@ class Scenario:
             TOML text of :meth:`to_dict`, with the scenario's name in a first comment line.
         """
         return f"# {' '.join(self.name.split())}\n" + _toml.dumps(self.to_dict())
+
+
+_TOP_LEVEL_KEYS = ("name", "duration", "seed", "stop_on_collision")
+"""Keys of a scenario file outside any table (the other top-level keys are tables)."""
+
+
+def _validate(scenario: Scenario, key: str) -> None:
+    """Raise a :class:`ScenarioError` on ``key`` unless ``scenario`` reads back as a file does
+    (a field replaced by a typed object in Python is checked like the file it stands for)."""
+    try:
+        from_mapping(scenario.to_dict(), source=scenario.source)
+    except PlatoonlabInputError:
+        raise
+    except (TypeError, AttributeError, ValueError) as exc:
+        raise ScenarioError(scenario.source, key, f"is not a valid value ({exc})") from None
 
 
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:

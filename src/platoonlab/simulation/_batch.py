@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from platoonlab.scenarios._budget import check_run
 from platoonlab.scenarios import Scenario, load_scenario
 from platoonlab.simulation._problem import compile_problem
 from platoonlab.simulation._result import SimulationResult
@@ -35,6 +36,8 @@ def simulate_batch(scenarios: Sequence[Scenario | str | Path], *,
         (``"dopri5-linear"``, ``"dopri5-nonlinear"``) or ``"reference-rk4"``.
     """
     loaded = [sc if isinstance(sc, Scenario) else load_scenario(sc) for sc in scenarios]
+    for sc in loaded:
+        check_run(sc, output_step)
     return [run_compiled(compile_problem(sc),
                          output_times(sc.duration, output_step or sc.solver.output_step))
             for sc in loaded]

@@ -21,6 +21,7 @@ from platoonlab.model import (
     resistance,
 )
 from platoonlab.scenarios import Scenario
+from platoonlab.scenarios._budget import MAX_RUN_STEPS, check_run
 from platoonlab.simulation._links import LinkSchedule, link_schedule
 from platoonlab.simulation._packets import PacketPlan, packet_plan
 from platoonlab.topology import Topology
@@ -29,7 +30,7 @@ from platoonlab.vehicles._model import stack
 
 FloatArray = npt.NDArray[np.float64]
 
-MAX_STEPS = 5_000_000
+MAX_STEPS = MAX_RUN_STEPS
 """Accepted plus rejected steps after which the compiled kernels stop (status: too many steps)."""
 
 MAX_DISCONTINUITY_ORDER = 5
@@ -223,6 +224,7 @@ def compile_problem(scenario: Scenario, history: Any = None) -> Problem:
         n+1 vehicles). Sampled on 4001 points over [−τ_max, 0] and interpolated linearly.
         Default: constant history (leader held or extrapolated, ``scenario.leader_history``).
     """
+    check_run(scenario)
     topology = scenario.build_topology()
     delay = scenario.build_delay()
     vehicles = (scenario.vehicle, *scenario.followers.vehicles)

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from platoonlab.scenarios import Scenario, load_scenario
+from platoonlab.scenarios._budget import check_run
 from platoonlab.simulation._linear import (
     LINEAR_METHOD,
     NONLINEAR_METHOD,
@@ -103,6 +104,7 @@ def simulate(scenario: Scenario | str | Path, *, method: str | None = None,
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
+    check_run(scenario, output_step)
     problem = compile_problem(scenario, history=history)
     t_out = output_times(scenario.duration, output_step or scenario.solver.output_step)
     return run_compiled(problem, t_out, method)

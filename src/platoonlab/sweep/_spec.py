@@ -5,15 +5,18 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import tomllib
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from platoonlab.errors import PlatoonlabInputError, ScenarioError
+from platoonlab._files import input_problem, read_input_text
+from platoonlab.errors import PlatoonlabInputError, ScenarioError, show_value
 from platoonlab.scenarios import Scenario, load_scenario
+from platoonlab.scenarios._load import parse_toml
+from platoonlab.scenarios._overrides import apply_overrides
 from platoonlab.scenarios._reader import Reader
 
 _DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
@@ -177,8 +180,19 @@ class SweepSpec:
         return [tuple(zip(keys, values, strict=True)) for values in zip(*columns, strict=True)]
 
     def scenario(self, point: Point) -> Scenario:
-        """The scenario of one point."""
-        return self.base.replace(**point.as_dict())
+        """The scenario of one point (every key validated as in a scenario file)."""
+        return apply_overrides(self.base, point.as_dict())
+
+
+MAX_POINTS = 1_000_000
+"""Most points a sweep may have (each is validated, listed in the manifest and run)."""
+
+
+def _check_count(r: Reader, key: str, count: float) -> None:
+    """Refuse a number of values or points above :data:`MAX_POINTS` before making them."""
+    if count > MAX_POINTS:
+        raise r.error(key, f"gives {count:.3g} points, more than the limit of {MAX_POINTS:,} "
+                           "points in a sweep")
 
 
 def _grid_values(r: Reader, key: str) -> tuple[Any, ...]:
@@ -194,10 +208,12 @@ def _grid_values(r: Reader, key: str) -> tuple[Any, ...]:
         if sub.has("num"):
             num = sub.integer("num", minimum=1)
             sub.finish()
+            _check_count(sub, "num", num)
             return tuple(float(x) for x in np.linspace(start, stop, num))
         step = sub.number("step", positive=True)
         sub.finish()
-        count = int(np.floor((stop - start) / step + 1e-9)) + 1
+        count = math.floor((stop - start) / step + 1e-9) + 1
+        _check_count(sub, "step", count)
         return tuple(float(start + k * step) for k in range(max(count, 1)))
     return (raw,)
 
@@ -233,13 +249,10 @@ def load_sweep(path: str | Path) -> SweepSpec:
     """
     source = str(path)
     p = Path(path)
-    if not p.is_file():
+    if input_problem(p) == "no such file":
         raise ScenarioError(source, "", "no such sweep file")
-    text = p.read_text("utf-8")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(source, "", f"not valid TOML ({exc})") from None
+    text = read_input_text(p, source)
+    data = parse_toml(text, source)
     top = Reader(source, data)
     base_name = top.string("base")
     base_path = Path(base_name)
@@ -263,6 +276,11 @@ def load_sweep(path: str | Path) -> SweepSpec:
     if random and design == "sobol" and samples & (samples - 1):
         raise rr.error("samples", f"must be a power of 2 for design = \"sobol\" (got {samples}; "
                                   f"a Sobol' design is balanced only then; or use \"lhs\")")
+    if random:
+        _check_count(rr, "samples", samples)
+    total = math.prod(len(v) for _, v in grid) * (samples if random else 1)
+    if grid:
+        _check_count(gr, grid[0][0], total)
     opts = top.table("options")
     batch_size = opts.integer("batch_size", 64, minimum=1)
     output_step = opts.number("output_step", 0.05, positive=True)
@@ -286,7 +304,7 @@ def _check_points(spec: SweepSpec) -> None:
         try:
             spec.scenario(point)
         except PlatoonlabInputError as exc:
-            bad = ", ".join(f"{k} = {v!r}" for k, v in point.params)
+            bad = ", ".join(f"{k} = {show_value(v)}" for k, v in point.params)
             first = point.params[0][0]
             raise ScenarioError(spec.source, f'{section[first]}."{first}"',
                                 f"point {point.index} ({bad}) is not a valid scenario: "

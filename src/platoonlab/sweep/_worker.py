@@ -8,6 +8,7 @@ from typing import Any
 import pandas as pd
 
 from platoonlab.scenarios import Scenario
+from platoonlab.scenarios._overrides import apply_overrides
 from platoonlab.simulation import SimulationResult, simulate_batch
 
 METRIC_COLUMNS = ("final_max_abs_spacing_error", "max_abs_spacing_error", "min_gap",
@@ -49,7 +50,7 @@ def simulate_points(base: Scenario, points: list[tuple[int, dict[str, Any]]],
     the seed's setting, on the linear model). A point's row does not depend on the rest of its
     batch.
     """
-    results = simulate_batch([base.replace(**params) for _index, params in points],
+    results = simulate_batch([apply_overrides(base, params) for _index, params in points],
                              output_step=output_step)
     return pd.DataFrame([{"index": index, **params, **result_row(result)}
                          for (index, params), result in zip(points, results, strict=True)])

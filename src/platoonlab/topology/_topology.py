@@ -110,18 +110,24 @@ class Topology:
         return [int(j) for j in np.flatnonzero(row)]
 
     def unreachable_followers(self) -> list[int]:
-        """Followers (1-based) with no directed path from the leader."""
+        """Followers (1-based) with no directed path from the leader.
+
+        A breadth-first search from the leader over the links (O(links), in compiled code:
+        no loop over pairs of followers in Python).
+        """
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import breadth_first_order
+
         n = self.n_followers
-        reached = self.pinning > 0
-        frontier: list[int] = [int(i) for i in np.flatnonzero(reached)]
-        while frontier:
-            j = frontier.pop()
-            # followers i that listen to j: adjacency[i, j] > 0
-            for i in np.flatnonzero(self.adjacency[:, j] > 0):
-                if not reached[i]:
-                    reached[i] = True
-                    frontier.append(int(i))
-        return [int(i) + 1 for i in range(n) if not reached[i]]
+        receivers, senders = np.nonzero(self.adjacency > 0)  # i listens to j
+        pinned = np.flatnonzero(self.pinning > 0)
+        # node n is the leader: an edge sender -> receiver, and leader -> every pinned follower
+        rows = np.concatenate([senders, np.full(pinned.size, n)])
+        cols = np.concatenate([receivers, pinned])
+        graph = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(n + 1, n + 1)).tocsr()
+        reached = np.zeros(n + 1, dtype=bool)
+        reached[breadth_first_order(graph, n, directed=True, return_predecessors=False)] = True
+        return [int(i) + 1 for i in np.flatnonzero(~reached[:n])]
 
     def to_networkx(self) -> Any:
         """The graph as a :class:`networkx.DiGraph` with node 0 the leader.

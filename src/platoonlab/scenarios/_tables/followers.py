@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from platoonlab.scenarios._budget import check_platoon_size
 from platoonlab.scenarios._reader import Reader
 from platoonlab.scenarios._tables._base import Fields, ReadContext, subtable
 from platoonlab.scenarios._tables.vehicle import read_vehicle, vehicle_to_dict
@@ -46,6 +48,7 @@ def _count(r: Reader) -> int:
         raise r.error("positions", "is required (or give count)")
     if n == 0:
         raise r.error("positions", "needs at least one follower")
+    check_platoon_size(n, r.source, r.key("count" if r.has("count") else "positions"))
     return n
 
 
@@ -60,8 +63,9 @@ def read(r: Reader, ctx: ReadContext) -> Fields:
     else:
         gap, headway = ctx.fields["spacing_gap"], ctx.fields["spacing_headway"]
         lead = ctx.fields["leader"].position
-        positions = tuple(lead - i * (gap + vehicle.length) - headway * sum(speeds[:i])
-                          for i in range(1, n + 1))
+        ahead = itertools.accumulate(speeds)  # Σ_{k<=i} v_k, one pass (not O(n²))
+        positions = tuple(lead - i * (gap + vehicle.length) - headway * total
+                          for i, total in enumerate(ahead, start=1))
     accelerations = r.numbers("accelerations", [0.0] * n, length=n)
     overrides = r.raw("vehicle", [])
     if not isinstance(overrides, list) or len(overrides) not in (0, n):

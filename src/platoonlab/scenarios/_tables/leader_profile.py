@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from platoonlab._files import read_input_text
+from platoonlab.errors import ScenarioError, show_value
 from platoonlab.scenarios._reader import Reader
 from platoonlab.scenarios._tables._base import as_data, reset_kind, subtable
 
@@ -164,11 +166,11 @@ def read_speed_csv(path: Path) -> tuple[tuple[float, ...], tuple[float, ...]]:
         With a short reason (missing file, bad header, non-numeric or bad value).
     """
     try:
-        text = path.read_text("utf-8")
-    except FileNotFoundError:
-        raise ValueError(f"no such file {str(path)!r}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"cannot read {str(path)!r} ({exc})") from None
+        text = read_input_text(path)
+    except ScenarioError as exc:
+        if exc.reason == "no such file":
+            raise ValueError(f"no such file {show_value(str(path))}") from None
+        raise ValueError(f"cannot read {show_value(str(path))}: {exc.reason}") from None
     reader = csv.reader(io.StringIO(text))
     header: list[str] | None = None
     times: list[float] = []
@@ -181,7 +183,7 @@ def read_speed_csv(path: Path) -> tuple[tuple[float, ...], tuple[float, ...]]:
             header = [cell.strip().lower() for cell in row]
             if header != ["time", "speed"]:
                 raise ValueError(f"{path.name}: the header must be 'time,speed', "
-                                 f"got {','.join(row)!r}")
+                                 f"got {show_value(','.join(row))}")
             continue
         if len(row) != 2:
             raise ValueError(f"{path.name} line {line}: expected 2 columns, got {len(row)}")
@@ -190,10 +192,10 @@ def read_speed_csv(path: Path) -> tuple[tuple[float, ...], tuple[float, ...]]:
             try:
                 value = float(cell)
             except ValueError:
-                raise ValueError(f"{path.name} line {line}: {cell.strip()!r} is not a number"
+                raise ValueError(f"{path.name} line {line}: {show_value(cell.strip())} is not a number"
                                  ) from None
             if not math.isfinite(value):
-                raise ValueError(f"{path.name} line {line}: {cell.strip()!r} is not finite")
+                raise ValueError(f"{path.name} line {line}: {show_value(cell.strip())} is not finite")
             values.append(value)
         t, v = values
         if times and t < times[-1]:

@@ -1,0 +1,92 @@
+"""Reading input files defensively: what a scenario, sweep or profile file may be, and how much
+of it is read.
+
+Every input file is read through :func:`read_input_text`: it must be a regular file (not a
+directory, a device such as ``/dev/urandom``, or a FIFO), at most :data:`MAX_INPUT_BYTES`
+long, and UTF-8 text. Anything else raises :class:`~platoonlab.errors.ScenarioError` with one
+line naming the file and what is wrong, before more than the limit is read.
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+from pathlib import Path
+
+from platoonlab.errors import ScenarioError
+
+MAX_INPUT_BYTES = 64 * 1024 * 1024
+"""Largest input file read (scenario, sweep, leader-profile CSV, manifest), bytes (64 MiB)."""
+
+
+def input_problem(path: Path) -> str | None:
+    """Why ``path`` cannot be read as an input file (``None``: it is a regular file).
+
+    Parameters
+    ----------
+    path : Path
+
+    Returns
+    -------
+    str or None
+        ``"no such file"``, ``"is a directory, not a file"``, ``"is not a regular file (a
+        device, FIFO or socket)"``, or ``None``.
+    """
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return "no such file"
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror or exc})"
+    if stat.S_ISDIR(mode):
+        return "is a directory, not a file"
+    if not stat.S_ISREG(mode):
+        return "is not a regular file (a device, FIFO or socket)"
+    return None
+
+
+def read_input_text(path: Path, source: str | None = None, key: str = "",
+                    limit: int = MAX_INPUT_BYTES) -> str:
+    """The UTF-8 text of an input file, refusing what is not a bounded regular text file.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    source : str, optional
+        Name for the message (default: ``path``).
+    key : str
+        The key that named the file (``"leader.profile.file"``), if any.
+    limit : int
+        Largest size read, bytes.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``source`` and ``key``: missing, a directory, not a regular file, larger than
+        ``limit``, or not UTF-8 text.
+    """
+    where = str(path) if source is None else source
+    problem = input_problem(path)
+    if problem is not None:
+        raise ScenarioError(where, key, problem if not key else f"{path}: {problem}")
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise ScenarioError(where, key, f"cannot be read ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        raise ScenarioError(where, key, f"is larger than the limit of {limit // 2**20} MiB "
+                                        "for an input file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(where, key, f"is not UTF-8 text (byte {exc.start}: "
+                                        f"{data[exc.start:exc.start + 1]!r})") from None
+
+
+__all__ = ["MAX_INPUT_BYTES", "input_problem", "read_input_text"]
