@@ -46,7 +46,7 @@ def input_problem(path: Path) -> str | None:
 
 
 def read_input_text(path: Path, source: str | None = None, key: str = "",
-                    limit: int = MAX_INPUT_BYTES) -> str:
+                    limit: int | None = None) -> str:
     """The UTF-8 text of an input file, refusing what is not a bounded regular text file.
 
     Parameters
@@ -57,8 +57,8 @@ def read_input_text(path: Path, source: str | None = None, key: str = "",
         Name for the message (default: ``path``).
     key : str
         The key that named the file (``"leader.profile.file"``), if any.
-    limit : int
-        Largest size read, bytes.
+    limit : int, optional
+        Largest size read, bytes (default :data:`MAX_INPUT_BYTES`).
 
     Returns
     -------
@@ -71,6 +71,7 @@ def read_input_text(path: Path, source: str | None = None, key: str = "",
         ``limit``, or not UTF-8 text.
     """
     where = str(path) if source is None else source
+    limit = MAX_INPUT_BYTES if limit is None else limit
     problem = input_problem(path)
     if problem is not None:
         raise ScenarioError(where, key, problem if not key else f"{path}: {problem}")

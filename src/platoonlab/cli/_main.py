@@ -14,13 +14,14 @@ import argparse
 import json
 import logging
 import math
+import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import platoonlab
-from platoonlab._io import write_json
+from platoonlab._io import check_replaceable, staged_output, swap_in, write_json
 from platoonlab.errors import PlatoonlabInputError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -59,32 +60,40 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _load(name_or_path: str) -> platoonlab.Scenario:
+def _load(name_or_path: str, run: bool = False) -> platoonlab.Scenario:
     scenario = platoonlab.load_scenario(name_or_path)
+    if run:  # refuse a run too large for the limits before saying anything about it
+        from platoonlab.scenarios._budget import check_run
+
+        check_run(scenario)
     log.info("scenario %s: %d followers, %g s", scenario.name, scenario.n_followers,
              scenario.duration)
     return scenario
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    scenario = _load(args.scenario)
+    scenario = _load(args.scenario, run=True)
+    check_replaceable(Path(args.out), "simulate", "summary.json")  # before the run
     start = time.perf_counter()
     result = platoonlab.simulate(scenario)
     log.debug("simulated in %.2f s (%s, %d steps)", time.perf_counter() - start,
               result.stats.method, result.stats.n_steps)
     out = Path(args.out)
-    write_json(out / "summary.json", result.summary())
-    result.to_csv(out / "trajectories.csv")
-    if args.netcdf:
-        result.to_netcdf(out / "trajectories.nc")
-    if args.plot or args.plot_format is not None:
-        from platoonlab.plotting import save_signal_figures
+    with staged_output(out, "simulate", "summary.json") as stage:
+        write_json(stage / "summary.json", result.summary())
+        result.to_csv(stage / "trajectories.csv")
+        if args.netcdf:
+            result.to_netcdf(stage / "trajectories.nc")
+        figures = []
+        if args.plot or args.plot_format is not None:
+            from platoonlab.plotting import save_signal_figures
 
-        names = {"position": "positions.png", "gap": "gaps.png", "speed": "speeds.png",
-                 "acceleration": "accelerations.png"}
-        for path in save_signal_figures(result, out, names=names,
-                                        plot_format=args.plot_format or "png"):
-            log.info("wrote %s", path)
+            names = {"position": "positions.png", "gap": "gaps.png", "speed": "speeds.png",
+                     "acceleration": "accelerations.png"}
+            figures = save_signal_figures(result, stage, names=names,
+                                          plot_format=args.plot_format or "png")
+    for path in figures:
+        log.info("wrote %s", out / Path(path).name)
     m = result.metrics
     print(f"{scenario.name}: {result.status}"
           + (f" ({result.divergence_reason} at t = {result.diverged_time:.3f} s)"
@@ -124,9 +133,16 @@ def _cmd_certify(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from platoonlab.reproduce import reproduce
 
-    report = reproduce(Path(args.out), quick=args.quick, progress=not args.no_progress,
-                       plot_format=args.plot_format)
-    print(f"report: {report.html_path} and {report.markdown_path}")
+    out = Path(args.out)
+    check_replaceable(out, "reproduce", "report.md")
+    # a fixed staging directory: an interrupted reproduce leaves it (with the finished parts
+    # cached) and the next one goes on from there; it replaces --out only when complete
+    stage = out.parent / f".{out.name}.reproduce-partial"
+    report = reproduce(stage, quick=args.quick, progress=not args.no_progress,
+                       plot_format=args.plot_format, cache_dir=stage / ".cache")
+    shutil.rmtree(stage / ".cache", ignore_errors=True)
+    swap_in(stage, out, "reproduce")
+    print(f"report: {out / 'report.html'} and {out / 'report.md'}")
     print(f"{report.n_agree} of {report.n_rows} checks agree with the seed; "
           f"{len(report.discrepancies)} discrepancies documented")
     return EXIT_OK
@@ -171,6 +187,18 @@ def _sweep_figures(spec: object, results: object, out: Path, plot_format: str = 
     paths.append(plotting.save_figure(ax.figure, out / "heatmap_final_spacing_error.png",
                                       plot_format=plot_format))
     return paths
+
+
+def _positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text[:80]!r}"
+                                         ) from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
 
 
 class _TopFormatter(argparse.HelpFormatter):
@@ -235,7 +263,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("sweep", help="sweep TOML file")
     p.add_argument("--out", default="results/sweep", help="output directory")
     p.add_argument("--scheduler", default=None, help="address of a running dask scheduler")
-    p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes")
+    p.add_argument("--workers", type=_positive_int, default=None,
+                   help="LocalCluster worker processes (a positive integer)")
     p.add_argument("--resume", action="store_true", help="run only the missing points")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_plot_format(p)
@@ -267,6 +296,21 @@ def _configure_logging(args: argparse.Namespace) -> logging.Handler:
     return handler
 
 
+_KEPT = "finished files are kept, none is half-written"
+_INTERRUPTED = {
+    "simulate": "--out is unchanged (the run is written only when complete)",
+    "reproduce": "--out is unchanged; the parts finished are kept and the next reproduce "
+                 "goes on from them",
+    "sweep": "the finished points are kept; --resume runs the rest",
+}
+"""What an interrupted command leaves (``docs/reliability.md``)."""
+
+
+def _one_line(text: str) -> str:
+    """An error message on one line (a reason quoting a file may hold line breaks)."""
+    return " ".join(text.splitlines())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     args = build_parser().parse_args(argv)
@@ -277,14 +321,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return func(args)
     except PlatoonlabInputError as exc:
-        print(f"platoonlab: error: {exc}", file=sys.stderr)
+        print(f"platoonlab: error: {_one_line(str(exc))}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
-        print(f"platoonlab: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        print(f"platoonlab: error: cannot write{where}: {_one_line(str(exc.strerror or exc))}",
+              file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("platoonlab: interrupted; finished files are kept, none is half-written",
+        print(f"platoonlab: interrupted; {_INTERRUPTED.get(args.command, _KEPT)}",
               file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:

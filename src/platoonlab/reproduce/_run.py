@@ -32,6 +32,7 @@ from platoonlab.plotting._style import PLOT_FORMATS
 from platoonlab.reproduce import _constant_delay, _varying_delay
 from platoonlab.reproduce._baselines import baseline_section
 from platoonlab.reproduce._beyond import compute_beyond
+from platoonlab.reproduce._cache import StepCache, run_key
 from platoonlab.reproduce._certificates import (
     SeedCertificates,
     certificate_claims,
@@ -68,7 +69,7 @@ def _versions() -> dict[str, str]:
 
 
 def reproduce(out_dir: Path, quick: bool = False, progress: bool = True,
-              plot_format: str = "png") -> ReproductionReport:
+              plot_format: str = "png", cache_dir: Path | None = None) -> ReproductionReport:
     """Run the reproduction and write ``report.md``, ``report.html`` and the figures.
 
     Parameters
@@ -82,6 +83,11 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True,
     plot_format : {"png", "pdf", "svg"}
         File format of every figure (``figNN.<plot_format>``); ``report.html`` embeds PNG and
         SVG figures as images and PDF figures as objects.
+    cache_dir : Path, optional
+        Where each finished part is kept (:mod:`platoonlab.reproduce._cache`), so that a run
+        interrupted and started again with the same ``out_dir`` goes on from the first part
+        not finished. The cache is keyed by the scenarios' content, the options and the
+        platoonlab version; a different key empties ``out_dir`` first (no mix of two runs).
 
     Returns
     -------
@@ -144,13 +150,21 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True,
         ("certificates", certificates), ("§5.3 baselines", baselines),
         ("beyond the seed", margins), ("beyond: features", beyond),
         ("discrepancies", discrepancies)]
+    cache = (None if cache_dir is None else
+             StepCache(Path(cache_dir), out_dir, run_key(quick, plot_format, sc51, sc52)))
+    state = {"rep": rep, "runs": runs, "certs": certs}
     bar = tqdm(steps, desc="reproduce", unit="part", disable=not progress)
-    for label, fn in bar:
+    for k, (label, fn) in enumerate(bar):
         bar.set_postfix_str(label)
+        if cache is not None and cache.restore(k, state):
+            log.info("reproduce: %s (finished earlier: from the cache)", label)
+            continue
         log.info("reproduce: %s", label)
         start = time.perf_counter()
         fn()
         log.debug("reproduce: %s took %.1f s", label, time.perf_counter() - start)
+        if cache is not None:
+            cache.store(k, state)
     rep.html_path, rep.markdown_path = write_reports(rep)
     log.info("reproduce: wrote %s and %s", rep.html_path, rep.markdown_path)
     return rep

@@ -195,9 +195,11 @@ def check_run(s: Scenario, output_step: float | None = None,
     steps = _steps_problem(s)
     if steps is not None:
         key, least = steps
+        step_name = "reference_step" if s.solver.method == "reference" else "max_step"
         raise ScenarioError(where, key, f"a run needs at least {least:.3g} steps (duration "
-                                        f"{s.duration:.3g} s), more than the limit of "
-                                        f"{MAX_RUN_STEPS:,} steps a run may take")
+                                        f"{s.duration:.3g} s / solver.{step_name} "
+                                        f"{getattr(s.solver, step_name):.3g} s), more than "
+                                        f"the limit of {MAX_RUN_STEPS:,} steps a run may take")
     needs = run_needs(s, output_step, step_key)
     total = sum(n.bytes for n in needs)
     limit = memory_limit()

@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from platoonlab.delays import Delay
-from platoonlab.scenarios import _toml
 from platoonlab.errors import PlatoonlabInputError, ScenarioError
+from platoonlab.scenarios import _toml
 from platoonlab.scenarios._overrides import apply_overrides
 from platoonlab.scenarios._reader import Reader
 from platoonlab.scenarios._tables import TABLES, ReadContext

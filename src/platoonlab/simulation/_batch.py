@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from platoonlab.scenarios._budget import check_run
 from platoonlab.scenarios import Scenario, load_scenario
+from platoonlab.scenarios._budget import check_run
 from platoonlab.simulation._problem import compile_problem
 from platoonlab.simulation._result import SimulationResult
 from platoonlab.simulation._simulate import output_times, run_compiled

@@ -8,6 +8,7 @@ import json
 import logging
 import os
 import shutil
+import signal
 import time
 import uuid
 from dataclasses import dataclass
@@ -16,9 +17,11 @@ from typing import Any, Literal
 
 import pandas as pd
 
+from platoonlab._files import read_input_text
 from platoonlab._io import atomic_path, write_json
 from platoonlab._version import __version__
-from platoonlab.errors import PlatoonlabInputError
+from platoonlab.errors import PlatoonlabInputError, shorten
+from platoonlab.sweep._scheduler import probe_scheduler
 from platoonlab.sweep._spec import Point, SweepSpec, load_sweep
 from platoonlab.sweep._units import SWEEP_KEY, UNITS_KEY, VERSION_KEY, column_units
 from platoonlab.sweep._worker import simulate_points
@@ -76,32 +79,75 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def _read_part(path: Path) -> pd.DataFrame:
+    """One part, or a one-line error naming it (parts are written atomically, so a part that
+    cannot be read was damaged after it was written)."""
+    try:
+        return pd.read_parquet(path)
+    except (OSError, ValueError) as exc:
+        raise PlatoonlabInputError(f"{path}: not a readable Parquet part ({shorten(str(exc))}); "
+                                   "delete it and --resume to run its points again") from None
+
+
 def read_parts(out_dir: Path) -> pd.DataFrame:
     """Every finished row on disk (parts are written atomically, one per task)."""
     files = sorted((out_dir / PARTS).glob("part-*.parquet"))
     if not files:
         return pd.DataFrame()
-    df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
-    if df["index"].duplicated().any():  # cannot happen with one writer; refuse to hide it
-        raise RuntimeError(f"{out_dir}: duplicated points in the parts")
+    df = pd.concat([_read_part(f) for f in files], ignore_index=True)
+    if "index" not in df.columns or df["index"].duplicated().any():
+        raise PlatoonlabInputError(f"{out_dir / PARTS}: parts with duplicated or missing point "
+                                   "indices (written by another sweep?)")
     return df.sort_values("index", ignore_index=True)
 
 
-def _prepare(spec: SweepSpec, out_dir: Path, resume: bool) -> None:
+def _read_manifest(path: Path) -> dict[str, Any]:
+    """The manifest of an earlier run, or a one-line error naming it."""
+    try:
+        data = json.loads(read_input_text(path))
+    except json.JSONDecodeError as exc:
+        raise PlatoonlabInputError(f"{path}: not a sweep manifest (not valid JSON: {exc})"
+                                   ) from None
+    if not isinstance(data, dict) or not isinstance(data.get("digest"), str):
+        raise PlatoonlabInputError(f"{path}: not a sweep manifest (no digest)")
+    return data
+
+
+def _check_out(spec: SweepSpec, out_dir: Path, resume: bool) -> bool:
+    """Refuse an output directory the sweep cannot use, before anything is written.
+
+    Returns whether it holds this sweep's manifest already (a resume).
+    """
+    if out_dir.exists() and not out_dir.is_dir():
+        raise PlatoonlabInputError(f"{out_dir}: --out exists and is not a directory")
     manifest = out_dir / MANIFEST
-    if manifest.exists():
-        old = json.loads(manifest.read_text())
-        if not resume:
-            raise PlatoonlabInputError(
-                f"{out_dir}: already holds a sweep; use --resume to finish it or another --out")
-        if old.get("digest") != spec.digest:
-            raise PlatoonlabInputError(
-                f"{out_dir}: --resume with a different sweep (manifest digest "
-                f"{old.get('digest')}, this sweep {spec.digest})")
-        shutil.rmtree(out_dir / SCRATCH, ignore_errors=True)  # writes cut off by a kill
+    if not manifest.exists():
+        return False
+    old = _read_manifest(manifest)
+    if not resume:
+        raise PlatoonlabInputError(
+            f"{out_dir}: already holds a sweep; use --resume to finish it or another --out")
+    if old.get("digest") != spec.digest:
+        raise PlatoonlabInputError(
+            f"{out_dir}: --resume with a different sweep (manifest digest "
+            f"{shorten(str(old.get('digest')))}, this sweep {spec.digest})")
+    return True
+
+
+def _clean_stale(out_dir: Path) -> None:
+    """Remove what writes cut off by a kill left: the scratch directory and temporary
+    ``.results.parquet.*.part`` files (never a finished file)."""
+    shutil.rmtree(out_dir / SCRATCH, ignore_errors=True)
+    for stale in out_dir.glob(f".{RESULTS}.*.part"):
+        stale.unlink(missing_ok=True)
+
+
+def _prepare(spec: SweepSpec, out_dir: Path, resumed: bool) -> None:
+    _clean_stale(out_dir)
+    if resumed:
         return
     (out_dir / PARTS).mkdir(parents=True, exist_ok=True)
-    write_json(manifest, {
+    write_json(out_dir / MANIFEST, {
         "sweep_file": spec.source, "sweep_text": spec.text, "digest": spec.digest,
         "parameters": spec.parameter_names, "n_points": len(spec.points()),
         "versions": _versions(), "created": _dt.datetime.now(_dt.UTC).isoformat(),
@@ -160,18 +206,48 @@ def _write_part(out_dir: Path, df: pd.DataFrame, spec: SweepSpec) -> None:
         write_parquet(df, tmp, spec)
 
 
+def check_workers(workers: int | None) -> None:
+    """Refuse a number of LocalCluster workers that is not a positive integer."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise PlatoonlabInputError(f"--workers: must be a positive number of worker "
+                                   f"processes, got {shorten(repr(workers))}")
+
+
 def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
+        address = probe_scheduler(scheduler)
         try:
-            return Client(scheduler, timeout=10), None
-        except OSError as exc:
-            raise PlatoonlabInputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+            return Client(address, timeout=10), None
+        except (OSError, ValueError, TypeError) as exc:
+            raise PlatoonlabInputError(f"--scheduler {shorten(scheduler)}: cannot connect "
+                                       f"({shorten(str(exc))})") from None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+    # worker processes ignore SIGINT (they inherit it): a Ctrl-C reaches this process only,
+    # which closes the cluster; the workers print no traceback
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
+
+
+def _close(client: Any, cluster: Any, interrupted: bool) -> None:
+    """Close the client and the cluster; after an interrupt, without Dask's log noise."""
+    quiet = logging.getLogger("distributed")
+    level = quiet.level
+    if interrupted:
+        quiet.setLevel(logging.CRITICAL + 1)
+    try:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    finally:
+        quiet.setLevel(level)
 
 
 def run(sweep: SweepSpec | str | Path, out_dir: str | Path = "sweep", *,
@@ -282,26 +358,20 @@ def _run_in_process(spec: SweepSpec, out: Path, chunks: list[list[Point]], bar: 
 
 
 def _run_on_dask(spec: SweepSpec, out: Path, chunks: list[list[Point]], bar: Any,
-                 scheduler: str | None, workers: int | None) -> int:
+                 client: Any) -> int:
     """Submit the tasks to Dask; the client writes each part as its task completes."""
     from dask.distributed import as_completed
 
     computed = 0
-    client, cluster = _client(scheduler, workers)
-    try:
-        futures = [client.submit(simulate_points, spec.base,
-                                 [(p.index, p.as_dict()) for p in chunk], spec.output_step,
-                                 pure=False) for chunk in chunks]
-        # results are gathered by as_completed on this client's own loop (another client
-        # in the same process, e.g. the caller's, must not be involved)
-        for _future, df in as_completed(futures, with_results=True):
-            _write_part(out, df, spec)
-            computed += len(df)
-            bar.update(len(df))
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    futures = [client.submit(simulate_points, spec.base,
+                             [(p.index, p.as_dict()) for p in chunk], spec.output_step,
+                             pure=False) for chunk in chunks]
+    # results are gathered by as_completed on this client's own loop (another client
+    # in the same process, e.g. the caller's, must not be involved)
+    for _future, df in as_completed(futures, with_results=True):
+        _write_part(out, df, spec)
+        computed += len(df)
+        bar.update(len(df))
     return computed
 
 
@@ -309,31 +379,45 @@ def run_with_summary(sweep: SweepSpec | str | Path, out_dir: str | Path = "sweep
                      scheduler: str | None = None, workers: int | None = None,
                      resume: bool = False, progress: bool = True, engine: Engine = "auto"
                      ) -> tuple[pd.DataFrame, SweepSummary]:
-    """As :func:`run`, also returning a :class:`SweepSummary`."""
+    """As :func:`run`, also returning a :class:`SweepSummary`.
+
+    Everything is checked before anything is written: the options, the sweep file and every
+    point, the output directory (and, on resume, its manifest and parts), and the Dask
+    scheduler or cluster is connected; only then are ``manifest.json`` and ``parts/``
+    written. A failed start leaves ``out_dir`` as it was.
+    """
     from tqdm import tqdm
 
     _check_engine(engine, scheduler, workers)
+    check_workers(workers)
     spec = sweep if isinstance(sweep, SweepSpec) else load_sweep(sweep)
     out = Path(out_dir)
-    _prepare(spec, out, resume)
+    resumed = _check_out(spec, out, resume)
     points = spec.points()
-    done = set(read_parts(out).get("index", pd.Series(dtype=int)).tolist())
+    done = set(read_parts(out).get("index", pd.Series(dtype=int)).tolist()) if resumed else set()
     todo: list[Point] = [p for p in points if p.index not in done]
     chunks = [todo[k:k + spec.batch_size] for k in range(0, len(todo), spec.batch_size)]
+    used = choose_engine(spec, todo, scheduler=scheduler, workers=workers, engine=engine)
+    client, cluster = _client(scheduler, workers) if chunks and used == "dask" else (None, None)
     start = time.perf_counter()
     computed = 0
-    bar = tqdm(total=len(points), initial=len(done), unit="pt", desc="sweep",
-               disable=not progress, smoothing=0.1)
-    used = choose_engine(spec, todo, scheduler=scheduler, workers=workers, engine=engine)
+    interrupted = False
     try:
-        if chunks and used == "dask":
-            computed = _run_on_dask(spec, out, chunks, bar, scheduler, workers)
-        elif chunks:
-            computed = _run_in_process(spec, out, chunks, bar)
+        _prepare(spec, out, resumed)
+        with tqdm(total=len(points), initial=len(done), unit="pt", desc="sweep",
+                  disable=not progress, smoothing=0.1) as bar:
+            if client is not None:
+                computed = _run_on_dask(spec, out, chunks, bar, client)
+            elif chunks:
+                computed = _run_in_process(spec, out, chunks, bar)
+    except BaseException:
+        interrupted = True
+        raise
     finally:
-        bar.close()
+        if client is not None:
+            _close(client, cluster, interrupted)
     results = read_parts(out)
-    with atomic_path(out / RESULTS) as tmp:
+    with atomic_path(out / RESULTS, scratch=out / SCRATCH) as tmp:
         write_parquet(results, tmp, spec)
     summary = SweepSummary(len(points), len(done), computed,
                            results["status"].value_counts().to_dict() if len(results) else {},

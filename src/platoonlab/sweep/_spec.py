@@ -15,6 +15,7 @@ import numpy as np
 from platoonlab._files import input_problem, read_input_text
 from platoonlab.errors import PlatoonlabInputError, ScenarioError, show_value
 from platoonlab.scenarios import Scenario, load_scenario
+from platoonlab.scenarios._budget import check_run
 from platoonlab.scenarios._load import parse_toml
 from platoonlab.scenarios._overrides import apply_overrides
 from platoonlab.scenarios._reader import Reader
@@ -298,14 +299,27 @@ def load_sweep(path: str | Path) -> SweepSpec:
 
 
 def _check_points(spec: SweepSpec) -> None:
-    """Build every point's scenario once, so a bad value is reported before any run."""
+    """Build every point's scenario once and estimate its run, so that a bad value or a run
+    too large for the limits (:mod:`platoonlab.scenarios._budget`) is reported before any
+    run."""
     section = {k: "grid" for k, _ in spec.grid} | {k: "random" for k, _, _ in spec.random}
     for point in spec.points():
         try:
-            spec.scenario(point)
+            check_run(spec.scenario(point), spec.output_step, "options.output_step")
         except PlatoonlabInputError as exc:
-            bad = ", ".join(f"{k} = {show_value(v)}" for k, v in point.params)
-            first = point.params[0][0]
-            raise ScenarioError(spec.source, f'{section[first]}."{first}"',
-                                f"point {point.index} ({bad}) is not a valid scenario: "
-                                f"{str(exc).split(': ', 1)[-1]}") from None
+            raise _point_error(spec, point, section, exc) from None
+
+
+def _point_error(spec: SweepSpec, point: Point, section: dict[str, str],
+                 exc: PlatoonlabInputError) -> ScenarioError:
+    """The sweep file's error for a point whose scenario or run is refused: it names the
+    varied key at fault (the first varied key if the fault is elsewhere)."""
+    bad = ", ".join(f"{k} = {show_value(v)}" for k, v in point.params)
+    key, reason = ((exc.key, exc.reason) if isinstance(exc, ScenarioError)
+                   else ("", str(exc)))
+    if key == "options.output_step":
+        return ScenarioError(spec.source, key, f"point {point.index} ({bad}): {reason}")
+    named = key if key in section else point.params[0][0]
+    also = f"{key}: " if key else ""
+    return ScenarioError(spec.source, f'{section[named]}."{named}"',
+                         f"point {point.index} ({bad}) is not a valid scenario: {also}{reason}")
