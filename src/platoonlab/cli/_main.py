@@ -72,8 +72,8 @@ def _load(name_or_path: str, run: bool = False) -> platoonlab.Scenario:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    scenario = _load(args.scenario, run=True)
     check_replaceable(Path(args.out), "simulate", "summary.json")  # before the run
+    scenario = _load(args.scenario, run=True)
     start = time.perf_counter()
     result = platoonlab.simulate(scenario)
     log.debug("simulated in %.2f s (%s, %d steps)", time.perf_counter() - start,

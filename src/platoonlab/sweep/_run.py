@@ -419,6 +419,7 @@ def run_with_summary(sweep: SweepSpec | str | Path, out_dir: str | Path = "sweep
     results = read_parts(out)
     with atomic_path(out / RESULTS, scratch=out / SCRATCH) as tmp:
         write_parquet(results, tmp, spec)
+    shutil.rmtree(out / SCRATCH, ignore_errors=True)  # empty now: every write finished
     summary = SweepSummary(len(points), len(done), computed,
                            results["status"].value_counts().to_dict() if len(results) else {},
                            time.perf_counter() - start, out / RESULTS, used)
