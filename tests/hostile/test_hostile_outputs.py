@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import pandas as pd
@@ -188,11 +189,7 @@ def test_an_interrupted_reproduce_keeps_out_and_its_finished_parts(
         cache_dir.mkdir(parents=True, exist_ok=True)
         for name in ("report.md", "report.html"):
             (stage / name).write_text(f"report of run {len(calls)}")
-
-        class Report:
-            n_agree = n_rows = 1
-            discrepancies: list[object] = []
-        return Report()
+        return types.SimpleNamespace(n_agree=1, n_rows=1, discrepancies=[])
 
     monkeypatch.setattr(reproduce_pkg, "reproduce", fake)
     out.mkdir()

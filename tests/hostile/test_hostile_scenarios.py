@@ -9,7 +9,6 @@ import pytest
 from hostile_cli import assert_refused, run_cli
 
 import platoonlab
-from platoonlab import _files
 
 FOLLOWERS = "[followers]\ncount = 3\n"
 
@@ -73,8 +72,8 @@ def test_hostile_scenario_file_is_refused(case: str, tmp_path: Path,
     text, key = CASES[case]
     (tmp_path / "bin.csv").write_bytes(b"time,speed\n\xff\xfe\x00\x01" * 4)
     (tmp_path / "large.csv").write_text("time,speed\n" + "0,1\n" * 2000)
-    monkeypatch.setattr(_files, "MAX_INPUT_BYTES", 4096 if "large" in case
-                        else _files.MAX_INPUT_BYTES)
+    if "large" in case:
+        monkeypatch.setattr("platoonlab._files.MAX_INPUT_BYTES", 4096)
     path = tmp_path / "s.toml"
     path.write_text(text)
     out = tmp_path / "out"

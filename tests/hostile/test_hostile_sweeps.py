@@ -11,8 +11,6 @@ from pathlib import Path
 import pytest
 from hostile_cli import assert_refused, run_cli
 
-from platoonlab.sweep import _scheduler
-
 BASE = 'base = "paper-constant"\n'
 GRID = BASE + "[grid]\n"
 
@@ -145,7 +143,7 @@ def test_an_http_server_is_not_taken_for_a_scheduler(
         capsys: pytest.CaptureFixture[str]) -> None:
     """The HTTP server waits for a request; the probe sends none and gives up after its
     timeout (shortened here) with one line, instead of a client reading HTTP as Dask."""
-    monkeypatch.setattr(_scheduler, "PROBE_TIMEOUT", 0.5)
+    monkeypatch.setattr("platoonlab.sweep._scheduler.PROBE_TIMEOUT", 0.5)
     path = tmp_path / "sweep.toml"
     path.write_text(SMALL)
     out = tmp_path / "out"

@@ -12,12 +12,10 @@ file would.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from platoonlab.errors import ScenarioError
-
-if TYPE_CHECKING:
-    from platoonlab.scenarios._scenario import Scenario
+from platoonlab.scenarios._scenario import Scenario, with_keys
 
 
 def apply_overrides(scenario: Scenario, overrides: Mapping[str, Any],
@@ -46,29 +44,12 @@ def apply_overrides(scenario: Scenario, overrides: Mapping[str, Any],
     ScenarioError
         Naming ``source``, the key and the reason, on the first invalid key or value.
     """
-    from platoonlab.scenarios._scenario import from_mapping, set_dotted
-    from platoonlab.scenarios._tables import TABLES
-
-    for key in overrides:
-        if not isinstance(key, str) or not key or any(not part for part in key.split(".")):
-            raise ScenarioError(source or scenario.source, str(key),
-                                "is not a key of a scenario file")
-    data = scenario.to_dict()
-    dotted = {k: v for k, v in overrides.items() if "." in k}
-    for table in TABLES:
-        if table.prepare is not None:
-            table.prepare(data, dotted)
-    for key, value in overrides.items():
-        set_dotted(data, key, value)
     try:
-        return from_mapping(data, source=scenario.source)
+        return with_keys(scenario, overrides)
     except ScenarioError as exc:
         if source is None or source == exc.source:
             raise
         raise ScenarioError(source, exc.key, exc.reason) from None
-    except RecursionError:
-        raise ScenarioError(source or scenario.source, next(iter(overrides), ""),
-                            "values nested too deeply") from None
 
 
 __all__ = ["apply_overrides"]

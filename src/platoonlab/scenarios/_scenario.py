@@ -9,6 +9,7 @@ spec, reader and writer in one module of :mod:`platoonlab.scenarios._tables`.
 from __future__ import annotations
 
 import copy
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -16,7 +17,6 @@ from typing import Any
 from platoonlab.delays import Delay
 from platoonlab.errors import PlatoonlabInputError, ScenarioError
 from platoonlab.scenarios import _toml
-from platoonlab.scenarios._overrides import apply_overrides
 from platoonlab.scenarios._reader import Reader
 from platoonlab.scenarios._tables import TABLES, ReadContext
 from platoonlab.scenarios._tables.actuator import ActuatorSpec
@@ -110,8 +110,9 @@ class Scenario:
 
         Keys of the TOML file, plain (``scenario.replace(duration=10.0)``) or dotted
         (``scenario.replace(**{"controller.beta": 2.0})``), go through the same validation as
-        a file (:func:`~platoonlab.scenarios._overrides.apply_overrides`); a field given a typed
-        object (``actuator=ActuatorSpec(...)``) is checked by reading the result back as a file.
+        a file (:func:`with_keys`, as in
+        :func:`~platoonlab.scenarios._overrides.apply_overrides`); a field given a typed object
+        (``actuator=ActuatorSpec(...)``) is checked by reading the result back as a file.
 
         A new ``delay.kind``, ``topology.kind``, ``leader.profile.kind`` or
         ``communication.loss.kind`` discards the old kind's parameters; a new
@@ -144,7 +145,7 @@ class Scenario:
             scenario = replace(self, **typed)
             _validate(scenario, sorted(typed)[0])
         if keys:
-            scenario = apply_overrides(scenario, keys)
+            scenario = with_keys(scenario, keys)
         return scenario
 
     def to_dict(self) -> dict[str, Any]:
@@ -197,6 +198,33 @@ def _validate(scenario: Scenario, key: str) -> None:
         raise
     except (TypeError, AttributeError, ValueError) as exc:
         raise ScenarioError(scenario.source, key, f"is not a valid value ({exc})") from None
+
+
+def with_keys(scenario: Scenario, keys: Mapping[str, Any]) -> Scenario:
+    """``scenario`` with the file keys ``keys`` (dotted or top-level) changed, the whole
+    mapping read again as a file is (the table rules of :meth:`Scenario.replace` first).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the scenario's source and the key: not a key of a scenario file, or any
+        invalid value.
+    """
+    for key in keys:
+        if not isinstance(key, str) or not key or any(not part for part in key.split(".")):
+            raise ScenarioError(scenario.source, str(key), "is not a key of a scenario file")
+    data = scenario.to_dict()
+    dotted = {k: v for k, v in keys.items() if "." in k}
+    for table in TABLES:
+        if table.prepare is not None:
+            table.prepare(data, dotted)
+    for key, value in keys.items():
+        set_dotted(data, key, value)
+    try:
+        return from_mapping(data, source=scenario.source)
+    except RecursionError:
+        raise ScenarioError(scenario.source, next(iter(keys), ""),
+                            "values nested too deeply") from None
 
 
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
@@ -252,4 +280,4 @@ def from_mapping(data: Any, source: str = "<scenario>",
     return Scenario(source=source, **ctx.fields)
 
 
-__all__ = ["Scenario", "from_mapping", "set_dotted"]
+__all__ = ["Scenario", "from_mapping", "set_dotted", "with_keys"]
