@@ -21,7 +21,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import platoonlab
-from platoonlab._io import check_replaceable, staged_output, swap_in, write_json
+from platoonlab._io import (
+    check_replaceable,
+    clean_siblings,
+    staged_output,
+    swap_in,
+    write_json,
+)
 from platoonlab.errors import PlatoonlabInputError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -135,6 +141,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     check_replaceable(out, "reproduce", "report.md")
+    clean_siblings(out)
     # a fixed staging directory: an interrupted reproduce leaves it (with the finished parts
     # cached) and the next one goes on from there; it replaces --out only when complete
     stage = out.parent / f".{out.name}.reproduce-partial"

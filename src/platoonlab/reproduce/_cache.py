@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import pickle
 import shutil
 from pathlib import Path
@@ -26,6 +27,8 @@ from platoonlab._version import __version__
 from platoonlab.scenarios import Scenario
 
 _KEY_FILE = "key"
+
+log = logging.getLogger(__name__)
 
 
 def run_key(quick: bool, plot_format: str, *scenarios: Scenario) -> str:
@@ -102,5 +105,11 @@ class StepCache:
                  "runs": dict(state["runs"]), "certs": list(state["certs"]),
                  "files": self._files()}
         self.valid = False  # parts after this one are computed anew
-        with atomic_path(self._path(k)) as tmp, open(tmp, "wb") as fh:
-            pickle.dump(saved, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        try:
+            data = pickle.dumps(saved, protocol=pickle.HIGHEST_PROTOCOL)
+        except (pickle.PicklingError, TypeError, AttributeError) as exc:
+            log.warning("reproduce: part %d cannot be cached (%s); a restart computes it "
+                        "again", k, exc)
+            return
+        with atomic_path(self._path(k)) as tmp:
+            tmp.write_bytes(data)
