@@ -32,8 +32,6 @@ CASES: dict[str, tuple[str, str]] = {
     "memory: duration": ("duration = 1e12\n" + FOLLOWERS, "duration"),
     "memory: output_step": ("duration = 100.0\n" + FOLLOWERS + "[solver]\noutput_step = 1e-6\n",
                             "solver.output_step"),
-    "time: max_step": ("duration = 1000.0\n" + FOLLOWERS + "[solver]\nmax_step = 1e-5\n",
-                       "solver.max_step"),
     "memory: followers": ("[followers]\ncount = 100000\n", "followers.count"),
     "memory: followers positions": (
         "[followers]\npositions = [" + ", ".join(str(-8.0 * k) for k in range(1, 40_001))

@@ -9,8 +9,9 @@ alone and refuse, naming the key that drives the estimate, the estimate and the 
 
 The memory limit is :data:`DEFAULT_MEMORY_LIMIT` (4 GiB), or the environment variable
 ``PLATOONLAB_MAX_MEMORY`` (bytes, or a number with ``K``, ``M``, ``G`` or ``T``: ``16G``).
-The step limit is the compiled kernels' own :data:`MAX_RUN_STEPS` (a run that needs more
-steps than that could never finish).
+The step limit is the compiled kernels' own :data:`MAX_RUN_STEPS`; it is checked in advance
+for the reference integrator, whose fixed step makes the count known (the compiled kernels
+stop by themselves at that many steps).
 """
 
 from __future__ import annotations
@@ -161,14 +162,16 @@ def run_needs(s: Scenario, output_step: float | None = None,
 
 
 def _steps_problem(s: Scenario) -> tuple[str, float] | None:
-    """The key and the number of steps, if a run needs more than :data:`MAX_RUN_STEPS`."""
-    if s.solver.method == "reference":
-        key, least = "solver.reference_step", s.duration / s.solver.reference_step
-    else:
-        key, least = "solver.max_step", s.duration / s.solver.max_step
+    """The key and the number of steps, if a reference run needs more than
+    :data:`MAX_RUN_STEPS` (its fixed step is known in advance; the compiled kernels choose
+    theirs and stop by themselves at that many, with a status saying so)."""
+    if s.solver.method != "reference":
+        return None
+    least = s.duration / s.solver.reference_step
     if least <= MAX_RUN_STEPS:
         return None
-    return ("duration" if s.duration > 60.0 * least / MAX_RUN_STEPS else key), least
+    key = "duration" if s.duration > 60.0 * least / MAX_RUN_STEPS else "solver.reference_step"
+    return key, least
 
 
 def check_run(s: Scenario, output_step: float | None = None,
@@ -195,11 +198,10 @@ def check_run(s: Scenario, output_step: float | None = None,
     steps = _steps_problem(s)
     if steps is not None:
         key, least = steps
-        step_name = "reference_step" if s.solver.method == "reference" else "max_step"
-        raise ScenarioError(where, key, f"a run needs at least {least:.3g} steps (duration "
-                                        f"{s.duration:.3g} s / solver.{step_name} "
-                                        f"{getattr(s.solver, step_name):.3g} s), more than "
-                                        f"the limit of {MAX_RUN_STEPS:,} steps a run may take")
+        raise ScenarioError(where, key, f"a reference run takes {least:.3g} steps (duration "
+                                        f"{s.duration:.3g} s / solver.reference_step "
+                                        f"{s.solver.reference_step:.3g} s), more than the "
+                                        f"limit of {MAX_RUN_STEPS:,} steps a run may take")
     needs = run_needs(s, output_step, step_key)
     total = sum(n.bytes for n in needs)
     limit = memory_limit()
