@@ -1,11 +1,16 @@
-"""Numeric dotted keys of a scenario, changed through the same validation as a file.
+"""Changing a scenario by the keys of its file: one validation for files, sweeps and Python.
 
-``with_numbers(s, {"controller.beta": 2.0})`` writes the values into ``s.to_dict()``
-(with the tables' replace rules, :meth:`Scenario.replace`), re-reads the mapping with
-:func:`~platoonlab.scenarios.from_mapping` and checks that every key reads back as the value
-given (when the mapping writes it), so a key that does not hold a real number (a string, a
-key the format does not have, a non-integer value for an integer key) is refused with a
-one-line :class:`~platoonlab.errors.ScenarioError` naming it. Sweeps and designs share it.
+:func:`apply_overrides` is the one way a scenario is changed by keys: every key, dotted
+(``"controller.beta"``) or not (``"duration"``, ``"seed"``), is written into the scenario's
+TOML-shaped mapping and the whole mapping is read again by
+:func:`~platoonlab.scenarios.from_mapping`, exactly as a file is. An unknown key
+(``"nosuch"``), a table given a plain value (``"controller" = 3``) or a value out of range
+(``"duration" = -1.0``) raises the same one-line :class:`~platoonlab.errors.ScenarioError` a
+file would.
+
+:func:`with_numbers` (the design's ``--vary``) is the same for real-valued keys only: it
+also checks that every key reads back as the number given, so a key that does not hold a
+real number (a string, a non-integer value for an integer key) is refused naming it.
 """
 
 from __future__ import annotations
@@ -15,9 +20,43 @@ from collections.abc import Mapping
 from typing import Any
 
 from platoonlab.errors import ScenarioError
-from platoonlab.scenarios._scenario import Scenario
+from platoonlab.scenarios._scenario import Scenario, with_keys
 
-__all__ = ["dotted_value", "with_numbers"]
+__all__ = ["apply_overrides", "dotted_value", "with_numbers"]
+
+
+def apply_overrides(scenario: Scenario, overrides: Mapping[str, Any],
+                    source: str | None = None) -> Scenario:
+    """The scenario with the keys of its file ``overrides`` changed, validated like a file.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario to change (not modified).
+    overrides : Mapping
+        Keys of the scenario file, dotted for tables (``"delay.value"``), plain for the top
+        level (``"duration"``), and their new values (TOML-shaped: numbers, strings, lists,
+        tables). The table rules of :meth:`Scenario.replace` apply (a new ``delay.kind``
+        discards the old kind's parameters, a new ``followers.count`` the per-follower lists).
+    source : str, optional
+        Name for error messages (e.g. the sweep file); default the scenario's source. The
+        result keeps the scenario's source (relative file names refer to its directory).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``source``, the key and the reason, on the first invalid key or value.
+    """
+    try:
+        return with_keys(scenario, overrides)
+    except ScenarioError as exc:
+        if source is None or source == exc.source:
+            raise
+        raise ScenarioError(source, exc.key, exc.reason) from None
 
 
 def dotted_value(data: Mapping[str, Any], key: str) -> Any:
@@ -58,10 +97,7 @@ def with_numbers(scenario: Scenario, values: Mapping[str, float], source: str = 
             raise ScenarioError(where, key, "must be a dotted key of a table (e.g. controller.beta)")
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
             raise ScenarioError(where, key, f"must be set to a finite number, got {value!r}")
-    try:
-        changed = scenario.replace(**{k: float(v) for k, v in values.items()})
-    except ScenarioError as exc:
-        raise ScenarioError(where, exc.key, exc.reason) from None
+    changed = apply_overrides(scenario, {k: float(v) for k, v in values.items()}, where)
     data = changed.to_dict()
     for key, value in values.items():
         got = dotted_value(data, key)  # None: a default the mapping leaves out (headway 0)
