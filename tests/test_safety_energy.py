@@ -331,3 +331,34 @@ def test_paper_varying_keeps_working(paper_varying: platoonlab.Scenario) -> None
     assert e is not None and math.isfinite(e.platoon_fuel) and e.platoon_fuel > 0
     assert m.min_ttc > 0 and math.isfinite(m.max_string_amplification)
     json.dumps(r.summary(), allow_nan=False)
+
+
+def test_compiled_energy_integrals_equal_the_numpy_definitions() -> None:
+    """``energy_report`` integrates in one compiled pass; its integrals are those of the
+    NumPy definitions (``CirclesFuelModel.rate``, ``np.trapezoid``), bit for bit, on random
+    samples that visit every branch of the fuel model (idle, floor, fuel cut, projection)."""
+    from platoonlab.simulation._energy import _coefficients, _integrals
+
+    rng = np.random.default_rng(12)
+    n_t, n = 400, 4
+    t = np.cumsum(rng.uniform(0.01, 0.1, n_t))
+    v = rng.uniform(-1.0, 35.0, (n_t, n))
+    v[:20] = 0.05                                            # idle
+    a = rng.uniform(-4.0, 6.0, (n_t, n))
+    a[:20] = 0.0
+    xi = rng.normal(0.0, 2.0, (n_t, n))
+    mass = rng.uniform(1000.0, 3000.0, n)
+    ka = rng.uniform(0.3, 1.0, n)
+    wind = rng.uniform(-3.0, 3.0, n)
+    grade = rng.uniform(-0.05, 0.05, n)
+    m = CIRCLES_MIDSIZE_SEDAN
+    power = mass[None, :] * xi * v
+    rate, bad = m.rate(v, a, np.broadcast_to(grade[None, :], v.shape))
+    want = [np.trapezoid(np.maximum(power, 0.0), t, axis=0),
+            np.trapezoid(np.maximum(-power, 0.0), t, axis=0),
+            np.trapezoid(ka[None, :] * (v + wind[None, :]) ** 2 * np.abs(v), t, axis=0),
+            np.trapezoid(rate, t, axis=0), np.trapezoid(bad.astype(float), t, axis=0)]
+    assert bad.any() and (rate == 0.0).any() and (rate == m.f_idle).any()
+    got = _integrals(t, v, a, xi, mass, ka, wind, grade, _coefficients(m))
+    for row, expected in enumerate(want):
+        assert np.array_equal(got[row], expected), (row, got[row] - expected)

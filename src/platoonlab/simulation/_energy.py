@@ -69,6 +69,7 @@ from typing import Any, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from platoonlab.vehicles import VehicleParameters
 
@@ -258,10 +259,69 @@ class EnergyReport:
         return dict(_clean(asdict(self)))
 
 
-def _trapz(y: FloatArray, t: FloatArray) -> FloatArray:
-    if t.size < 2:
-        return np.zeros(y.shape[1])
-    return np.asarray(np.trapezoid(y, t, axis=0), dtype=float)
+@njit(cache=True)
+def _fuel_rate(v, a, g, coef):  # type: ignore[no-untyped-def]
+    """One sample of :meth:`CirclesFuelModel.rate` (with projection), compiled: the same
+    operations in the same order, so the same bits (``tests/test_safety_energy.py`` checks).
+    ``coef`` is :func:`_coefficients`. Returns (rate g/s, infeasible)."""
+    b1, b2, b3, b4, b5, b6 = coef[0:6]
+    c0, c1, c2, c3 = coef[6:10]
+    p0, p1, p2 = coef[10:13]
+    q0, q1 = coef[13:15]
+    z0, z1, z2 = coef[15:18]
+    a0, a1, a2, a3, a4 = coef[18:23]
+    vc, beta0, f_idle = coef[23:26]
+    vp = np.maximum(v, 0.0)
+    ma = (np.minimum(b1, b2 / np.maximum(v, 1e-12) - b3 * vp ** 2)
+          - np.minimum(b4, b5 + b6 * vp) * g)
+    infeasible = (v >= 0.0) & (a > ma)
+    a = np.minimum(a, ma)
+    v = np.maximum(v, 0.0)
+    v2 = v ** 2
+    aplus = np.maximum(a, -(p0 + p1 * v + p2 * v2) / (2.0 * (q0 + q1 * np.maximum(v, 1e-12))))
+    f = (c0 + c1 * v + c2 * v2 + c3 * v ** 3.0
+         + p0 * a + p1 * a * v + p2 * a * v2
+         + q0 * aplus ** 2 + q1 * aplus ** 2 * v
+         + z0 * g + z1 * g * v + z2 * g * v2)
+    f = np.maximum(f, beta0 if v <= vc else 0.0)
+    a_brake = a0 + a1 * v + a2 * g + a3 * v2 + a4 * v * g
+    if (v > vc) & (a <= a_brake):
+        f = 0.0
+    if (v < 0.1) & (np.abs(a) < 0.01):
+        f = f_idle
+    return f, infeasible
+
+
+def _coefficients(model: CirclesFuelModel) -> FloatArray:
+    """The parameters of ``model`` as one array for :func:`_fuel_rate`."""
+    return np.array([*model.b, *model.c, *model.p, *model.q, *model.z, *model.a, model.vc,
+                     model.beta0, model.f_idle], dtype=float)
+
+
+@njit(cache=True)
+def _integrals(t, v, a, xi, mass, ka, wind, grade, coef):  # type: ignore[no-untyped-def]
+    """Per vehicle, the trapezoidal integrals over the samples of the tractive and braking
+    power, the aerodynamic power, the fuel rate and the infeasibility flag (rows of the
+    result, in that order), accumulated sample by sample as ``np.trapezoid(..., axis=0)``
+    does: d (y[k+1] + y[k]) / 2 summed over k in order."""
+    n_t, n = v.shape
+    out = np.zeros((5, n))
+    prev = np.empty((5, n))
+    cur = np.empty(5)
+    for k in range(n_t):
+        for j in range(n):
+            power = mass[j] * xi[k, j] * v[k, j]
+            cur[0] = np.maximum(power, 0.0)
+            cur[1] = np.maximum(-power, 0.0)
+            cur[2] = ka[j] * (v[k, j] + wind[j]) ** 2 * np.abs(v[k, j])
+            f, bad = _fuel_rate(v[k, j], a[k, j], grade[j], coef)
+            cur[3] = f
+            cur[4] = 1.0 if bad else 0.0
+            for r in range(5):
+                if k > 0:
+                    out[r, j] += (t[k] - t[k - 1]) * (cur[r] + prev[r, j]) / 2.0
+                prev[r, j] = cur[r]
+    return out
 
 
 def _per_100km(litres: float, metres: float) -> float:
@@ -302,13 +362,11 @@ def energy_report(time: FloatArray, position: FloatArray, speed: FloatArray,
     wind = np.array([p.wind_speed for p in vehicles])
     grade = np.array([p.grade for p in vehicles])
 
-    power = mass[None, :] * xi * v
-    tractive = _trapz(np.maximum(power, 0.0), t)
-    braking = _trapz(np.maximum(-power, 0.0), t)
-    aero = _trapz(ka[None, :] * (v + wind[None, :]) ** 2 * np.abs(v), t)
-    rate, infeasible = fuel_model.rate(v, a, np.broadcast_to(grade[None, :], v.shape))
-    fuel_g = _trapz(rate, t)
-    infeasible_time = _trapz(infeasible.astype(float), t)
+    if t.size < 2:
+        sums = np.zeros((5, len(vehicles)))
+    else:
+        sums = _integrals(t, v, a, xi, mass, ka, wind, grade, _coefficients(fuel_model))
+    tractive, braking, aero, fuel_g, infeasible_time = sums
     distance = x[-1] - x[0] if t.size else np.zeros(len(vehicles))
     fuel_kg = fuel_g * 1e-3
     litres = fuel_kg / density * 1e3
