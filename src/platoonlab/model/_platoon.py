@@ -264,22 +264,32 @@ def _closed_loop_rhs_compiled(P, t, left, y, z, held, ws, dy, sig):  # type: ign
 
 
 @register_jitable(inline="always")
+def _copy_into(src: Any, out: Any) -> None:
+    """``out[:] = src`` as a loop: compiled, it allocates nothing (the slice assignment may
+    copy ``src`` first), so it also runs where numba's reference counting is off."""
+    for c in range(out.size):
+        out[c] = src[c]
+
+
+@register_jitable(inline="always")
 def history_state(P: Any, theta: float, out: Any) -> None:
     """The state y(θ) before t = 0 (θ ≤ 0, s) into ``out``: the initial state held, with the
-    leader extrapolated at its speed, or the sampled table."""
+    leader extrapolated at its speed, or the sampled table. Allocates nothing."""
     h = P.history
     if h.kind == 2:  # sampled table, linear interpolation
         ht = h.times
+        values = h.values
         if theta <= ht[0]:
-            out[:] = h.values[0]
+            _copy_into(values[0], out)
             return
         k = bisect(ht, theta, True) - 1
         if k >= ht.size - 1:
-            out[:] = h.values[ht.size - 1]
+            _copy_into(values[ht.size - 1], out)
             return
         w = (theta - ht[k]) / (ht[k + 1] - ht[k])
-        out[:] = h.values[k] + w * (h.values[k + 1] - h.values[k])
+        for c in range(out.size):
+            out[c] = values[k, c] + w * (values[k + 1, c] - values[k, c])
         return
-    out[:] = h.y0
+    _copy_into(h.y0, out)
     if h.kind == 1:
         out[0] = h.y0[0] + h.y0[P.n] * theta

@@ -30,7 +30,12 @@ cache when the model sources it inlines change.
 
 from __future__ import annotations
 
+import signal
+import threading
 from collections import namedtuple
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -43,7 +48,12 @@ from platoonlab.model._platoon import WORKSPACE_ROWS
 
 _jit_cache.refresh(__file__)
 
-@njit(cache=True, _nrt=False)
+NO_REFCOUNT: dict[str, Any] = {"cache": True, "_nrt": False}
+"""numba options of the functions compiled without reference counting (they allocate nothing
+and keep no array beyond the call; see :func:`closed_loop_rhs`)."""
+
+
+@njit(**NO_REFCOUNT)
 def closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig):
     """The model's right-hand side (:func:`platoonlab.model.closed_loop_rhs`), compiled once
     per model type and called from every place the integrator evaluates it (inlining it at
@@ -125,13 +135,18 @@ def delayed_state(P, theta, t_step, h_step, cur, have_cur, ring, out):
     if theta <= 0.0:
         history_state(P, theta, out)
     else:
-        out[:] = P.history.y0
+        y0 = P.history.y0
+        for c in range(out.size):  # allocates nothing (no slice assignment)
+            out[c] = y0[c]
 
-@njit(cache=True, inline="always")
+@njit(**NO_REFCOUNT)
 def _stage(P, s, t, h, y, left_end, cur, have_cur, ring, work):
     """Evaluate stage ``s`` (1..6 → k[s]) of the Dormand–Prince step from ``y`` at ``t``.
     ``work`` = (k, stage argument, delayed state, held packets, workspace, signals). Returns
-    True if the delayed argument lies inside the current step (overlap)."""
+    True if the delayed argument lies inside the current step (overlap).
+
+    A compiled call without reference counting, as :func:`closed_loop_rhs` (inlined into the
+    loop, every model part and array it receives was reference-counted at each stage)."""
     k, ytmp, z, held, ws, sig = work
     cs = stage_state(s, h, y, k, ytmp)
     ts = t + cs * h
@@ -153,6 +168,21 @@ def _stage(P, s, t, h, y, left_end, cur, have_cur, ring, work):
     delayed_state(P, theta, t, h, cur, have_cur, ring, z)
     closed_loop_rhs(P, ts, left, ytmp, z, held, ws, kk, sig)
     return theta > t
+
+
+@njit(**NO_REFCOUNT)
+def _sample(P, to, at_end, t, h, t_new, slot, cur, ring, work):
+    """The state (into ``work``'s stage argument) and the signals (into its ``sig``) at the
+    output time ``to`` in the step [t, t_new] just accepted (ring slot ``slot``); ``at_end``
+    selects left limits at its end. No reference counting, as :func:`_stage`."""
+    k, ytmp, z, held, ws, sig = work
+    r_coef = ring[2]
+    s_frac = (to - t) / h
+    for c in range(ytmp.size):
+        ytmp[c] = eval_dense(r_coef, slot, s_frac, c)
+    theta = to - delay_value(to, at_end, P.delay)
+    delayed_state(P, theta, t_new, h, cur, False, ring, z)
+    closed_loop_rhs(P, to, at_end, ytmp, z, held, ws, k[1], sig)
 
 
 @njit(cache=True)
@@ -534,12 +564,47 @@ def new_run(P, t_out):  # type: ignore[no-untyped-def]
                 np.full((n_out, n), np.nan), np.zeros((n_out, n))))
 
 
+@contextmanager
+def deferred_interrupts() -> Iterator[Callable[[], None]]:
+    """Hold SIGINT while compiled code runs; the yielded ``check()`` delivers a held one.
+
+    A :class:`KeyboardInterrupt` raised while numba's dispatcher converts the arguments or the
+    results of a compiled call can crash the process (SIGSEGV, issue 15). Inside the block a
+    SIGINT is only recorded; ``check()``, called between compiled calls, hands it to the
+    handler that was in force before (by default: :class:`KeyboardInterrupt` raised there, in
+    plain Python). Outside the main thread nothing is changed."""
+    pending: list[int] = []
+
+    def hold(signum: int, _frame: object) -> None:
+        pending.append(signum)
+
+    previous = (signal.getsignal(signal.SIGINT)
+                if threading.current_thread() is threading.main_thread() else None)
+    if previous is None:  # not the main thread, or a handler not installed from Python
+        yield lambda: None
+        return
+
+    def check() -> None:
+        if pending:
+            pending.clear()
+            signal.signal(signal.SIGINT, previous)
+            signal.raise_signal(signal.SIGINT)  # raises here if the previous handler does
+            signal.signal(signal.SIGINT, hold)
+
+    signal.signal(signal.SIGINT, hold)
+    try:
+        yield check
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):  # type: ignore[no-untyped-def]
     """Integrate the closed loop of model ``P`` from 0 to ``t_end`` (s); sample at ``t_out``.
 
     The compiled loop (:func:`advance`) returns to Python every :data:`CHUNK_WORK` / dim steps
     with its whole state and is resumed, so that a long run can be interrupted (Ctrl-C raises
-    :class:`KeyboardInterrupt` between two calls) without changing a single bit of the result.
+    :class:`KeyboardInterrupt` between two calls, see :func:`deferred_interrupts`) without
+    changing a single bit of the result.
 
     Parameters
     ----------
@@ -566,8 +631,10 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):  # type: igno
     """
     run = new_run(P, t_out)
     chunk = max(1, CHUNK_WORK // run.y.size)
-    while not run.counts[C_DONE]:
-        run = advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, chunk)
+    with deferred_interrupts() as check_interrupt:
+        while not run.counts[C_DONE]:
+            run = advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, chunk)
+            check_interrupt()
     c = run.counts
     Y, U, ALPHA, SAT = run.outputs
     return (Y, U, ALPHA, SAT, int(c[C_OUT]), int(c[C_STATUS]), float(run.clock[0]),
@@ -683,13 +750,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
         t_new = target if lands else t + h
         while out_idx < n_out and t_out[out_idx] <= t_new * (1.0 + 1e-14) + 1e-14:
             to = t_out[out_idx]
-            s_frac = (to - t) / h
-            for c in range(dim):
-                ytmp[c] = eval_dense(r_coef, slot, s_frac, c)
-            at_end = to == t_new and lands
-            theta = to - delay_value(to, at_end, P.delay)
-            delayed_state(P, theta, t_new, h, cur, False, ring, z)
-            closed_loop_rhs(P, to, at_end, ytmp, z, held, ws, k[1], sig)
+            _sample(P, to, to == t_new and lands, t, h, t_new, slot, cur, ring, work)
             _store(Y, U, ALPHA, SAT, out_idx, ytmp, sig)
             out_idx += 1
         if P.packets.sampled:
