@@ -139,14 +139,11 @@ def delayed_state(P, theta, t_step, h_step, cur, have_cur, ring, out):
         for c in range(out.size):  # allocates nothing (no slice assignment)
             out[c] = y0[c]
 
-@njit(**NO_REFCOUNT)
+@njit(cache=True, inline="always")
 def _stage(P, s, t, h, y, left_end, cur, have_cur, ring, work):
     """Evaluate stage ``s`` (1..6 → k[s]) of the Dormand–Prince step from ``y`` at ``t``.
     ``work`` = (k, stage argument, delayed state, held packets, workspace, signals). Returns
-    True if the delayed argument lies inside the current step (overlap).
-
-    A compiled call without reference counting, as :func:`closed_loop_rhs` (inlined into the
-    loop, every model part and array it receives was reference-counted at each stage)."""
+    True if the delayed argument lies inside the current step (overlap)."""
     k, ytmp, z, held, ws, sig = work
     cs = stage_state(s, h, y, k, ytmp)
     ts = t + cs * h
@@ -170,11 +167,11 @@ def _stage(P, s, t, h, y, left_end, cur, have_cur, ring, work):
     return theta > t
 
 
-@njit(**NO_REFCOUNT)
+@njit(cache=True, inline="always")
 def _sample(P, to, at_end, t, h, t_new, slot, cur, ring, work):
     """The state (into ``work``'s stage argument) and the signals (into its ``sig``) at the
     output time ``to`` in the step [t, t_new] just accepted (ring slot ``slot``); ``at_end``
-    selects left limits at its end. No reference counting, as :func:`_stage`."""
+    selects left limits at its end."""
     k, ytmp, z, held, ws, sig = work
     r_coef = ring[2]
     s_frac = (to - t) / h
