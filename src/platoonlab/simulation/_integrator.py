@@ -30,6 +30,13 @@ cache when the model sources it inlines change.
 
 from __future__ import annotations
 
+import signal
+import threading
+from collections import namedtuple
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
 import numpy as np
 from numba import njit
 
@@ -42,11 +49,23 @@ from platoonlab.model._platoon import WORKSPACE_ROWS
 
 _jit_cache.refresh(__file__)
 
-@njit(cache=True)
+NO_REFCOUNT: dict[str, Any] = {"cache": True, "_nrt": False}
+"""numba options of the functions compiled without reference counting (they allocate nothing
+and keep no array beyond the call; see :func:`closed_loop_rhs`)."""
+
+
+@njit(**NO_REFCOUNT)
 def closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig):
     """The model's right-hand side (:func:`platoonlab.model.closed_loop_rhs`), compiled once
     per model type and called from every place the integrator evaluates it (inlining it at
-    each call site multiplies numba's compile time)."""
+    each call site multiplies numba's compile time).
+
+    Compiled without numba's reference counting (``_nrt=False``): the right-hand side
+    allocates nothing and keeps no array beyond the call, and every array it reads belongs to
+    the caller for the whole call. With reference counting, each read of a part's array (and
+    each part passed to an inlined law) cost an atomic increment and decrement: 30–60 % of the
+    linear model's evaluation and ~85 % of the nonlinear one's (measured). The results are
+    bitwise the same."""
     model_rhs(P, t, left, y, z, held, ws, dy, sig)
 
 
@@ -117,7 +136,9 @@ def delayed_state(P, theta, t_step, h_step, cur, have_cur, ring, out):
     if theta <= 0.0:
         history_state(P, theta, out)
     else:
-        out[:] = P.history.y0
+        y0 = P.history.y0
+        for c in range(out.size):  # allocates nothing (no slice assignment)
+            out[c] = y0[c]
 
 @njit(cache=True, inline="always")
 def _stage(P, s, t, h, y, left_end, cur, have_cur, ring, work):
@@ -145,6 +166,21 @@ def _stage(P, s, t, h, y, left_end, cur, have_cur, ring, work):
     delayed_state(P, theta, t, h, cur, have_cur, ring, z)
     closed_loop_rhs(P, ts, left, ytmp, z, held, ws, kk, sig)
     return theta > t
+
+
+@njit(cache=True, inline="always")
+def _sample(P, to, at_end, t, h, t_new, slot, cur, ring, work):
+    """The state (into ``work``'s stage argument) and the signals (into its ``sig``) at the
+    output time ``to`` in the step [t, t_new] just accepted (ring slot ``slot``); ``at_end``
+    selects left limits at its end."""
+    k, ytmp, z, held, ws, sig = work
+    r_coef = ring[2]
+    s_frac = (to - t) / h
+    for c in range(ytmp.size):
+        ytmp[c] = eval_dense(r_coef, slot, s_frac, c)
+    theta = to - delay_value(to, at_end, P.delay)
+    delayed_state(P, theta, t_new, h, cur, False, ring, z)
+    closed_loop_rhs(P, to, at_end, ytmp, z, held, ws, k[1], sig)
 
 
 @njit(cache=True)
@@ -498,9 +534,79 @@ def _store(Y, U, ALPHA, SAT, row, y, sig):
     SAT[row] = sig[2]
 
 
-@njit(cache=True)
-def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):
+Run = namedtuple("Run", ["clock", "counts", "y", "k", "ring_t", "ring_h", "ring_coef", "held",
+                         "samples", "next_send", "outputs"])
+Run.__doc__ = """Everything a run carries from one call of :func:`advance` to the next:
+``clock`` = (t s, next step h s, facmax, iter_cost), ``counts`` (indexed by the ``C_*``
+constants), the state ``y``, the stages ``k`` (``k[0]`` is the FSAL stage of the next step),
+the ring of stored steps (start times, lengths, CONTD5 coefficients), the held packets, the
+recorded samples and next send index of sampled communication, and the outputs (Y, U, ALPHA,
+SAT)."""
+
+(C_OUT, C_BP, C_STATUS, C_STEPS, C_REJECTED, C_ITERATIONS, C_NEED_K1, C_EVENT, C_RING_FIRST,
+ C_RING_COUNT, C_STARTED, C_DONE) = range(12)
+"""Indices of ``Run.counts``."""
+
+CHUNK_WORK = 4_000_000
+"""Steps × state components one call of :func:`advance` takes at most before it returns to
+Python (which then handles signals such as Ctrl-C): 0.1–1 s of work."""
+
+
+def new_run(P, t_out):  # type: ignore[no-untyped-def]
+    """The :class:`Run` of model ``P`` before its first step, sampled at ``t_out``."""
+    n = P.n
+    dim = P.history.y0.size
+    n_out = t_out.size
+    cap = 64
+    counts = np.zeros(12, dtype=np.int64)
+    return Run(np.zeros(4), counts, P.history.y0.copy(), np.zeros((7, dim)), np.zeros(cap),
+               np.ones(cap), np.zeros((cap, 5, dim)), np.zeros((4, P.packets.link_sender.size)),
+               np.zeros(P.packets.noise.shape), np.zeros(n, dtype=np.int64),
+               (np.full((n_out, dim), np.nan), np.full((n_out, n), np.nan),
+                np.full((n_out, n), np.nan), np.zeros((n_out, n))))
+
+
+@contextmanager
+def deferred_interrupts() -> Iterator[Callable[[], None]]:
+    """Hold SIGINT while compiled code runs; the yielded ``check()`` delivers a held one.
+
+    A :class:`KeyboardInterrupt` raised while numba's dispatcher converts the arguments or the
+    results of a compiled call can crash the process (SIGSEGV, issue 15). Inside the block a
+    SIGINT is only recorded; ``check()``, called between compiled calls, hands it to the
+    handler that was in force before (by default: :class:`KeyboardInterrupt` raised there, in
+    plain Python). Outside the main thread nothing is changed."""
+    pending: list[int] = []
+
+    def hold(signum: int, _frame: object) -> None:
+        pending.append(signum)
+
+    previous = (signal.getsignal(signal.SIGINT)
+                if threading.current_thread() is threading.main_thread() else None)
+    if previous is None:  # not the main thread, or a handler not installed from Python
+        yield lambda: None
+        return
+
+    def check() -> None:
+        if pending:
+            pending.clear()
+            signal.signal(signal.SIGINT, previous)
+            signal.raise_signal(signal.SIGINT)  # raises here if the previous handler does
+            signal.signal(signal.SIGINT, hold)
+
+    signal.signal(signal.SIGINT, hold)
+    try:
+        yield check
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):  # type: ignore[no-untyped-def]
     """Integrate the closed loop of model ``P`` from 0 to ``t_end`` (s); sample at ``t_out``.
+
+    The compiled loop (:func:`advance`) returns to Python every :data:`CHUNK_WORK` / dim steps
+    with its whole state and is resumed, so that a long run can be interrupted (Ctrl-C raises
+    :class:`KeyboardInterrupt` between two calls, see :func:`deferred_interrupts`) without
+    changing a single bit of the result.
 
     Parameters
     ----------
@@ -525,63 +631,86 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):
         ``(Y, U, ALPHA, SAT, n_filled, status, t_stop, n_steps, n_rejected, n_iterations)``:
         the sampled states, commands u (m/s³), inputs α (N) and saturation flags.
     """
+    run = new_run(P, t_out)
+    chunk = max(1, CHUNK_WORK // run.y.size)
+    with deferred_interrupts() as check_interrupt:
+        while not run.counts[C_DONE]:
+            run = advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, chunk)
+            check_interrupt()
+    c = run.counts
+    Y, U, ALPHA, SAT = run.outputs
+    return (Y, U, ALPHA, SAT, int(c[C_OUT]), int(c[C_STATUS]), float(run.clock[0]),
+            int(c[C_STEPS]), int(c[C_REJECTED]), int(c[C_ITERATIONS]))
+
+
+@njit(cache=True)
+def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
+    """Continue the :class:`Run` of model ``P`` (arguments as :func:`integrate`) for at most
+    ``budget`` accepted plus rejected steps; returns the run (its ring may have grown), with
+    ``counts[C_DONE]`` set when it ended."""
     rtol, atol, h_init, h_max = tols
     n = P.n
-    y0 = P.history.y0
-    dim = y0.size
+    dim = run.y.size
     n_out = t_out.size
-    Y = np.full((n_out, dim), np.nan)
-    U = np.full((n_out, n), np.nan)
-    ALPHA = np.full((n_out, n), np.nan)
-    SAT = np.zeros((n_out, n))
-    cap = 64
-    ring = (np.zeros(cap), np.ones(cap), np.zeros((cap, 5, dim)), 0, 0, cap)
+    Y, U, ALPHA, SAT = run.outputs
+    counts = run.counts
+    ring = (run.ring_t, run.ring_h, run.ring_coef, counts[C_RING_FIRST], counts[C_RING_COUNT],
+            run.ring_t.size)
     horizon = P.delay.horizon
 
-    y = y0.copy()
+    y = run.y
+    held = run.held
     ynew = np.empty(dim)
     sc = np.empty(dim)
     cur = np.zeros((1, 5, dim))
     ynew_prev = np.empty(dim)
     mix = (np.empty((6, dim)), np.empty((6, dim)), np.empty((6, dim)))
-    held = _initial_packets(P)
     n_links = held.shape[1]
-    work = (np.zeros((7, dim)), np.empty(dim), np.empty(dim), held,
+    work = (run.k, np.empty(dim), np.empty(dim), held,
             np.zeros((WORKSPACE_ROWS, n + P.links.indices.size + n_links)), np.zeros((3, n)))
     k, ytmp, z, _held, ws, sig = work
-    samples = np.zeros(P.packets.noise.shape)
-    next_send = np.zeros(n, dtype=np.int64)
-    ev_idx = 0
+    samples = run.samples
+    next_send = run.next_send
 
-    t = 0.0
-    out_idx = 0  # outputs at t = 0 (and any t_out <= 0)
-    history_state(P, -delay_value(0.0, False, P.delay), z)
-    closed_loop_rhs(P, 0.0, False, y, z, held, ws, k[0], sig)
-    while out_idx < n_out and t_out[out_idx] <= 0.0:
-        _store(Y, U, ALPHA, SAT, out_idx, y, sig)
-        out_idx += 1
+    t, h, facmax, iter_cost = run.clock
+    out_idx = counts[C_OUT]
+    not_left = t > t_end  # False, typed as a plain bool: a literal would compile the
+    # right-hand side a second time
+    if not counts[C_STARTED]:  # outputs at t = 0 (and any t_out <= 0)
+        held[:, :] = _initial_packets(P)
+        history_state(P, -delay_value(0.0, not_left, P.delay), z)
+        closed_loop_rhs(P, 0.0, not_left, y, z, held, ws, k[0], sig)
+        while out_idx < n_out and t_out[out_idx] <= 0.0:
+            _store(Y, U, ALPHA, SAT, out_idx, y, sig)
+            out_idx += 1
+        h = min(h_init, h_max, t_end)
+        facmax = 5.0
+        counts[C_STARTED] = 1
 
-    h = min(h_init, h_max, t_end)
-    bp_idx = 0
-    status = STATUS_OK
-    n_steps = 0
-    n_rej = 0
-    n_iter_total = 0
-    facmax = 5.0
-    need_k1 = False
-    iter_cost = 0.0
+    bp_idx = counts[C_BP]
+    status = counts[C_STATUS]
+    n_steps = counts[C_STEPS]
+    n_rej = counts[C_REJECTED]
+    n_iter_total = counts[C_ITERATIONS]
+    need_k1 = counts[C_NEED_K1] != 0
+    ev_idx = counts[C_EVENT]
+    stop = n_steps + n_rej + budget
+    done = True
     while t < t_end:
         if n_steps + n_rej >= max_steps:
             status = STATUS_MAXSTEPS
+            break
+        if n_steps + n_rej >= stop:
+            done = False
             break
         h, target, lands, bp_idx = plan_step(t, h, t_end, breakpoints, bp_idx)
         if h <= 1e-13 * max(1.0, abs(t)):
             status = STATUS_UNDERFLOW
             break
         if need_k1:
-            theta = t - delay_value(t, False, P.delay)
+            theta = t - delay_value(t, not_left, P.delay)
             delayed_state(P, theta, t, h, cur, False, ring, z)
-            closed_loop_rhs(P, t, False, y, z, held, ws, k[0], sig)
+            closed_loop_rhs(P, t, not_left, y, z, held, ws, k[0], sig)
             need_k1 = False
 
         overlap = False
@@ -623,13 +752,7 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):
         t_new = target if lands else t + h
         while out_idx < n_out and t_out[out_idx] <= t_new * (1.0 + 1e-14) + 1e-14:
             to = t_out[out_idx]
-            s_frac = (to - t) / h
-            for c in range(dim):
-                ytmp[c] = eval_dense(r_coef, slot, s_frac, c)
-            at_end = to == t_new and lands
-            theta = to - delay_value(to, at_end, P.delay)
-            delayed_state(P, theta, t_new, h, cur, False, ring, z)
-            closed_loop_rhs(P, to, at_end, ytmp, z, held, ws, k[1], sig)
+            _sample(P, to, to == t_new and lands, t, h, t_new, slot, cur, ring, work)
             _store(Y, U, ALPHA, SAT, out_idx, ytmp, sig)
             out_idx += 1
         if P.packets.sampled:
@@ -649,5 +772,22 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):
         facmax = 5.0
         iter_cost = overlap_cost(iter_cost, overlap, step_iters)
         if iter_cost > 0.0 and not P.packets.sampled:
-            h = tau_step(h, iter_cost, delay_value(t, False, P.delay))
-    return Y, U, ALPHA, SAT, out_idx, status, t, n_steps, n_rej, n_iter_total
+            h = tau_step(h, iter_cost, delay_value(t, not_left, P.delay))
+
+    run.clock[0] = t
+    run.clock[1] = h
+    run.clock[2] = facmax
+    run.clock[3] = iter_cost
+    counts[C_OUT] = out_idx
+    counts[C_BP] = bp_idx
+    counts[C_STATUS] = status
+    counts[C_STEPS] = n_steps
+    counts[C_REJECTED] = n_rej
+    counts[C_ITERATIONS] = n_iter_total
+    counts[C_NEED_K1] = 1 if need_k1 else 0
+    counts[C_EVENT] = ev_idx
+    counts[C_RING_FIRST] = ring[3]
+    counts[C_RING_COUNT] = ring[4]
+    counts[C_DONE] = 1 if done else 0
+    return Run(run.clock, counts, y, k, ring[0], ring[1], ring[2], held, samples, next_send,
+               run.outputs)
