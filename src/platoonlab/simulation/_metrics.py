@@ -147,14 +147,24 @@ def _acceleration(problem: Problem, speed: FloatArray, engine_force: FloatArray)
     return acc
 
 
-KERNEL_FAILURES = {1: "spacing or speed error beyond the blow-up threshold",
-                   2: "step size underflow", 3: "maximum number of steps reached"}
-"""``divergence_reason`` of a run the integrator stopped, by its status code."""
+KERNEL_OK, KERNEL_BLOWUP, KERNEL_UNDERFLOW, KERNEL_MAXSTEPS, KERNEL_OVERFLOW = 0, 1, 2, 3, 4
+"""Status codes of a run the integrator returned (the compiled kernel's ``STATUS_*`` 0–3;
+4 is set by :mod:`~platoonlab.simulation._status` for a run stopped at its overflow limit)."""
+KERNEL_FAILURES = {
+    KERNEL_BLOWUP: ("diverged", "spacing or speed error beyond the blow-up threshold"),
+    KERNEL_UNDERFLOW: ("step_underflow", "step size underflow: the solver's step fell below "
+                       "1e-13 of the time"),
+    KERNEL_MAXSTEPS: ("max_steps", "maximum number of steps reached: the solver ran out of "
+                      "steps (a very small solver.max_step, or a very stiff loop)"),
+    KERNEL_OVERFLOW: ("overflow", "errors beyond what double precision can carry"),
+}
+"""``(status, divergence_reason)`` of a run the integrator stopped, by its status code."""
 
 
 def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
              ALPHA: FloatArray, kernel_status: int, t_stop: float,
-             stats: SolverStats, saturated: BoolArray | None = None) -> SimulationResult:
+             stats: SolverStats, saturated: BoolArray | None = None, reason: str = ""
+             ) -> SimulationResult:
     """Build the result: signals, collisions and status (metrics and energy on demand).
 
     Parameters
@@ -172,7 +182,9 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
     ALPHA : ndarray, shape (N, n)
         Throttle α, N.
     kernel_status : int
-        0 ok, 1 blow-up, 2 step-size underflow, 3 too many steps.
+        0 ok, 1 blow-up (``diverged``), 2 step-size underflow (``step_underflow``), 3 too many
+        steps (``max_steps``), 4 past the overflow limit (``overflow``): see
+        :data:`KERNEL_FAILURES` and :mod:`platoonlab.simulation._status`.
     t_stop : float
         Time the integrator stopped, s.
     stats : SolverStats
@@ -200,16 +212,16 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
     growth, growing = _divergence(time, position_error, spd)
     status = "ok"
     diverged_time: float | None = None
-    reason = ""
-    if kernel_status != 0:
-        status = "diverged"
+    if kernel_status != KERNEL_OK:
+        status, default = KERNEL_FAILURES.get(kernel_status, ("diverged", "integrator failure"))
         diverged_time = float(t_stop)
-        reason = KERNEL_FAILURES.get(kernel_status, "integrator failure")
+        reason = reason or default
     elif growing is not None:
         status = "diverged"
         diverged_time = float(time[-1])
         reason = growing
     elif collisions:
+        reason = ""
         status = "collision"
     if sc.stop_on_collision and collisions:
         cut = int(np.searchsorted(time, collisions[0].time, side="right")) + 1

@@ -28,9 +28,9 @@ import numpy.typing as npt
 
 from platoonlab._tables import step_table
 from platoonlab.model import WORKSPACE_ROWS, closed_loop_rhs, history_state
-from platoonlab.simulation._metrics import divergence_thresholds, finalize
 from platoonlab.simulation._problem import Problem
 from platoonlab.simulation._result import SimulationResult, SolverStats
+from platoonlab.simulation._status import KernelRun, classify
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -199,11 +199,27 @@ class DDESolver:
                     or np.abs(y[n + 1:2 * n] - y[n]).max() > div_speed)
 
     def run(self, t_out: FloatArray) -> SimulationResult:
-        """Integrate to the scenario's duration and sample at ``t_out``."""
+        """Integrate to the scenario's duration and sample at ``t_out``; the status is decided
+        as for every integrator (:func:`platoonlab.simulation._status.classify`)."""
+        return classify(self.problem, lambda thresholds: self.integrate(t_out, thresholds))
+
+    def restart(self) -> None:
+        """Back to t = 0 with no stored steps (before a run is integrated again)."""
+        self.t = 0.0
+        self.y = self.initial_state()
+        self.steps = []
+        self._starts = []
+        self.current = None
+        self.n_steps = 0
+
+    def integrate(self, t_out: FloatArray, thresholds: tuple[float, float]) -> KernelRun:
+        """Integrate from t = 0 to the scenario's duration, sampling at ``t_out`` (s), until
+        the position error (m) or speed error (m/s) crosses ``thresholds`` (status 1)."""
+        self.restart()
         p = self.problem
         t_end = p.scenario.duration
         bps = [b for b in p.breakpoints if b < t_end] + [t_end]
-        div_pos, div_speed = divergence_thresholds(p)
+        div_pos, div_speed = thresholds
         Y, U, A, S = [], [], [], []
         status = 0
         out_idx = 0
@@ -231,8 +247,8 @@ class DDESolver:
             if status:
                 break
         stats = SolverStats(self.name, self.n_steps, 0, 0, len(p.breakpoints), 0.0, 0.0)
-        return finalize(p, t_out[:out_idx], np.array(Y), np.array(U), np.array(A), status,
-                        self.t, stats, saturated=np.array(S, dtype=bool).reshape(-1, self.n))
+        return KernelRun(t_out[:out_idx], np.array(Y), np.array(U), np.array(A), status, self.t,
+                         stats, np.array(S, dtype=bool).reshape(-1, self.n))
 
 
 class ReferenceRK4(DDESolver):

@@ -32,7 +32,7 @@ __all__ = ["CSV_COLUMNS", "CollisionEvent", "Metrics", "SimulationResult", "Solv
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
-Status = Literal["ok", "collision", "diverged"]
+Status = Literal["ok", "collision", "diverged", "overflow", "max_steps", "step_underflow"]
 T = TypeVar("T")
 
 CSV_COLUMNS = ("time", "vehicle", "position", "speed", "acceleration", "command", "throttle",
@@ -140,11 +140,18 @@ class SimulationResult:
     position_error : ndarray
         x_i + s_i + h i v_i − x_L: offset from the slot assigned relative to the leader (the
         seed's x̃ for h = 0), m.
-    status : {"ok", "collision", "diverged"}
-        ``diverged`` takes precedence over ``collision``.
+    status : {"ok", "collision", "diverged", "overflow", "max_steps", "step_underflow"}
+        ``ok``: completed; ``collision``: completed with a negative gap; ``diverged``: growth
+        that persists (the linear loop's rightmost root in the right half-plane, or an error
+        envelope growing to the end); ``overflow``: errors beyond 1e150, past what double
+        precision carries, without evidence of divergence (e.g. a stable loop's huge
+        transient); ``max_steps`` / ``step_underflow``: the solver ran out of steps or its step
+        vanished. Any status but ``ok`` and ``collision`` takes precedence over
+        ``collision``. How each is decided: ``docs/reliability.md``, "## Statuses".
     collisions : tuple of CollisionEvent
     diverged_time : float or None
-        When the run was declared diverged, s.
+        When the run was declared diverged or the integrator stopped (``overflow``,
+        ``max_steps``, ``step_underflow``), s.
     divergence_reason : str
     stats : SolverStats
     growth_rate : float

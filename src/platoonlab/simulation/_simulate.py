@@ -15,9 +15,9 @@ from platoonlab.simulation._linear import (
     linear_reason,
     nonlinear_signals,
 )
-from platoonlab.simulation._metrics import divergence_thresholds, finalize
 from platoonlab.simulation._problem import MAX_STEPS, Problem, compile_problem
 from platoonlab.simulation._result import SimulationResult, SolverStats
+from platoonlab.simulation._status import KernelRun, classify
 
 METHODS = ("dopri5", "dopri5-nonlinear", "reference")
 """Values of ``solver.method`` and of :func:`simulate`'s ``method``."""
@@ -36,25 +36,30 @@ def output_times(duration: float, step: float) -> np.ndarray:
 
 def _run_dopri5(problem: Problem, t_out: np.ndarray, linear: bool) -> SimulationResult:
     """Integrate ``problem`` with the compiled integrator, on the linear closed loop's model
-    if ``linear``, else on the nonlinear vehicle model."""
+    if ``linear``, else on the nonlinear vehicle model; the status is decided by
+    :func:`~platoonlab.simulation._status.classify`."""
     from platoonlab.simulation._integrator import integrate
 
     sc = problem.scenario
     s = sc.solver
     model = linear_model(problem) if linear else problem.model
-    Y, U, A, SAT, filled, status, t_stop, n_steps, n_rej, n_iter = integrate(
-        model, sc.duration, (s.rtol, s.atol, s.initial_step, s.max_step), problem.breakpoints,
-        t_out, divergence_thresholds(problem), MAX_STEPS)
-    Y, U, A, SAT = Y[:filled], U[:filled], A[:filled], SAT[:filled]
-    saturated = None
-    if linear:
-        Y, A = nonlinear_signals(problem, Y, U)
-    else:
-        saturated = SAT > 0.5
-    stats = SolverStats(LINEAR_METHOD if linear else NONLINEAR_METHOD, int(n_steps),
-                        int(n_rej), int(n_iter), int(problem.breakpoints.size), s.rtol, s.atol)
-    return finalize(problem, t_out[:filled], Y, U, A, int(status), float(t_stop), stats,
-                    saturated=saturated)
+
+    def run(thresholds: tuple[float, float]) -> KernelRun:
+        Y, U, A, SAT, filled, status, t_stop, n_steps, n_rej, n_iter = integrate(
+            model, sc.duration, (s.rtol, s.atol, s.initial_step, s.max_step),
+            problem.breakpoints, t_out, thresholds, MAX_STEPS)
+        Y, U, A, SAT = Y[:filled], U[:filled], A[:filled], SAT[:filled]
+        saturated = None
+        if linear:
+            Y, A = nonlinear_signals(problem, Y, U)
+        else:
+            saturated = SAT > 0.5
+        stats = SolverStats(LINEAR_METHOD if linear else NONLINEAR_METHOD, int(n_steps),
+                            int(n_rej), int(n_iter), int(problem.breakpoints.size), s.rtol,
+                            s.atol)
+        return KernelRun(t_out[:filled], Y, U, A, int(status), float(t_stop), stats, saturated)
+
+    return classify(problem, run)
 
 
 def _run_reference(problem: Problem, t_out: np.ndarray) -> SimulationResult:

@@ -1,0 +1,179 @@
+"""How a run that crossed the blow-up threshold is classified: growth that persists, not size.
+
+The integrators stop a run whose spacing or speed error crosses a blow-up threshold
+(:func:`~platoonlab.simulation._metrics.divergence_thresholds`: 1 km / 500 m/s, or 100× the
+initial errors), so an unstable run costs little. Size alone does not make a run diverge: a
+stable but strongly non-normal platoon (a long predecessor chain, the two-predecessor graph)
+can grow a transient of tens of metres and more before it decays. So a crossing is decided
+here, after the kernel returned (the compiled loop only reports that the threshold was
+crossed):
+
+1. When the closed loop is linear with a constant delay and a fixed topology (the exactly
+   linearised consensus loop, constant spacing), its rightmost characteristic root decides
+   (:func:`platoonlab.stability.spectral_abscissa`, cross-checked with the exact delay
+   margin): ``Re s > 0`` — ``diverged`` at the crossing, as before.
+2. Otherwise the run is integrated again with the threshold raised to
+   :data:`OVERFLOW_LIMIT` (beyond which products of the errors overflow double precision).
+   If it now completes, its own samples decide (``ok``, ``collision``, or ``diverged`` by the
+   end-of-run growth test of :mod:`~platoonlab.simulation._metrics`). If it reaches the limit,
+   the run is ``diverged`` (from the first crossing) when the loop is not known to be stable
+   and the error envelope grew over every window after the crossing; it is ``overflow`` when
+   the loop is known to be asymptotically stable or the growth was not sustained: the numbers
+   left the range floating point can represent, and the run says so instead of guessing.
+
+A run the solver could not finish has its own status: ``max_steps`` (accepted plus rejected
+steps reached :data:`~platoonlab.simulation._problem.MAX_STEPS`) or ``step_underflow`` (the
+step shrank below 1e-13 of the time). ``docs/reliability.md`` ("## Statuses") lists them all.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from platoonlab.simulation._linear import linear_reason
+from platoonlab.simulation._metrics import (
+    KERNEL_BLOWUP,
+    KERNEL_OK,
+    KERNEL_OVERFLOW,
+    _envelope,
+    _window_peaks,
+    divergence_thresholds,
+    finalize,
+    spacing_signals,
+)
+from platoonlab.simulation._problem import Problem
+from platoonlab.simulation._result import SimulationResult, SolverStats
+
+if TYPE_CHECKING:
+    from platoonlab.stability._abscissa import SpectralAbscissa
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+OVERFLOW_LIMIT = 1e150
+"""Position error (m) and speed error (m/s) at which a run is stopped for good: squares of
+such numbers overflow double precision (about 1.8e308)."""
+MIN_GROWTH_SAMPLES = 12
+"""Samples after the first crossing needed to judge whether the growth persisted."""
+
+
+@dataclass(frozen=True, eq=False)
+class KernelRun:
+    """What an integrator returns before the status is decided.
+
+    Attributes
+    ----------
+    time : ndarray, shape (N,)
+        Sample times, s.
+    Y : ndarray, shape (N, >= 3n)
+        States [x, v, ξ, ...] at the samples (m, m/s, m/s²).
+    U, ALPHA : ndarray, shape (N, n)
+        Commands u (m/s³) and throttles α (N).
+    status : int
+        Kernel code (``_metrics.KERNEL_FAILURES``; 0 ok).
+    t_stop : float
+        Time the integrator stopped, s.
+    stats : SolverStats
+    saturated : ndarray of bool or None
+        Actuator-at-limit flags, shape (N, n).
+    """
+
+    time: FloatArray
+    Y: FloatArray
+    U: FloatArray
+    ALPHA: FloatArray
+    status: int
+    t_stop: float
+    stats: SolverStats
+    saturated: BoolArray | None = None
+
+
+def _finish(problem: Problem, run: KernelRun, status: int | None = None, reason: str = ""
+            ) -> SimulationResult:
+    return finalize(problem, run.time, run.Y, run.U, run.ALPHA,
+                    run.status if status is None else status, run.t_stop, run.stats,
+                    saturated=run.saturated, reason=reason)
+
+
+def loop_spectrum(problem: Problem) -> SpectralAbscissa | None:
+    """Rightmost characteristic root of the run's closed loop, when that loop is linear and
+    time-invariant (exact feedback linearisation, constant delay, fixed topology, constant
+    spacing); ``None`` otherwise."""
+    # deferred: the stability package loads the SDP solvers, which a run rarely needs
+    from platoonlab.stability._abscissa import spectral_abscissa
+    from platoonlab.stability._scenario_delay import has_switching
+
+    sc = problem.scenario
+    if linear_reason(problem) is not None or sc.spacing_headway > 0:
+        return None
+    if not problem.delay.is_constant or any(has_switching(sc)):
+        return None
+    c = sc.controller
+    return spectral_abscissa(problem.topology.H, c.position_gain, c.speed_gain,
+                             c.acceleration_gain, float(problem.delay.max_value),
+                             states=sc.delay.states)
+
+
+def _root(spectrum: SpectralAbscissa) -> str:
+    return (f"the linear loop's rightmost characteristic root has Re s = "
+            f"{spectrum.abscissa:.4g} 1/s")
+
+
+def _grew_throughout(problem: Problem, run: KernelRun, t_cross: float) -> bool:
+    """Whether the error envelope grew over each of 6 windows after ``t_cross`` (s) (or too few
+    samples to tell, in which case the climb to the limit itself counts as growth)."""
+    after = run.time >= t_cross
+    if int(after.sum()) < MIN_GROWTH_SAMPLES:
+        return True
+    n = problem.n_vehicles
+    pos, spd = run.Y[after, :n], run.Y[after, n:2 * n]
+    _gap, _err, position_error = spacing_signals(problem, pos, spd)
+    envelope = _envelope(position_error, spd[:, 1:] - spd[:, :1])
+    _centres, peaks = _window_peaks(run.time[after], envelope)
+    return bool(np.all(np.diff(peaks) > 0))
+
+
+def classify(problem: Problem, integrate: Callable[[tuple[float, float]], KernelRun]
+             ) -> SimulationResult:
+    """Run ``integrate`` (thresholds (m, m/s) → :class:`KernelRun`) and decide the status.
+
+    Parameters
+    ----------
+    problem : Problem
+    integrate : callable
+        Integrates the whole run with the given blow-up thresholds on |position error| (m)
+        and |speed error| (m/s).
+
+    Returns
+    -------
+    SimulationResult
+    """
+    first = integrate(divergence_thresholds(problem))
+    if first.status != KERNEL_BLOWUP:
+        return _finish(problem, first)
+    spectrum = loop_spectrum(problem)
+    if spectrum is not None and spectrum.stable is False:
+        return _finish(problem, first, reason=f"spacing or speed error beyond the blow-up "
+                       f"threshold; {_root(spectrum)} > 0")
+    second = integrate((OVERFLOW_LIMIT, OVERFLOW_LIMIT))
+    crossed = (f"the blow-up threshold was crossed at {first.t_stop:.6g} s and the run "
+               "continued")
+    if second.status == KERNEL_OK:
+        return _finish(problem, second)
+    if second.status != KERNEL_BLOWUP:
+        return _finish(problem, second, reason=f"{crossed}; then the solver stopped")
+    stable = spectrum is not None and spectrum.stable is True
+    if not stable and _grew_throughout(problem, second, first.t_stop):
+        return _finish(problem, first, reason=(
+            f"spacing or speed error beyond the blow-up threshold and still growing to "
+            f"{OVERFLOW_LIMIT:g} at {second.t_stop:.6g} s"))
+    why = (f"{_root(spectrum)} < 0: asymptotically stable, but the transient left the range "
+           "of double precision" if stable else "the growth was not sustained")
+    return _finish(problem, second, status=KERNEL_OVERFLOW, reason=(
+        f"errors beyond {OVERFLOW_LIMIT:g} (m, m/s) at {second.t_stop:.6g} s ({crossed}); "
+        f"{why}"))

@@ -1,0 +1,142 @@
+"""Spectral abscissa of the platoon's linear closed loop at one constant delay.
+
+The abscissa ``max Re s`` over the characteristic roots decides asymptotic stability of the
+linear loop: negative, every solution decays like ``e^{(max Re s + ε) t}``, however large its
+transient; positive, almost every solution grows. :mod:`platoonlab.simulation` asks it when a
+run crosses its blow-up threshold, so that a large transient of a stable, strongly non-normal
+platoon is not called diverged.
+
+With every state delayed (seed eq. 16–17) the characteristic function factorises over the
+eigenvalues ``λ`` of ``H`` (Schur triangularisation, see :mod:`platoonlab.stability._margin`):
+the roots are those of the 3-state modes ``s³ + λ (ka s² + kv s + kx) e^{-sτ}``, found per mode
+with :func:`~platoonlab.stability.rightmost_roots` (a complex pair λ, λ̄ as one real 6-state
+system). With only the received states delayed the full ``3n`` system is used (up to
+:data:`FULL_SYSTEM_MAX_STATES` states). The verdict is cross-checked against the exact delay
+margin (an independent crossing computation); when the two disagree, or a root did not
+converge, no verdict is given.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from platoonlab.stability._margin import factorised_delay_margin, h_eigenvalues
+from platoonlab.stability._matrices import mode_matrices, platoon_matrices
+from platoonlab.stability._spectral import CharacteristicRoots, rightmost_roots
+from platoonlab.stability._system import DelaySystem
+
+FloatArray = npt.NDArray[np.float64]
+
+__all__ = ["FULL_SYSTEM_MAX_STATES", "SpectralAbscissa", "spectral_abscissa"]
+
+FULL_SYSTEM_MAX_STATES = 48
+"""Largest state dimension (3n) for which the unfactorised (received-states) system is solved."""
+ROOT_TOLERANCE = 1e-7
+"""|max Re s| (1/s) below which the sign of the abscissa is not trusted (a root on the axis)."""
+
+
+@dataclass(frozen=True)
+class SpectralAbscissa:
+    """Rightmost characteristic root of the linear loop at one constant delay.
+
+    Attributes
+    ----------
+    abscissa : float
+        ``max Re s`` over the characteristic roots, 1/s (NaN when undecided).
+    frequency : float
+        ``|Im s|`` of that root, rad/s.
+    tau : float
+        The delay, s.
+    decided : bool
+        Whether the sign of ``abscissa`` is trusted: the root converged, it is farther than
+        ``ROOT_TOLERANCE`` from the imaginary axis, and the exact delay margin agrees
+        (stable iff ``tau`` is below the margin).
+    note : str
+        Why no verdict was given (empty when decided).
+    """
+
+    abscissa: float
+    frequency: float
+    tau: float
+    decided: bool
+    note: str = ""
+
+    @property
+    def stable(self) -> bool | None:
+        """True/False for a decided verdict (asymptotically stable / unstable), else None."""
+        return None if not self.decided else bool(self.abscissa < 0.0)
+
+
+def _mode_roots(lam: complex, kx: float, kv: float, ka: float, tau: float
+                ) -> CharacteristicRoots:
+    """Rightmost roots of the mode(s) of eigenvalue ``lam`` (with λ̄ for a complex one)."""
+    C0, B1 = mode_matrices(1.0, kx, kv, ka)
+    B = np.asarray(B1, dtype=float)
+    if abs(lam.imag) == 0.0:
+        return rightmost_roots(C0, lam.real * B, tau, k=2)
+    a, b = lam.real, lam.imag
+    A0 = np.kron(np.eye(2), np.asarray(C0, dtype=float))
+    A1 = np.block([[a * B, -b * B], [b * B, a * B]])
+    return rightmost_roots(A0, A1, tau, k=2)
+
+
+def _roots(H: FloatArray, kx: float, kv: float, ka: float, tau: float, states: str
+           ) -> list[CharacteristicRoots]:
+    if states == "all":
+        lams = h_eigenvalues(H)
+        lams = lams[lams.imag >= 0.0]  # λ̄ is solved together with λ
+        return [_mode_roots(complex(lam), kx, kv, ka, tau) for lam in lams]
+    A0, A1 = platoon_matrices(H, kx, kv, ka, states="received")
+    return [rightmost_roots(A0, A1, tau, k=4)]
+
+
+def _margin_stable(H: FloatArray, kx: float, kv: float, ka: float, tau: float, states: str
+                   ) -> bool:
+    if states == "all":
+        dm = factorised_delay_margin(H, kx, kv, ka)
+    else:
+        dm = DelaySystem(*platoon_matrices(H, kx, kv, ka, states="received")).exact_margin(
+            verify=False)
+    return bool(dm.delay_free_stable and tau < dm.tau)
+
+
+def spectral_abscissa(H: npt.ArrayLike, kx: float, kv: float, ka: float, tau: float,
+                      states: str = "all") -> SpectralAbscissa:
+    """Rightmost characteristic root of the platoon's linear loop at constant delay ``tau``.
+
+    Parameters
+    ----------
+    H : array_like, shape (n, n)
+        ``H = L + P`` of the follower graph.
+    kx, kv, ka : float
+        Position (1/s³), speed (1/s²) and acceleration (1/s) gains.
+    tau : float
+        Constant delay, s.
+    states : {"all", "received"}
+        Which states the delay acts on (seed eq. 16: all).
+
+    Returns
+    -------
+    SpectralAbscissa
+    """
+    Hm = np.asarray(getattr(H, "H", H), dtype=float)
+    if states != "all" and 3 * Hm.shape[0] > FULL_SYSTEM_MAX_STATES:
+        return SpectralAbscissa(math.nan, math.nan, float(tau), False,
+                                f"received-states system of {3 * Hm.shape[0]} states: not "
+                                "solved")
+    found = _roots(Hm, kx, kv, ka, float(tau), states)
+    best = max(found, key=lambda r: r.max_real)
+    top = int(np.argmax(best.roots.real))
+    s = complex(best.roots[top])
+    note = ""
+    if not bool(best.converged[top]):
+        note = "the rightmost root did not converge"
+    elif abs(s.real) < ROOT_TOLERANCE:
+        note = f"rightmost root on the imaginary axis (Re s = {s.real:.2g} 1/s)"
+    elif (s.real < 0.0) != _margin_stable(Hm, kx, kv, ka, float(tau), states):
+        note = "rightmost root and exact delay margin disagree"
+    return SpectralAbscissa(s.real, abs(s.imag), float(tau), not note, note)
