@@ -88,7 +88,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     m = result.metrics
     print(f"{scenario.name}: {result.status}"
           + (f" ({result.divergence_reason} at t = {result.diverged_time:.3f} s)"
-             if result.status == "diverged" else ""))
+             if result.diverged_time is not None else ""))
     for c in result.collisions[:5]:
         print(f"  collision: vehicles {c.front}-{c.rear} at t = {c.time:.3f} s "
               f"(gap down to {c.min_gap:.3f} m)")
@@ -97,16 +97,39 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
           f"at {m.min_gap_time:.2f} s), settling time "
           + (f"{m.settling_time:.2f} s" if m.settling_time is not None else "not settled"))
     ttc = f"{m.min_ttc:.2f} s" if math.isfinite(m.min_ttc) else "never closing"
-    print(f"  min time to collision {ttc}, peak jerk {m.max_abs_jerk:.3g} m/s³, "
-          f"string amplification {m.max_string_amplification:.3g}"
+    print(f"  min time to collision {ttc}, peak jerk {m.max_abs_jerk:.3g} m/s³"
           + (f", longest time saturated {m.max_saturation_time:.2f} s"
              if m.max_saturation_time else ""))
+    print(f"  string amplification of this run {m.max_string_amplification:.3g} "
+          "(max_i ‖e_i‖∞ / ‖e_i−1‖∞ of the simulated spacing errors: set by the initial "
+          "offsets and the leader's manoeuvre, not a property of the controller)")
+    print(f"  {string_stability_line(scenario)}")
     if result.energy is not None:
         print(f"  fuel estimate {result.energy.platoon_fuel:.3f} L for the platoon "
               f"({result.energy.platoon_fuel_per_100km:.2f} L per 100 vehicle-km)")
     print(f"  wrote {out / 'summary.json'}, {out / 'trajectories.csv'}"
           + (" and figures" if args.plot or args.plot_format is not None else ""))
     return EXIT_OK if result.status == "ok" else EXIT_RUN_FAILED
+
+
+def string_stability_line(scenario: platoonlab.Scenario) -> str:
+    """The controller's frequency-domain string-stability figure for ``scenario``:
+    sup_ω |G(jω)| of the spacing-error transfer between neighbours (``stability.string_stability``,
+    at the delay's largest value), or why it is not defined."""
+    from platoonlab.stability import delay_bounds, string_stability
+
+    label = "frequency-domain string gain sup_ω |G(jω)| (the controller's)"
+    if scenario.spacing_headway > 0:
+        return f"{label}: n/a (computed for constant spacing)"
+    tau, _h, constant, _note = delay_bounds(scenario)
+    c = scenario.controller
+    ss = string_stability(scenario.build_topology(), tau, c.position_gain, c.speed_gain,
+                          c.acceleration_gain, states=scenario.delay.states, warn=False)
+    if not ss.applicable:
+        return f"{label}: n/a ({ss.note})"
+    at = f"τ = {tau:.6g} s" + ("" if constant else " (the delay's maximum, held constant)")
+    verdict = "string stable" if ss.string_stable else "string UNSTABLE"
+    return f"{label}: {ss.peak_gain:.4g} at {ss.peak_frequency:.4g} rad/s, {at}: {verdict}"
 
 
 def _cmd_certify(args: argparse.Namespace) -> int:

@@ -11,8 +11,11 @@ from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
 
 from platoonlab.plotting._style import COLUMN_WIDTH, styled
 
-STATUS_CODES = {"ok": 0, "collision": 1, "diverged": 2}
-STATUS_COLOURS = ("#4caf50", "#ff9800", "#e53935")
+STATUS_CODES = {"ok": 0, "collision": 1, "diverged": 2, "overflow": 3, "max_steps": 3,
+                "step_underflow": 3}
+STATUS_COLOURS = ("#4caf50", "#ff9800", "#e53935", "#9e9e9e")
+STOPPED = ("diverged", "overflow", "max_steps", "step_underflow")
+"""Statuses whose metrics describe a run cut short (masked in heatmaps)."""
 
 METRIC_UNITS = {
     "final_max_abs_spacing_error": "m", "max_abs_spacing_error": "m", "min_gap": "m",
@@ -81,9 +84,9 @@ def plot_stability_map(df: pd.DataFrame, x: str = "controller.beta", y: str = "d
     xs, ys, grid = _grid(df, x, y, codes)
     cmap = ListedColormap(STATUS_COLOURS)
     ax.pcolormesh(_edges(xs), _edges(ys), grid, cmap=cmap,
-                  norm=BoundaryNorm([-0.5, 0.5, 1.5, 2.5], 3), shading="flat")
+                  norm=BoundaryNorm([-0.5, 0.5, 1.5, 2.5, 3.5], 4), shading="flat")
     handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in STATUS_COLOURS]
-    labels = ["converges (ok)", "collision", "diverged"]
+    labels = ["converges (ok)", "collision", "diverged", "solver stopped (overflow, max steps)"]
     if curves is not None:
         styles = {"exact_margin": ("black", "-", "exact margin"),
                   "theorem2": ("navy", "--", "Theorem 2 LMI (h = 0)"),
@@ -141,7 +144,7 @@ def plot_heatmap(df: pd.DataFrame, x: str, y: str, metric: str, ax: Any = None,
     if ax is None:
         _fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 2.9), layout="constrained")
     values = df[metric].astype(float)
-    diverged = (df["status"] == "diverged") if "status" in df else pd.Series(False, df.index)
+    diverged = df["status"].isin(STOPPED) if "status" in df else pd.Series(False, df.index)
     if log:
         values = values.abs().clip(lower=1e-12)
     xs, ys, grid = _grid(df, x, y, values.where(~diverged))

@@ -14,8 +14,9 @@ crossed):
    margin): ``Re s > 0`` — ``diverged`` at the crossing, as before.
 2. Otherwise the run is integrated again with the threshold raised to
    :data:`OVERFLOW_LIMIT` (beyond which products of the errors overflow double precision).
-   If it now completes, its own samples decide (``ok``, ``collision``, or ``diverged`` by the
-   end-of-run growth test of :mod:`~platoonlab.simulation._metrics`). If it reaches the limit,
+   If it now completes, its own samples decide: ``ok`` or ``collision``, or ``diverged`` (from
+   the first crossing) when the end-of-run growth test of :mod:`~platoonlab.simulation._metrics`
+   finds the error envelope still growing. If it reaches the limit,
    the run is ``diverged`` (from the first crossing) when the loop is not known to be stable
    and the error envelope grew over every window after the crossing; it is ``overflow`` when
    the loop is known to be asymptotically stable or the growth was not sustained: the numbers
@@ -164,7 +165,12 @@ def classify(problem: Problem, integrate: Callable[[tuple[float, float]], Kernel
     crossed = (f"the blow-up threshold was crossed at {first.t_stop:.6g} s and the run "
                "continued")
     if second.status == KERNEL_OK:
-        return _finish(problem, second)
+        completed = _finish(problem, second)
+        if completed.status != "diverged":
+            return completed
+        return _finish(problem, first, reason=(  # stopped at the crossing, as diverged runs are
+            f"spacing or speed error beyond the blow-up threshold and still growing at the "
+            f"end of the run ({completed.divergence_reason})"))
     if second.status != KERNEL_BLOWUP:
         return _finish(problem, second, reason=f"{crossed}; then the solver stopped")
     stable = spectrum is not None and spectrum.stable is True

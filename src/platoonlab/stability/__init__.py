@@ -9,6 +9,7 @@ Automatica 49 (2013) and Systems & Control Letters 81 (2015). Park, Ko, Jeong, A
 (2011).
 """
 
+from platoonlab.stability._abscissa import SpectralAbscissa, spectral_abscissa
 from platoonlab.stability._certificate import Coverage, PlatoonCertificate, certify_platoon
 from platoonlab.stability._lmi import CRITERIA, LmiResult, MaxDelayResult
 from platoonlab.stability._margin import (
@@ -59,6 +60,7 @@ __all__ = [
     "MaxDelayResult",
     "PlatoonCertificate",
     "SampledOffset",
+    "SpectralAbscissa",
     "ScenarioCertificate",
     "StringInstabilityWarning",
     "StringStability",
@@ -84,6 +86,7 @@ __all__ = [
     "rightmost_roots",
     "sampled_offset",
     "single_link_failures",
+    "spectral_abscissa",
     "steady_offset",
     "string_gain",
     "string_stability",

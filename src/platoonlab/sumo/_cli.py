@@ -39,7 +39,7 @@ def cli_sumo(args: argparse.Namespace) -> int:
     result = run.result
     m = result.metrics
     print(f"{scenario.name} in SUMO ({backend}, step {args.step:g} s): {result.status}"
-          + (f" ({result.divergence_reason})" if result.status == "diverged" else ""))
+          + (f" ({result.divergence_reason})" if result.diverged_time is not None else ""))
     for c in result.collisions[:5]:
         print(f"  collision: vehicles {c.front}-{c.rear} at t = {c.time:.3f} s")
     print(f"  final max |spacing error| {m.final_max_abs_spacing_error:.3g} m, "
