@@ -4,12 +4,24 @@ Strict LMIs ``M(X) < 0, X > 0`` are homogeneous in the variables, so we normalis
 symmetric variables by ``sum_X trace(X)/dim(X) = (number of symmetric variables)`` (mean
 eigenvalue 1) and maximise a margin ``t``: ``M(X) + t I <= 0``, ``X - t I >= 0``. The
 normalisation excludes ``X = 0``, so the optimal ``t`` is negative when no strict solution
-exists. A point is called **feasible** only if ``t > threshold`` (default ``1e-9``;
-dimensionless because of the normalisation) *and* the matrices rebuilt in NumPy from the
-solver's variables pass an eigenvalue check (``max eig M < 0``, ``min eig X > 0``). It is
-**infeasible** if the solver returns an optimal ``t <= -threshold`` (then no strict solution
-exists), and **inconclusive** otherwise (solver failure or exception, ``|t| <= threshold``, an
-inaccurate solve, or a failed NumPy check). The numbers are kept in :class:`LmiResult`.
+exists, and ``t`` is dimensionless. Both verdicts are verified, neither rests on the solver's
+word alone:
+
+- **feasible**: ``t > threshold`` (default ``1e-9``) *and* the matrices rebuilt in NumPy from
+  the solver's variables are definite with a margin: ``max eig M < -VERIFY_MARGIN ||M||`` and
+  ``min eig X > VERIFY_MARGIN ||X||`` (``VERIFY_MARGIN = 1e-10``, some 1e6 times the rounding
+  error of assembling the matrices and of their eigenvalues). Such a point is a certificate
+  whatever the solver's accuracy.
+- **infeasible**: the solver reports ``optimal`` (not ``optimal_inaccurate``) and ``t`` is below
+  ``-infeasible_margin(solver)``: 100 times the solver's accuracy (:data:`SOLVER_ACCURACY`:
+  1e-8 for Clarabel and MOSEK, 1e-4 for SCS), so that no point within the solver's
+  tolerance of the optimum could be strictly feasible.
+- **inconclusive** otherwise: near the boundary (``-infeasible_margin < t <= threshold``), a
+  failed NumPy check, an inaccurate solve, a solver failure or exception.
+
+:func:`bisect_max_delay` returns the largest *verified-feasible* delay; inconclusive points
+count as not certified and are reported (``n_inconclusive``, ``note``). The numbers are kept in
+:class:`LmiResult`.
 """
 
 from __future__ import annotations
@@ -18,7 +30,7 @@ import math
 import time
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import cvxpy as cp
@@ -36,11 +48,41 @@ __all__ = [
     "MaxDelayResult",
     "bisect_max_delay",
     "check_solver",
+    "criterion_test",
+    "infeasible_margin",
+    "lift_jensen_to_wirtinger",
     "lmi_feasibility",
 ]
 
 CRITERIA: tuple[str, ...] = ("theorem2", "jensen", "wirtinger", "bessel-legendre")
 DEFAULT_THRESHOLD = 1e-9
+VERIFY_MARGIN = 1e-10
+"""Relative margin of the NumPy definiteness check of a feasible point (of ``||M||₂``)."""
+SOLVER_ACCURACY = {"CLARABEL": 1e-8, "MOSEK": 1e-8, "SCS": 1e-4}
+"""Default feasibility/gap tolerances of the SDP solvers (dimensionless, as ``t`` is)."""
+
+
+def infeasible_margin(solver: str, threshold: float = DEFAULT_THRESHOLD) -> float:
+    """How far below zero the optimal margin ``t`` must be for "infeasible": 100× the
+    solver's accuracy (1e-4 for an unknown solver), at least ``threshold``."""
+    return max(float(threshold), 100.0 * SOLVER_ACCURACY.get(str(solver).upper(), 1e-6))
+
+
+def _definite_margins(negs: list[Any], poss: list[Any]) -> tuple[float, float, bool]:
+    """(max eig of the negatives, min eig of the positives, both definite with the relative
+    :data:`VERIFY_MARGIN`)."""
+    max_eig, min_eig, ok = -math.inf, math.inf, True
+    for M, sign in [*((M, -1.0) for M in negs), *((M, 1.0) for M in poss)]:
+        S = (M + M.T) / 2
+        ev = np.linalg.eigvalsh(S)
+        scale = max(float(np.max(np.abs(ev))), 1e-300)
+        if sign < 0:
+            max_eig = max(max_eig, float(ev[-1]))
+            ok = ok and float(ev[-1]) < -VERIFY_MARGIN * scale
+        else:
+            min_eig = min(min_eig, float(ev[0]))
+            ok = ok and float(ev[0]) > VERIFY_MARGIN * scale
+    return max_eig, min_eig, ok
 
 
 @dataclass(frozen=True)
@@ -215,24 +257,30 @@ class LmiProgram:
                                 for name, v in self._vars.items()}
         vals.update(numeric)
         negs, poss = self.builder(vals, np.block)
-        max_eig = max(float(np.max(np.linalg.eigvalsh((M + M.T) / 2))) for M in negs)
-        min_eig = min(float(np.min(np.linalg.eigvalsh((M + M.T) / 2))) for M in poss)
-        if sstatus == "optimal" and tnum <= -threshold:
+        max_eig, min_eig, definite = _definite_margins(negs, poss)
+        below = infeasible_margin(solver, threshold)
+        if sstatus == "optimal" and tnum <= -below:
             status: Status = "infeasible"
-            msg = "optimal margin t <= -threshold: no strict solution"
-        elif tnum > threshold and max_eig < 0.0 and min_eig > 0.0:
+            msg = f"optimal margin t <= -{below:g} (100x the solver's accuracy): no strict solution"
+        elif tnum > threshold and definite:
             status = "feasible"
-            msg = "margin above threshold and NumPy eigenvalue check passed"
+            msg = "margin above threshold and NumPy eigenvalue check passed (with margin)"
         else:
             status = "inconclusive"
-            if abs(tnum) <= threshold:
-                msg = "margin within threshold of zero"
-            elif tnum > threshold:
-                msg = "NumPy eigenvalue check failed"
+            if tnum > threshold:
+                msg = "NumPy eigenvalue check failed (not definite with margin)"
+            elif tnum > -below:
+                msg = (f"margin t = {tnum:.3g} within the solver's accuracy of the boundary "
+                       f"({-below:g} < t <= {threshold:g})")
             else:
                 msg = f"solver status {sstatus}"
         return LmiResult(status, tnum, max_eig, min_eig, solver, sstatus, tau, h,
                          self.criterion, threshold, elapsed, msg)
+
+    def solution(self) -> dict[str, FloatArray]:
+        """The variables of the last solve (NumPy arrays; empty before any solve)."""
+        return {name: np.asarray(v.value, dtype=float) for name, v in self._vars.items()
+                if v.value is not None}
 
 
 # --------------------------------------------------------------------------- criteria
@@ -428,6 +476,60 @@ def delay_test(prog: LmiProgram, values: Callable[[float], dict[str, float]], so
     return test
 
 
+def lift_jensen_to_wirtinger(jensen: dict[str, FloatArray]) -> dict[str, FloatArray]:
+    """A solution of the time-varying Wirtinger LMI built from one of the Jensen LMI.
+
+    With the same ``P, Q, S, R`` and ``X~ = diag(X, 0)``: ``[[R~, X~], [X~ᵀ, R~]]`` is
+    ``[[R, X], [Xᵀ, R]]`` and ``diag(3R, 3R)`` after a permutation, and the Wirtinger ``Phi`` is
+    the Jensen ``Phi`` (on ``x, x(t-τ(t)), x(t-τ_M)``) minus ``3 (x + x_d − 2ν1)ᵀ R (…) + 3 (x_d
+    + x_M − 2ν2)ᵀ R (…)``, negative definite whenever the Jensen ``Phi`` is. So the Wirtinger
+    bound is never below the Jensen bound (Seuret & Gouaisbaut 2013: Wirtinger's inequality is
+    Jensen's plus a non-negative term); this lift makes it so numerically too.
+    """
+    X = jensen["X"]
+    n = X.shape[0]
+    Xt = np.zeros((2 * n, 2 * n))
+    Xt[:n, :n] = X
+    return {"P": jensen["P"], "Q": jensen["Q"], "S": jensen["S"], "R": jensen["R"], "X": Xt}
+
+
+def criterion_test(A0: FloatArray, A1: FloatArray, criterion: str, h: float,
+                   order: int | None, solver: str, threshold: float = DEFAULT_THRESHOLD
+                   ) -> Callable[[float], LmiResult]:
+    """``tau -> LmiResult`` of ``criterion`` for the system (A0, A1).
+
+    For the time-varying Wirtinger criterion (``h > 0``) a point the Wirtinger solve does not
+    certify is also tried with the Jensen LMI, whose solution is lifted
+    (:func:`lift_jensen_to_wirtinger`) and verified in NumPy against the Wirtinger LMI: near
+    the boundary the larger Wirtinger SDP is solved less accurately, which made its bound come
+    out below Jensen's (PLF, 4 followers, β = 2.97, h = 0.1: 0.2206 s vs 0.2231 s)."""
+    prog, values = make_program(A0, A1, criterion, h, order)
+    test = delay_test(prog, values, solver, h, threshold)
+    if criterion != "wirtinger" or h == 0.0:
+        return test
+    jprog, jvalues = make_program(A0, A1, "jensen", h, None)
+    jensen = delay_test(jprog, jvalues, solver, h, threshold)
+
+    def with_lift(tau: float) -> LmiResult:
+        r = test(tau)
+        if r.feasible:
+            return r
+        rj = jensen(tau)
+        if not rj.feasible:
+            return r
+        negs, poss = prog.builder({**lift_jensen_to_wirtinger(jprog.solution()),
+                                   **values(float(tau))}, np.block)
+        max_eig, min_eig, ok = _definite_margins(negs, poss)
+        if not ok:
+            return r
+        return replace(r, status="feasible", margin=rj.margin, max_eig=max_eig,
+                       min_var_eig=min_eig, solve_time=r.solve_time + rj.solve_time,
+                       message="Jensen certificate lifted to the Wirtinger LMI and verified "
+                               f"in NumPy (the Wirtinger solve: {r.message})")
+
+    return with_lift
+
+
 def not_hurwitz(criterion: str, h: float, solver: str, order: int | None,
                 note: str) -> MaxDelayResult:
     """The :class:`MaxDelayResult` of a system unstable without delay (no delay certified)."""
@@ -499,11 +601,17 @@ def bisect_max_delay(
                 lo, best = tau, r
             else:
                 hi = tau
+    upper = r
     while hi - lo > rtol * lo:
         mid = math.sqrt(lo * hi) if hi > 2 * lo else 0.5 * (lo + hi)
         r = run(mid)
         if r.feasible:
             lo, best = mid, r
         else:
-            hi = mid
-    return MaxDelayResult(lo, criterion, h, "ok", n_solves, best, solver, order, hi, n_inc)
+            hi, upper = mid, r
+    note = ""
+    if upper.status == "inconclusive":
+        note = (f"inconclusive at {hi:.6g} s ({upper.message}): the bound is the largest "
+                "verified-feasible delay, the boundary lies within the solver's accuracy")
+    return MaxDelayResult(lo, criterion, h, "ok", n_solves, best, solver, order, hi, n_inc,
+                          note)

@@ -17,8 +17,7 @@ from platoonlab.stability._lmi import (
     MaxDelayResult,
     bisect_max_delay,
     check_solver,
-    delay_test,
-    make_program,
+    criterion_test,
     not_hurwitz,
     start_delay,
 )
@@ -139,8 +138,8 @@ class DelaySystem:
         See :meth:`max_delay` for the criteria and :mod:`platoonlab.stability._lmi` for the
         definition of feasible / infeasible / inconclusive.
         """
-        prog, values = make_program(self.A0, self.A1, criterion, h, order)
-        return delay_test(prog, values, check_solver(solver), h, threshold)(tau)
+        return criterion_test(self.A0, self.A1, criterion, h, order, check_solver(solver),
+                              threshold)(tau)
 
     def max_delay(self, criterion: str, h: float = 0.0, order: int | None = None,
                   solver: str = "CLARABEL", rtol: float = 1e-4,
@@ -173,9 +172,9 @@ class DelaySystem:
         MaxDelayResult
         """
         name = check_solver(solver)
-        prog, values = make_program(self.A0, self.A1, criterion, h, order)
+        test = criterion_test(self.A0, self.A1, criterion, h, order, name, threshold)
         if not self.delay_free_stable:
             return not_hurwitz(criterion, h, name, order, "A0 + A1 is not Hurwitz")
-        return bisect_max_delay(delay_test(prog, values, name, h, threshold), criterion, float(h),
-                                name, tau_start=start_delay([(self.A0, self.A1)]), rtol=rtol,
+        return bisect_max_delay(test, criterion, float(h), name,
+                                tau_start=start_delay([(self.A0, self.A1)]), rtol=rtol,
                                 order=order)
