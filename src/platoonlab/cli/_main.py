@@ -38,6 +38,11 @@ EPILOG = ("Run 'platoonlab COMMAND --help' for a command's options. Exit codes: 
 
 log = logging.getLogger("platoonlab")
 
+CRITERION_NAMES = ("jensen", "wirtinger", "bessel-legendre", "theorem2")
+"""Values of ``certify --criterion`` (``platoonlab.stability.CRITERIA``)."""
+SWITCHING_CRITERIA = ("jensen", "wirtinger", "theorem2")
+"""The criteria that ``--criterion`` also passes to the common test of a switching topology."""
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
@@ -136,7 +141,10 @@ def _cmd_certify(args: argparse.Namespace) -> int:
     from platoonlab.stability import certify_scenario
 
     scenario = _load(args.scenario)
-    cert = certify_scenario(scenario, solver=args.solver)
+    chosen = args.criterion
+    switching = next((c for c in chosen or () if c in SWITCHING_CRITERIA), "jensen")
+    cert = certify_scenario(scenario, solver=args.solver, criteria=chosen,
+                            criterion=switching)
     if args.json:
         print(json.dumps(cert.to_dict(), indent=2, allow_nan=False))
     else:
@@ -252,6 +260,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help="built-in scenario name or path of a TOML scenario file")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--solver", default="CLARABEL", help="SDP solver: CLARABEL, SCS or MOSEK")
+    p.add_argument("--criterion", action="append", choices=CRITERION_NAMES, metavar="NAME",
+                   help="LMI criterion to bound the delay with, repeatable: "
+                        + ", ".join(CRITERION_NAMES) + " (default: jensen and wirtinger "
+                        "for a time-varying delay, none beyond Theorem 2 for a constant one; "
+                        "the first of jensen, wirtinger, theorem2 also runs the common test "
+                        "of a switching topology, default jensen)")
     p.set_defaults(func=_cmd_certify)
 
     p = add("sweep", "run a parameter sweep or Monte Carlo study on dask")

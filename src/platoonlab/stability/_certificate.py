@@ -4,19 +4,25 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from platoonlab.stability._margin import factorised_delay_margin
 from platoonlab.stability._matrices import platoon_matrices
+from platoonlab.stability._modal import modal_max_delay
 from platoonlab.stability._string import StringInstabilityWarning, string_stability
 from platoonlab.stability._system import DelaySystem
 from platoonlab.stability._theorem1 import theorem1_bound
 from platoonlab.stability._theorem2 import theorem2_platoon
 
-__all__ = ["Coverage", "PlatoonCertificate", "certify_platoon"]
+__all__ = ["TIME_VARYING_CRITERIA", "Coverage", "CriterionBound", "PlatoonCertificate",
+           "certify_platoon", "criterion_bound"]
+
+FloatArray = npt.NDArray[np.float64]
 
 FULL_LMI_MAX_N = 8
 THEOREM1_MAX_N = 40
@@ -27,17 +33,74 @@ class Coverage:
     """Whether the scenario's own delay is covered by each certificate.
 
     ``None`` means the certificate does not apply (e.g. a time-varying delay for the
-    constant-delay margins, or a certificate that was not computed).
+    constant-delay margins, or a certificate that was not computed). ``criteria`` holds
+    ``(name, covered)`` of the further LMI criteria that were run (``"jensen"``,
+    ``"wirtinger"``, ...; see :class:`CriterionBound`); :meth:`to_dict` adds them as keys.
     """
 
     exact_margin: bool | None
     theorem1: bool | None
     theorem2: bool | None
+    criteria: tuple[tuple[str, bool | None], ...] = ()
 
     def to_dict(self) -> dict[str, bool | None]:
-        """Plain mapping."""
+        """Plain mapping: the three certificates, then one key per further criterion."""
         return {"exact_margin": self.exact_margin, "theorem1": self.theorem1,
-                "theorem2": self.theorem2}
+                "theorem2": self.theorem2, **dict(self.criteria)}
+
+    def void(self) -> Coverage:
+        """The same keys, every one ``None`` (the certificates do not apply)."""
+        return Coverage(None, None, None, tuple((k, None) for k, _v in self.criteria))
+
+    def refuse_lmis(self) -> Coverage:
+        """Theorem 2 and every LMI criterion ``False`` (computed, but the delay is outside
+        what they assume, e.g. a delay that jumps)."""
+        return Coverage(self.exact_margin, self.theorem1, False,
+                        tuple((k, False if v is not None else None) for k, v in self.criteria))
+
+
+TIME_VARYING_CRITERIA = ("jensen", "wirtinger")
+"""The LMI criteria ``certify`` runs by default for a time-varying delay."""
+
+
+@dataclass(frozen=True)
+class CriterionBound:
+    """Largest delay (s) one LMI criterion certifies at the scenario's delay-rate bound.
+
+    Attributes
+    ----------
+    criterion : str
+        ``"jensen"``, ``"wirtinger"`` or ``"bessel-legendre"`` (see
+        :meth:`DelaySystem.max_delay`).
+    tau : float or None
+        The bound, s: the largest verified-feasible delay (``None`` if not computed).
+    h : float
+        Delay-rate bound it holds for (0: constant delay).
+    status : str
+        ``"ok"``, ``"infeasible"``, ``"inconclusive"``, ``"unbounded"``, or ``"skipped"``
+        (not computed, ``note`` says why).
+    method : str
+        ``"modal"`` (per eigenvalue of a symmetric H) or ``"full"``.
+    note : str
+    """
+
+    criterion: str
+    tau: float | None
+    h: float
+    status: str
+    method: str = "full"
+    note: str = ""
+
+    def covers(self, tau: float) -> bool | None:
+        """Whether delays up to ``tau`` (s) are certified (``None`` if not computed)."""
+        if self.tau is None or self.status == "skipped":
+            return None
+        return bool(self.tau > 0 and tau <= self.tau)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping."""
+        return {"criterion": self.criterion, "tau": _f(self.tau), "h": float(self.h),
+                "status": self.status, "method": self.method, "note": self.note}
 
 
 def _f(x: float | None) -> float | None:
@@ -70,6 +133,9 @@ class PlatoonCertificate:
     states : str
     covered : Coverage
     notes : tuple of str
+    criteria : tuple of CriterionBound
+        Further LMI criteria run (time-varying Jensen and Wirtinger for a time-varying delay,
+        or those asked for); ``to_dict`` adds the key ``"criteria"`` when there are any.
     """
 
     delay_free_stable: bool
@@ -88,9 +154,16 @@ class PlatoonCertificate:
     states: str
     covered: Coverage
     notes: tuple[str, ...] = ()
+    criteria: tuple[CriterionBound, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready mapping (``inf`` stays a float; ``nan`` becomes ``None``)."""
+        out = self._base_dict()
+        if self.criteria:
+            out["criteria"] = [c.to_dict() for c in self.criteria]
+        return out
+
+    def _base_dict(self) -> dict[str, Any]:
         return {
             "delay_free_stable": bool(self.delay_free_stable),
             "exact_margin": _f(self.exact_margin),
@@ -124,6 +197,8 @@ class PlatoonCertificate:
             f"Theorem 1 (seed eq. 18): {s(self.theorem1_tau)}",
             f"Theorem 2 (seed eq. 36, h = {self.h:g}): {s(self.theorem2_tau)}"
             f" [{self.theorem2_status}]",
+            *(f"{c.criterion} LMI (h = {c.h:g}, {c.method}): {s(c.tau)} [{c.status}]"
+              + (f" {c.note}" if c.note else "") for c in self.criteria),
             "string stable: " + ("n/a" if self.string_stable is None else
                                  ("yes" if self.string_stable else "NO")
                                  + f" (peak gain {s(self.string_peak_gain, '')})"),
@@ -135,10 +210,32 @@ class PlatoonCertificate:
         return lines
 
 
+def criterion_bound(H: FloatArray, kx: float, kv: float, ka: float, criterion: str, h: float,
+                    states: str = "all", solver: str = "CLARABEL") -> CriterionBound:
+    """Largest delay (s) ``criterion`` certifies for the platoon at delay-rate bound ``h``.
+
+    Modal (per distinct eigenvalue, :func:`~platoonlab.stability.modal_max_delay`) for a
+    symmetric ``H`` with every state delayed; the full LMI otherwise, up to
+    ``FULL_LMI_MAX_N`` followers."""
+    if criterion == "bessel-legendre" and h > 0:
+        return CriterionBound(criterion, None, h, "skipped", note="constant delays only")
+    n = H.shape[0]
+    if states == "all" and np.array_equal(H, H.T):
+        tau = modal_max_delay(H, kx, kv, ka, criterion, h=h, solver=solver)
+        return CriterionBound(criterion, tau, h, "ok" if tau > 0 else "infeasible", "modal")
+    if n > FULL_LMI_MAX_N:
+        return CriterionBound(criterion, None, h, "skipped",
+                              note=f"full LMI only for n <= {FULL_LMI_MAX_N} followers")
+    A0, A1 = platoon_matrices(H, kx, kv, ka, states=states)  # type: ignore[arg-type]
+    res = DelaySystem(A0, A1).max_delay(criterion, h=h, solver=solver)
+    return CriterionBound(criterion, res.tau, h, res.status, "full", res.note)
+
+
 def certify_platoon(topology: Any, kx: float = 1.0, kv: float = 1.0, ka: float = 1.5,
                     tau: float = 0.0, h: float = 0.0, constant: bool = True,
                     states: str = "all", r: float = 2.0,
-                    solver: str = "CLARABEL") -> PlatoonCertificate:
+                    solver: str = "CLARABEL", criteria: Sequence[str] | None = None,
+                    progress: Callable[[str], None] | None = None) -> PlatoonCertificate:
     """Compute every certificate for a platoon scenario.
 
     Parameters
@@ -156,16 +253,27 @@ def certify_platoon(topology: Any, kx: float = 1.0, kv: float = 1.0, ka: float =
     r : float
         Razumikhin factor of Theorem 1.
     solver : str
+    criteria : sequence of str, optional
+        Further LMI criteria to bound the delay with at rate bound ``h`` (0 for a constant
+        delay): names of :data:`~platoonlab.stability.CRITERIA` other than ``"theorem2"``
+        (which is always computed). Default: :data:`TIME_VARYING_CRITERIA` for a time-varying
+        delay, none for a constant one.
+    progress : callable, optional
+        Called with the name of each stage as it starts (``certify`` logs them).
 
     Returns
     -------
     PlatoonCertificate
     """
+    stage = progress or (lambda _stage: None)
+    if criteria is None:
+        criteria = () if constant else TIME_VARYING_CRITERIA
     notes: list[str] = []
     Hm = topology.H
     n = Hm.shape[0]
     symmetric = bool(np.array_equal(Hm, Hm.T))
     A0, A1 = platoon_matrices(Hm, kx, kv, ka, states=states)  # type: ignore[arg-type]
+    stage("exact delay margin")
     if states == "all":
         dm = factorised_delay_margin(Hm, kx, kv, ka)
     else:
@@ -178,16 +286,24 @@ def certify_platoon(topology: Any, kx: float = 1.0, kv: float = 1.0, ka: float =
         notes.append("Theorems 1 and 2 are stated for all states delayed: not computed")
     else:
         if n <= THEOREM1_MAX_N:
+            stage("Theorem 1")
             t1 = theorem1_bound(A0, A1, r=r, solver=solver,
                                 methods=("lyapunov", "sdp") if n <= 10 else ("lyapunov",)).tau
         else:
             notes.append(f"Theorem 1 skipped for n > {THEOREM1_MAX_N}")
         if symmetric or n <= FULL_LMI_MAX_N:
+            stage("Theorem 2 LMI")
             res2 = theorem2_platoon(Hm, kx, kv, ka, h=h if not constant else 0.0, solver=solver)
             t2, t2_status = res2.tau, res2.status
             notes.append(f"Theorem 2 by the {res2.method} LMI ({res2.note or res2.status})")
         else:
             notes.append(f"Theorem 2 skipped: H not symmetric and n > {FULL_LMI_MAX_N}")
+    bounds = []
+    for name in dict.fromkeys(c for c in criteria if c != "theorem2"):
+        stage(f"{name} LMI (h = {0.0 if constant else h:g})")
+        bounds.append(criterion_bound(Hm, kx, kv, ka, name, 0.0 if constant else h, states,
+                                      solver))
+    stage("string stability")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", StringInstabilityWarning)
         ss = string_stability(topology, tau, kx, kv, ka, states=states, warn=False)
@@ -200,6 +316,7 @@ def certify_platoon(topology: Any, kx: float = 1.0, kv: float = 1.0, ka: float =
         theorem1=(bool(tau < t1) if t1 is not None else None) if constant else None,
         theorem2=bool(tau <= t2) if (t2 is not None and t2 > 0) else
         (False if t2 is not None else None),
+        criteria=tuple((b.criterion, b.covers(tau)) for b in bounds),
     )
     return PlatoonCertificate(
         delay_free_stable=dm.delay_free_stable, exact_margin=dm.tau,
@@ -207,4 +324,4 @@ def certify_platoon(topology: Any, kx: float = 1.0, kv: float = 1.0, ka: float =
         theorem1_tau=t1, theorem2_tau=t2, theorem2_status=t2_status,
         string_stable=ss.string_stable, string_peak_gain=ss.peak_gain if ss.applicable else None,
         solver=solver, tau=float(tau), h=float(h), constant=bool(constant), states=states,
-        covered=cov, notes=tuple(notes))
+        covered=cov, notes=tuple(notes), criteria=tuple(bounds))

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
 from platoonlab.stability._certificate import Coverage, PlatoonCertificate, certify_platoon
+from platoonlab.stability._progress import Progress
 from platoonlab.stability._scenario_delay import MAX_RATE_BOUND, delay_bounds, has_switching
 from platoonlab.stability._switching import SwitchingCertificate, certify_switching
 
@@ -50,13 +52,13 @@ def _beyond_the_model(scenario: Any, cert: PlatoonCertificate) -> PlatoonCertifi
     if scenario.spacing_headway > 0:
         notes.append("time-headway spacing changes the closed loop; the certificates are for "
                      "constant spacing: they do not apply")
-        cov = Coverage(None, None, None)
+        cov = cov.void()
     if scenario.actuator.limited:
         notes.append("actuator limits: the certificates hold while no limit is active "
                      "(local result); a saturated run can still diverge or collide")
     if scenario.actuator.lag > 0:
         notes.append("actuator lag adds a state the certificates do not model: they do not apply")
-        cov = Coverage(None, None, None)
+        cov = cov.void()
     comm = scenario.communication
     if comm is not None:
         notes.append(f"sampled communication (period {comm.period:g} s, mean loss "
@@ -66,7 +68,7 @@ def _beyond_the_model(scenario: Any, cert: PlatoonCertificate) -> PlatoonCertifi
         if comm.compensate:
             notes.append("compensation (extrapolating packets) changes the loop: the "
                          "certificates do not apply")
-            cov = Coverage(None, None, None)
+            cov = cov.void()
     if scenario.leader.profile is not None and scenario.spacing_headway == 0:
         notes.append("the leader's manoeuvre is an input; with constant spacing it does not "
                      "enter the error dynamics the certificates are about")
@@ -77,7 +79,8 @@ def _beyond_the_model(scenario: Any, cert: PlatoonCertificate) -> PlatoonCertifi
 
 def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
                      switching: bool = True, criterion: str = "jensen",
-                     failure_modes: int = 2) -> ScenarioCertificate:
+                     failure_modes: int = 2, criteria: Sequence[str] | None = None
+                     ) -> ScenarioCertificate:
     """All certificates for the scenario's topology, gains and delay.
 
     Parameters
@@ -94,6 +97,14 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
         LMI of the common Lyapunov–Krasovskii test (see ``certify_switching``).
     failure_modes : int
         Worst single-link failures certified for random link failures.
+    criteria : sequence of str, optional
+        Further LMI criteria bounding the delay at the scenario's rate bound (see
+        :func:`~platoonlab.stability.certify_platoon`; default: time-varying Jensen and
+        Wirtinger for a time-varying delay, none for a constant one). Their bounds are in
+        ``criteria``, their coverage of the scenario's delay in ``covered``.
+
+    The stages are logged on the ``platoonlab.stability`` logger, at INFO once the work has
+    taken more than a few seconds (:class:`~platoonlab.stability._progress.Progress`).
 
     Returns
     -------
@@ -101,20 +112,22 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
         The certificate of the topology at t = 0 (a :class:`PlatoonCertificate`) with the
         switching certificate attached.
     """
+    progress = Progress(f"certify {scenario.name}")
     tau, h, constant, note = delay_bounds(scenario)
     c = scenario.controller
     cert = certify_platoon(scenario.build_topology(), kx=c.position_gain, kv=c.speed_gain,
-                           ka=c.acceleration_gain, tau=tau, h=min(h, MAX_RATE_BOUND), constant=constant,
-                           states=scenario.delay.states, r=r, solver=solver)
+                           ka=c.acceleration_gain, tau=tau, h=min(h, MAX_RATE_BOUND),
+                           constant=constant, states=scenario.delay.states, r=r,
+                           solver=solver, criteria=criteria, progress=progress)
     if note:
-        cov = cert.covered
-        cert = replace(cert, covered=Coverage(cov.exact_margin, cov.theorem1, False),
-                       notes=(*cert.notes, note))
+        cert = replace(cert, covered=cert.covered.refuse_lmis(), notes=(*cert.notes, note))
     cert = _beyond_the_model(scenario, cert)
     sw = None
     if switching:
         if any(has_switching(scenario)):
             sw = certify_switching(scenario, solver=solver, criterion=criterion,
-                                   failure_modes=failure_modes, r=r, base=cert)
+                                   failure_modes=failure_modes, r=r, base=cert,
+                                   progress=progress)
+    progress("done")
     fields = {k: getattr(cert, k) for k in PlatoonCertificate.__dataclass_fields__}
     return ScenarioCertificate(**fields, switching=sw)

@@ -670,7 +670,8 @@ class SwitchingCertificate:
 def certify_switching(scenario: Any, solver: str = "CLARABEL", criterion: str = "jensen",
                       *, failure_modes: int = 2, mode_bounds: bool = False,
                       max_delay: bool = False, dwell_time: bool = True, r: float = 2.0,
-                      base: PlatoonCertificate | None = None) -> SwitchingCertificate:
+                      base: PlatoonCertificate | None = None,
+                      progress: Callable[[str], None] | None = None) -> SwitchingCertificate:
     """Certify every topology a scenario switches among, and test for a common functional.
 
     Parameters
@@ -699,6 +700,8 @@ def certify_switching(scenario: Any, solver: str = "CLARABEL", criterion: str = 
         Razumikhin factor of Theorem 1 (per-mode certificates).
     base : PlatoonCertificate, optional
         Certificate already computed for the topology at t = 0 (reused, not recomputed).
+    progress : callable, optional
+        Called with the name of each stage as it starts (``certify`` logs them).
 
     Returns
     -------
@@ -709,6 +712,7 @@ def certify_switching(scenario: Any, solver: str = "CLARABEL", criterion: str = 
     Full (non-modal) LMIs are used for the common test and the dwell-time SDPs, so they are run
     only for ``n ≤ 8`` followers (as the full Theorem 2 LMI); above that they are skipped.
     """
+    stage = progress or (lambda _stage: None)
     tau, h_raw, constant, delay_note = delay_bounds(scenario)
     h = lmi_rate_bound(h_raw, constant)
     c = scenario.controller
@@ -763,16 +767,19 @@ def certify_switching(scenario: Any, solver: str = "CLARABEL", criterion: str = 
         key = np.ascontiguousarray(top.H).tobytes()
         cert = cache.get(key)
         if cert is None:
+            stage(f"mode {idx + 1} of {len(entries)} ({source}, {top.kind})")
+            criteria = base.covered.criteria if base is not None else None
             cert = certify_platoon(top, kx=kx, kv=kv, ka=ka, tau=tau, h=h, constant=constant,
-                                   states=states, r=r, solver=name)
+                                   states=states, r=r, solver=name,
+                                   criteria=None if criteria is None else [k for k, _ in criteria])
             if delay_note:  # as certify_scenario does for the topology at t = 0
-                cov = cert.covered
-                cert = replace(cert, covered=Coverage(cov.exact_margin, cov.theorem1, False),
+                cert = replace(cert, covered=cert.covered.refuse_lmis(),
                                notes=(*cert.notes, delay_note))
             cache[key] = cert
         A0, A1 = platoon_matrices(top.H, kx, kv, ka, states=states)  # type: ignore[arg-type]
         systems.setdefault(key, (A0, A1))
         if key not in lmi_cache:
+            stage(f"mode {idx + 1} of {len(entries)}: {criterion} LMI at τ_max")
             lmi_cache[key] = _mode_lmi(top, A0, A1, kx, kv, ka, states, criterion, tau, h, name,
                                        mode_bounds)
         feas, ltau = lmi_cache[key]
@@ -795,6 +802,7 @@ def certify_switching(scenario: Any, solver: str = "CLARABEL", criterion: str = 
         common = CommonCertificate(criterion, tau, h, "infeasible", mode_ids,
                                    note="a mode is unstable without delay")
     else:
+        stage(f"common Lyapunov–Krasovskii test over {len(mats)} closed loops")
         res = common_lyapunov(mats, tau, h=h, criterion=criterion, solver=name)
         md: lmi.MaxDelayResult | None = None
         if max_delay:
@@ -807,6 +815,7 @@ def certify_switching(scenario: Any, solver: str = "CLARABEL", criterion: str = 
     dwell = None
     if dwell_time and len(mats) > 1:
         if n <= FULL_LMI_MAX_N:
+            stage("dwell-time bound")
             dwell = dwell_time_bound([A0 + A1 for A0, A1 in mats], solver=name)
         else:
             notes.append(f"dwell-time bound skipped for n > {FULL_LMI_MAX_N} followers")
