@@ -173,13 +173,15 @@ def classify(problem: Problem, integrate: Callable[[tuple[float, float]], Kernel
             f"end of the run ({completed.divergence_reason})"))
     if second.status != KERNEL_BLOWUP:
         return _finish(problem, second, reason=f"{crossed}; then the solver stopped")
-    stable = spectrum is not None and spectrum.stable is True
-    if not stable and _grew_throughout(problem, second, first.t_stop):
+    if spectrum is None or spectrum.stable is None:  # no verdict: persistence decides
+        if not _grew_throughout(problem, second, first.t_stop):
+            return _finish(problem, second, status=KERNEL_OVERFLOW, reason=(
+                f"errors beyond {OVERFLOW_LIMIT:g} (m, m/s) at {second.t_stop:.6g} s "
+                f"({crossed}); the growth was not sustained"))
         return _finish(problem, first, reason=(
             f"spacing or speed error beyond the blow-up threshold and still growing to "
             f"{OVERFLOW_LIMIT:g} at {second.t_stop:.6g} s"))
-    why = (f"{_root(spectrum)} < 0: asymptotically stable, but the transient left the range "
-           "of double precision" if stable else "the growth was not sustained")
     return _finish(problem, second, status=KERNEL_OVERFLOW, reason=(
         f"errors beyond {OVERFLOW_LIMIT:g} (m, m/s) at {second.t_stop:.6g} s ({crossed}); "
-        f"{why}"))
+        f"{_root(spectrum)} < 0: asymptotically stable, but the transient left the range of "
+        "double precision"))

@@ -74,12 +74,13 @@ class SpectralAbscissa:
 def _mode_roots(lam: complex, kx: float, kv: float, ka: float, tau: float
                 ) -> CharacteristicRoots:
     """Rightmost roots of the mode(s) of eigenvalue ``lam`` (with λ̄ for a complex one)."""
-    C0, B1 = mode_matrices(1.0, kx, kv, ka)
+    C0m, B1 = mode_matrices(1.0, kx, kv, ka)
+    C0 = np.asarray(C0m, dtype=float)
     B = np.asarray(B1, dtype=float)
     if abs(lam.imag) == 0.0:
         return rightmost_roots(C0, lam.real * B, tau, k=2)
     a, b = lam.real, lam.imag
-    A0 = np.kron(np.eye(2), np.asarray(C0, dtype=float))
+    A0 = np.kron(np.eye(2), C0)
     A1 = np.block([[a * B, -b * B], [b * B, a * B]])
     return rightmost_roots(A0, A1, tau, k=2)
 

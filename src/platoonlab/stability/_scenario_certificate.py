@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
-from platoonlab.stability._certificate import Coverage, PlatoonCertificate, certify_platoon
+from platoonlab.stability._certificate import PlatoonCertificate, certify_platoon
 from platoonlab.stability._progress import Progress
 from platoonlab.stability._scenario_delay import MAX_RATE_BOUND, delay_bounds, has_switching
 from platoonlab.stability._switching import SwitchingCertificate, certify_switching

@@ -40,7 +40,6 @@ from platoonlab.errors import PlatoonlabInputError, TopologyError
 from platoonlab.stability import _lmi as lmi
 from platoonlab.stability._certificate import (
     FULL_LMI_MAX_N,
-    Coverage,
     PlatoonCertificate,
     certify_platoon,
 )
