@@ -34,7 +34,7 @@ def _check_bounds(d: dict, tau: float) -> None:
         # it cannot exceed the exact constant-delay margin (an independent computation)
         assert 0.0 < c["tau"] < d["exact_margin"]
         assert d["covered"][name] is (tau <= c["tau"])
-    assert crit["wirtinger"]["tau"] >= crit["jensen"]["tau"] * (1 - 1e-4)
+    assert crit["wirtinger"]["tau"] >= crit["jensen"]["tau"]
     # the existing keys are kept
     assert {"exact_margin", "theorem1", "theorem2"} <= set(d["covered"])
 

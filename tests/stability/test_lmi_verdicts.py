@@ -87,9 +87,9 @@ def test_wirtinger_bound_not_below_jensen(seed: int) -> None:
     j = ds.max_delay("jensen", h=0.1, rtol=rtol)
     w = ds.max_delay("wirtinger", h=0.1, rtol=rtol)
     assert w.last_feasible is not None and w.last_feasible.feasible
-    # both are verified-feasible delays within rtol of their boundaries, and every delay
-    # Jensen certifies Wirtinger certifies: W >= J up to the bisection's resolution
-    assert w.tau >= j.tau * (1.0 - rtol)
+    # every delay Jensen certifies Wirtinger certifies (the lift); the Wirtinger bisection
+    # starts from the Jensen bound, so W >= J exactly
+    assert w.tau >= j.tau
 
 
 @pytest.mark.slow
@@ -99,5 +99,5 @@ def test_issue_case_plf_wirtinger_not_below_jensen() -> None:
     ds = DelaySystem(A0, A1)
     j = ds.max_delay("jensen", h=0.1)
     w = ds.max_delay("wirtinger", h=0.1)
-    assert w.tau >= j.tau * (1.0 - 1e-4)
+    assert w.tau >= j.tau
     assert w.last_feasible is not None and w.last_feasible.feasible

@@ -175,6 +175,12 @@ class DelaySystem:
         test = criterion_test(self.A0, self.A1, criterion, h, order, name, threshold)
         if not self.delay_free_stable:
             return not_hurwitz(criterion, h, name, order, "A0 + A1 is not Hurwitz")
-        return bisect_max_delay(test, criterion, float(h), name,
-                                tau_start=start_delay([(self.A0, self.A1)]), rtol=rtol,
+        tau_start = start_delay([(self.A0, self.A1)])
+        if criterion == "wirtinger" and h > 0:
+            # start from the Jensen bound: the lifted Jensen certificate makes it
+            # Wirtinger-feasible, so the bisection only searches above it (W >= J)
+            jensen = self.max_delay("jensen", h=h, solver=name, rtol=rtol, threshold=threshold)
+            if jensen.tau > 0:
+                tau_start = jensen.tau
+        return bisect_max_delay(test, criterion, float(h), name, tau_start=tau_start, rtol=rtol,
                                 order=order)
