@@ -44,6 +44,7 @@ Status = Literal["feasible", "infeasible", "inconclusive"]
 
 __all__ = [
     "CRITERIA",
+    "LiftedWirtingerTest",
     "LmiResult",
     "MaxDelayResult",
     "bisect_max_delay",
@@ -493,41 +494,62 @@ def lift_jensen_to_wirtinger(jensen: dict[str, FloatArray]) -> dict[str, FloatAr
     return {"P": jensen["P"], "Q": jensen["Q"], "S": jensen["S"], "R": jensen["R"], "X": Xt}
 
 
-def criterion_test(A0: FloatArray, A1: FloatArray, criterion: str, h: float,
-                   order: int | None, solver: str, threshold: float = DEFAULT_THRESHOLD
-                   ) -> Callable[[float], LmiResult]:
-    """``tau -> LmiResult`` of ``criterion`` for the system (A0, A1).
+class LiftedWirtingerTest:
+    """``tau -> LmiResult`` of the time-varying Wirtinger criterion, backed by Jensen.
 
-    For the time-varying Wirtinger criterion (``h > 0``) a point the Wirtinger solve does not
-    certify is also tried with the Jensen LMI, whose solution is lifted
-    (:func:`lift_jensen_to_wirtinger`) and verified in NumPy against the Wirtinger LMI: near
-    the boundary the larger Wirtinger SDP is solved less accurately, which made its bound come
-    out below Jensen's (PLF, 4 followers, β = 2.97, h = 0.1: 0.2206 s vs 0.2231 s)."""
-    prog, values = make_program(A0, A1, criterion, h, order)
-    test = delay_test(prog, values, solver, h, threshold)
-    if criterion != "wirtinger" or h == 0.0:
-        return test
-    jprog, jvalues = make_program(A0, A1, "jensen", h, None)
-    jensen = delay_test(jprog, jvalues, solver, h, threshold)
+    A point the Wirtinger solve does not certify is also tried with the Jensen LMI, whose
+    solution is lifted (:func:`lift_jensen_to_wirtinger`) and verified in NumPy against the
+    Wirtinger LMI: near the boundary the larger Wirtinger SDP is solved less accurately, which
+    made its bound come out below Jensen's (PLF, 4 followers, β = 2.97, h = 0.1: 0.2206 s vs
+    0.2231 s). :meth:`jensen` is the Jensen test itself; the solutions of its feasible points
+    are kept, so a bisection run through it leaves its bound Wirtinger-certified.
+    """
 
-    def with_lift(tau: float) -> LmiResult:
-        r = test(tau)
+    def __init__(self, A0: FloatArray, A1: FloatArray, h: float, solver: str,
+                 threshold: float = DEFAULT_THRESHOLD) -> None:
+        self.prog, self.values = make_program(A0, A1, "wirtinger", h, None)
+        self.wirtinger = delay_test(self.prog, self.values, solver, h, threshold)
+        self.jprog, jvalues = make_program(A0, A1, "jensen", h, None)
+        self._jensen = delay_test(self.jprog, jvalues, solver, h, threshold)
+        self.certificates: dict[float, dict[str, FloatArray]] = {}
+
+    def jensen(self, tau: float) -> LmiResult:
+        """The Jensen test at ``tau`` (s); a feasible point's solution is kept."""
+        r = self._jensen(tau)
+        if r.feasible:
+            self.certificates[float(tau)] = self.jprog.solution()
+        return r
+
+    def __call__(self, tau: float) -> LmiResult:
+        r = self.wirtinger(tau)
         if r.feasible:
             return r
-        rj = jensen(tau)
-        if not rj.feasible:
-            return r
-        negs, poss = prog.builder({**lift_jensen_to_wirtinger(jprog.solution()),
-                                   **values(float(tau))}, np.block)
+        solution = self.certificates.get(float(tau))
+        if solution is None:
+            rj = self.jensen(tau)
+            if not rj.feasible:
+                return r
+            solution = self.certificates[float(tau)]
+        negs, poss = self.prog.builder({**lift_jensen_to_wirtinger(solution),
+                                        **self.values(float(tau))}, np.block)
         max_eig, min_eig, ok = _definite_margins(negs, poss)
         if not ok:
             return r
-        return replace(r, status="feasible", margin=rj.margin, max_eig=max_eig,
-                       min_var_eig=min_eig, solve_time=r.solve_time + rj.solve_time,
+        return replace(r, status="feasible", max_eig=max_eig, min_var_eig=min_eig,
                        message="Jensen certificate lifted to the Wirtinger LMI and verified "
                                f"in NumPy (the Wirtinger solve: {r.message})")
 
-    return with_lift
+
+def criterion_test(A0: FloatArray, A1: FloatArray, criterion: str, h: float,
+                   order: int | None, solver: str, threshold: float = DEFAULT_THRESHOLD
+                   ) -> Callable[[float], LmiResult]:
+    """``tau -> LmiResult`` of ``criterion`` for the system (A0, A1): the criterion's own test,
+    or for the time-varying Wirtinger criterion (``h > 0``) a :class:`LiftedWirtingerTest`."""
+    if criterion == "wirtinger" and h > 0.0:
+        make_program(A0, A1, criterion, h, order)  # validates h
+        return LiftedWirtingerTest(A0, A1, h, solver, threshold)
+    prog, values = make_program(A0, A1, criterion, h, order)
+    return delay_test(prog, values, solver, h, threshold)
 
 
 def not_hurwitz(criterion: str, h: float, solver: str, order: int | None,

@@ -13,6 +13,7 @@ from platoonlab.errors import PlatoonlabInputError
 from platoonlab.stability._crossing import crossings_kronecker, crossings_scan, refine_crossing
 from platoonlab.stability._lmi import (
     DEFAULT_THRESHOLD,
+    LiftedWirtingerTest,
     LmiResult,
     MaxDelayResult,
     bisect_max_delay,
@@ -176,10 +177,11 @@ class DelaySystem:
         if not self.delay_free_stable:
             return not_hurwitz(criterion, h, name, order, "A0 + A1 is not Hurwitz")
         tau_start = start_delay([(self.A0, self.A1)])
-        if criterion == "wirtinger" and h > 0:
-            # start from the Jensen bound: the lifted Jensen certificate makes it
-            # Wirtinger-feasible, so the bisection only searches above it (W >= J)
-            jensen = self.max_delay("jensen", h=h, solver=name, rtol=rtol, threshold=threshold)
+        if isinstance(test, LiftedWirtingerTest):
+            # start from the Jensen bound: its certificate, lifted, is Wirtinger-feasible, so
+            # the bisection only searches above it (W >= J)
+            jensen = bisect_max_delay(test.jensen, "jensen", float(h), name,
+                                      tau_start=tau_start, rtol=rtol)
             if jensen.tau > 0:
                 tau_start = jensen.tau
         return bisect_max_delay(test, criterion, float(h), name, tau_start=tau_start, rtol=rtol,
