@@ -767,10 +767,10 @@ def certify_switching(scenario: Any, solver: str = "CLARABEL", criterion: str = 
         cert = cache.get(key)
         if cert is None:
             stage(f"mode {idx + 1} of {len(entries)} ({source}, {top.kind})")
-            criteria = base.covered.criteria if base is not None else None
+            # the modes' LMI test is the one at τ_max below (_mode_lmi); bisecting every
+            # criterion for every mode as well would multiply the time (full LMIs)
             cert = certify_platoon(top, kx=kx, kv=kv, ka=ka, tau=tau, h=h, constant=constant,
-                                   states=states, r=r, solver=name,
-                                   criteria=None if criteria is None else [k for k, _ in criteria])
+                                   states=states, r=r, solver=name, criteria=())
             if delay_note:  # as certify_scenario does for the topology at t = 0
                 cert = replace(cert, covered=cert.covered.refuse_lmis(),
                                notes=(*cert.notes, delay_note))
