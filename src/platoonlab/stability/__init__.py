@@ -9,6 +9,7 @@ Automatica 49 (2013) and Systems & Control Letters 81 (2015). Park, Ko, Jeong, A
 (2011).
 """
 
+from platoonlab.stability._abscissa import SpectralAbscissa, spectral_abscissa
 from platoonlab.stability._certificate import (
     Coverage,
     PlatoonCertificate,
@@ -92,6 +93,7 @@ __all__ = [
     "PlatoonCertificate",
     "SampledOffset",
     "ScenarioCertificate",
+    "SpectralAbscissa",
     "StringInstabilityWarning",
     "StringPeak",
     "StringStability",
@@ -131,6 +133,7 @@ __all__ = [
     "scenario_string_stability",
     "scenario_tv_delay",
     "single_link_failures",
+    "spectral_abscissa",
     "steady_offset",
     "string_gain",
     "string_peak",
