@@ -236,18 +236,20 @@ def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     return Client(cluster), cluster
 
 
+DASK_LOGGERS = ("distributed", "tornado.application", "asyncio")
+"""Loggers that report the closing connections of an interrupted Dask sweep."""
+
+
 def _close(client: Any, cluster: Any, interrupted: bool) -> None:
-    """Close the client and the cluster; after an interrupt, without Dask's log noise."""
-    quiet = logging.getLogger("distributed")
-    level = quiet.level
+    """Close the client and the cluster; after an interrupt, without Dask's log noise (the
+    loggers stay silent: the process is ending, and Tornado reports a closed stream from a
+    callback that may run after the close)."""
     if interrupted:
-        quiet.setLevel(logging.CRITICAL + 1)
-    try:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    finally:
-        quiet.setLevel(level)
+        for name in DASK_LOGGERS:
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    client.close()
+    if cluster is not None:
+        cluster.close()
 
 
 def run(sweep: SweepSpec | str | Path, out_dir: str | Path = "sweep", *,
