@@ -279,15 +279,20 @@ def test_baselines_model_every_feature_and_sumo_refuses_them(name: str) -> None:
 
 
 def test_certificates_say_what_they_do_not_cover() -> None:
+    """The notes (the time-varying LMI criteria, tested in test_certify_criteria.py, are left
+    out here: criteria=())."""
     from platoonlab.stability import certify_scenario
 
-    headway = certify_scenario(platoonlab.load_scenario("time-headway"), switching=False)
+    headway = certify_scenario(platoonlab.load_scenario("time-headway"), switching=False,
+                               criteria=())
     assert headway.covered.to_dict() == {"exact_margin": None, "theorem1": None,
                                          "theorem2": None}
     assert any("time-headway" in n for n in headway.notes)
-    lossy = certify_scenario(platoonlab.load_scenario("lossy-10hz"), switching=False)
+    lossy = certify_scenario(platoonlab.load_scenario("lossy-10hz"), switching=False,
+                             criteria=())
     assert any("sampled communication" in n for n in lossy.notes)
-    limited = certify_scenario(platoonlab.load_scenario("saturation"), switching=False)
+    limited = certify_scenario(platoonlab.load_scenario("saturation"), switching=False,
+                               criteria=())
     assert any("actuator limits" in n for n in limited.notes)
 
 
