@@ -48,8 +48,6 @@ class ACC(ClassicController):
     def law_gains(self) -> tuple[float, ...]:
         return (self.time_headway, self.spacing_gain)
 
-    def distance(self, gap: float) -> float:
-        return gap if self.standstill is None else float(self.standstill)
 
     def spacing_policy(self, gap: float) -> SpacingPolicy:
         return SpacingPolicy(self.distance(gap), own_headway=self.time_headway)

@@ -59,8 +59,6 @@ class Flatbed(ClassicController):
     def law_gains(self) -> tuple[float, ...]:
         return (self.ka, self.kv, self.kp, self.time_headway, 1.0 if self.predict else 0.0)
 
-    def distance(self, gap: float) -> float:
-        return gap if self.standstill is None else float(self.standstill)
 
     def spacing_policy(self, gap: float) -> SpacingPolicy:
         return SpacingPolicy(self.distance(gap), own_headway=self.time_headway,

@@ -57,6 +57,7 @@ class PathCACC(ClassicController):
     received: ClassVar[str] = "v_{i-1}, a_{i-1}, v_0, a_0"
     measured: ClassVar[str] = "gap g_i (radar), v_i"
     own_links: ClassVar[tuple[str, ...]] = ("leader", "predecessor")
+    distance_key: ClassVar[str] = "gap"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -73,5 +74,3 @@ class PathCACC(ClassicController):
     def law_gains(self) -> tuple[float, ...]:
         return self.alphas
 
-    def distance(self, gap: float) -> float:
-        return gap if self.gap is None else float(self.gap)

@@ -74,8 +74,6 @@ class PlexeConsensus(ClassicController):
     def law_gains(self) -> tuple[float, ...]:
         return (self.b, self.time_headway, self.scale, 1.0 if self.predict else 0.0)
 
-    def distance(self, gap: float) -> float:
-        return gap if self.standstill is None else float(self.standstill)
 
     def spacing_policy(self, gap: float) -> SpacingPolicy:
         return SpacingPolicy(self.distance(gap), leader_headway=self.time_headway)

@@ -63,8 +63,6 @@ class PloegCACC(ClassicController):
         return (self.time_headway, self.kp, self.kd,
                 1.0 if self.leader_input == "desired" else 0.0)
 
-    def distance(self, gap: float) -> float:
-        return gap if self.standstill is None else float(self.standstill)
 
     def spacing_policy(self, gap: float) -> SpacingPolicy:
         return SpacingPolicy(self.distance(gap), own_headway=self.time_headway)

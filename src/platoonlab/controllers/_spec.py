@@ -72,6 +72,8 @@ class ClassicController:
     received: ClassVar[str] = ""
     measured: ClassVar[str] = ""
     has_state: ClassVar[bool] = False
+    distance_key: ClassVar[str] = "standstill"
+    """The field holding the law's distance parameter (m; None: ``[spacing] gap``)."""
     own_links: ClassVar[tuple[str, ...]] = ()
     """The links the law needs ("leader", "predecessor"); empty: the links of ``[topology]``."""
     hears_leader: ClassVar[bool] = False
@@ -97,8 +99,10 @@ class ClassicController:
         raise NotImplementedError
 
     def distance(self, gap: float) -> float:
-        """The law's distance parameter (m); ``gap`` is the scenario's ``[spacing] gap``."""
-        raise NotImplementedError
+        """The law's distance parameter (m): the field :attr:`distance_key`, or, when it is
+        None, ``gap``, the scenario's ``[spacing] gap``."""
+        value = getattr(self, self.distance_key)
+        return gap if value is None else float(value)
 
     def spacing_policy(self, gap: float) -> SpacingPolicy:
         """The desired gap this law regulates to (``gap``: the scenario's R, m)."""
