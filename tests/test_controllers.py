@@ -47,7 +47,8 @@ def _commands(sc: platoonlab.Scenario, y: np.ndarray, z: np.ndarray,
     ws = np.zeros((model.WORKSPACE_ROWS, n + P.links.indices.size))
     dy = np.zeros_like(y)
     sig = np.zeros((3, n))
-    model.closed_loop_rhs(P, t, False, y, z, np.zeros((4, 0)), ws, dy, sig)
+    model.closed_loop_rhs(P, t, False, y, z, np.zeros((4, 0)), np.zeros(P.n, dtype=np.int64),
+                          ws, dy, sig)
     accel = np.array([model.acceleration(P.vehicles, j, y[n + j], y[2 * n + j])
                       for j in range(n)])
     return sig[0, 1:] * P.law.lag[1:] + accel[1:], dy

@@ -19,8 +19,8 @@ from platoonlab.simulation._problem import delay_code
 
 
 @njit
-def _compiled_rhs(P, t, left, y, z, held, ws, dy, sig):  # type: ignore[no-untyped-def]
-    model.closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig)
+def _compiled_rhs(P, t, left, y, z, held, mode, ws, dy, sig):  # type: ignore[no-untyped-def]
+    model.closed_loop_rhs(P, t, left, y, z, held, mode, ws, dy, sig)
 
 
 @njit
@@ -28,7 +28,7 @@ def _compiled_delay(t, left, code):  # type: ignore[no-untyped-def]
     return delay_value(t, left, code)
 
 
-def _evaluate(rhs, P, t, left, y, z):  # type: ignore[no-untyped-def]
+def _evaluate(rhs, P, t, left, y, z, mode=None):  # type: ignore[no-untyped-def]
     n_links = P.packets.link_sender.size
     ws = np.zeros((model.WORKSPACE_ROWS, P.n + P.links.indices.size + n_links))
     held = np.zeros((4, n_links))
@@ -36,7 +36,9 @@ def _evaluate(rhs, P, t, left, y, z):  # type: ignore[no-untyped-def]
     held[:3] = np.arange(3 * n_links, dtype=float).reshape(3, n_links) * 0.1
     dy = np.empty_like(y)
     sig = np.zeros((3, P.n))
-    rhs(P, t, left, y, z, held, ws, dy, sig)
+    if mode is None:
+        mode = np.zeros(P.n, dtype=np.int64)
+    rhs(P, t, left, y, z, held, mode, ws, dy, sig)
     return dy, sig
 
 
@@ -72,9 +74,10 @@ def test_compiled_rhs_equals_the_readable_one(name: str, linear: bool) -> None:
     for t in rng.uniform(0.0, problem.scenario.duration, 5):
         y = y0 + rng.normal(0.0, 1.0, y0.size)
         z = y0 + rng.normal(0.0, 1.0, y0.size)
+        mode = rng.integers(-1, 2, P.n)  # moving, stopped, no standstill
         for left in (False, True):
-            dy_c, sig_c = _evaluate(_compiled_rhs, P, float(t), left, y, z)
-            dy_p, sig_p = _evaluate(model.closed_loop_rhs, P, float(t), left, y, z)
+            dy_c, sig_c = _evaluate(_compiled_rhs, P, float(t), left, y, z, mode)
+            dy_p, sig_p = _evaluate(model.closed_loop_rhs, P, float(t), left, y, z, mode)
             np.testing.assert_allclose(dy_c, dy_p, rtol=1e-13, atol=1e-12)
             np.testing.assert_allclose(sig_c, sig_p, rtol=1e-13, atol=1e-9)
 
@@ -130,3 +133,23 @@ def test_consensus_gains_are_validated() -> None:
     assert model.ConsensusGains(1.0, 1.0, 4.0).as_tuple() == (1.0, 1.0, 4.0)
     with pytest.raises(platoonlab.PlatoonlabInputError, match="acceleration"):
         model.ConsensusGains(1.0, 1.0, -1.0)
+
+
+def test_leader_jerk_profile_takes_left_limits_at_its_corners() -> None:
+    """At a corner of the leader's jerk table the stages at the end of a step landing there
+    read the jerk before the corner (they read the one after it before this was fixed, which
+    put an error of b6·h·Δjerk into a at every corner); the leader's a, piecewise linear, is
+    then integrated to round-off."""
+    sc = platoonlab.load_scenario("paper-varying").replace(
+        duration=6.0, **{"leader.jerk_times": [1.0, 2.0], "leader.jerk_values": [-2.0, 0.0],
+                         "delay.kind": "constant", "delay.value": 0.0})
+    plan = compile_problem(sc).model.leader
+    assert model.leader_command(plan, 2.0, True, 20.0, -2.0) == -2.0
+    assert model.leader_command(plan, 2.0, False, 20.0, -2.0) == 0.0
+    assert model.leader_command(plan, 1.0, True, 20.0, 0.0) == 0.0
+    r = platoonlab.simulate(sc)
+    t = r.time
+    a = np.where(t < 1.0, 0.0, np.where(t < 2.0, -2.0 * (t - 1.0), -2.0))
+    v = 20.0 - np.where(t < 1.0, 0.0, np.where(t < 2.0, (t - 1.0) ** 2, 1.0 + 2.0 * (t - 2.0)))
+    np.testing.assert_allclose(r.acceleration[:, 0], a, atol=1e-12)
+    np.testing.assert_allclose(r.speed[:, 0], v, atol=1e-11)

@@ -25,12 +25,14 @@ def bisect(a: Any, x: float, right: bool) -> int:
 
 
 @register_jitable(inline="always")
-def step_table(t: float, times: Any, values: Any) -> float:
-    """Right-continuous piecewise-constant lookup: ``values[k]`` from ``times[k]`` on, 0 before
-    the first time."""
-    if times.size == 0 or t < times[0]:
+def step_table(t: float, times: Any, values: Any, left: bool) -> float:
+    """Piecewise-constant lookup: ``values[k]`` from ``times[k]`` on (right-continuous), 0
+    before the first time; at one of the ``times`` the value before it if ``left`` (the left
+    limit, which the stages at the end of a step landing there need)."""
+    k = bisect(times, t, not left) - 1
+    if k < 0:
         return 0.0
-    return values[bisect(times, t, True) - 1]
+    return values[k]  # type: ignore[no-any-return]
 
 
 @register_jitable(inline="always")

@@ -1,6 +1,11 @@
 """Every built-in scenario gives today's results (issue 12): trajectories, statuses and metrics
 agree with the values stored before the architecture refactor (``make_reference.py``, commit
-in ``reference_values.json``) to 1e-9 relative."""
+in ``reference_values.json``) to 1e-9 relative.
+
+The stored values come from the model before standstill existed (speeds could turn negative),
+so every scenario runs here with ``[actuator] standstill = false``: the same model, and a check
+that the standstill machinery changes nothing when it is off. Standstill itself is tested in
+``tests/test_standstill.py``."""
 
 from __future__ import annotations
 
@@ -33,7 +38,8 @@ def _close(a: float, b: float) -> bool:
 @pytest.mark.parametrize("key", sorted(META["runs"]))
 def test_builtin_matches_stored_values(key: str) -> None:
     name, method = key.split("/")
-    result = platoonlab.simulate(platoonlab.load_scenario(name), method=method)
+    scenario = platoonlab.load_scenario(name).replace(**{"actuator.standstill": False})
+    result = platoonlab.simulate(scenario, method=method)
     arrays, meta = record(result)
     want = META["runs"][key]
     assert meta["status"] == want["status"]

@@ -42,6 +42,6 @@ def leader_command(plan: Any, t: float, left: bool, speed: float, accel: float) 
     speed, u_0 = k_a (v̇_ref + k_v (v_ref − v_0) − a_0) with its speed v_0 (m/s) and
     acceleration a_0 (m/s²)."""
     if not plan.tracking:
-        return step_table(t, plan.jerk_times, plan.jerk_values)
+        return step_table(t, plan.jerk_times, plan.jerk_values, left)
     v_ref, slope = reference_speed(plan, t, left)
     return plan.acceleration_gain * (slope + plan.speed_gain * (v_ref - speed) - accel)

@@ -4,7 +4,8 @@ It is assembled from the parts of :mod:`platoonlab.model._records` and the laws 
 in this package: what each follower's controller sees (:func:`gather_current`,
 :func:`gather_delayed`, :func:`gather_packets`), the leader's command, the consensus law
 (eq. 13) and the vehicles' response (:func:`vehicle_rates`: eqs. 8 and 10 for the nonlinear
-model, ȧ = u for the exactly linearised one). Dispatch between the two models is static: the
+model, ȧ = u for the exactly linearised one) and standstill (:func:`hold_stopped`,
+:func:`standstill_event`). Dispatch between the two models is static: the
 compiled kernel gets one specialisation per model type (:func:`numba.extending.overload`), the
 readable path picks the same implementation by type.
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from numba.extending import overload, register_jitable
 
 from platoonlab._tables import bisect, segment_index
@@ -40,6 +42,11 @@ from platoonlab.model._vehicle import (
 
 WORKSPACE_ROWS = 8
 """Rows of the workspace of :func:`closed_loop_rhs`."""
+
+MOVING, STOPPED, NO_STANDSTILL = 0, 1, -1
+"""A vehicle's standstill mode (the integer the integrators keep per vehicle): moving, stopped
+with the brakes holding, or moving with standstill not modelled (``[actuator] standstill =
+false``: the speed may turn negative, as in the seed's linear analysis)."""
 
 
 # --- the two vehicle models ------------------------------------------------------------------
@@ -151,6 +158,45 @@ def _vehicle_rates_compiled(P, y, ws, sig, dy):  # type: ignore[no-untyped-def]
     return _linear_rates if _linear(P) else _nonlinear_rates
 
 
+# --- standstill -----------------------------------------------------------------------------
+@register_jitable(inline="always")
+def hold_stopped(P: Any, mode: Any, dy: Any) -> None:
+    """A stopped vehicle stays where it is: ẋ = v̇ = 0 while its ``mode`` is :data:`STOPPED`.
+
+    Its drivetrain keeps following the command (ȧ = u, or eq. 8's ξ̇ for the nonlinear
+    model): the brakes hold the car while the acceleration the drivetrain would produce, a, is
+    ≤ 0, and it moves off when a turns positive (:func:`standstill_event`), as a car with its
+    brakes held by the controller does (SUMO clamps the speed at 0 the same way)."""
+    n = P.n
+    for j in range(n):
+        if mode[j] == STOPPED:
+            dy[j] = 0.0
+            dy[n + j] = 0.0
+
+
+@register_jitable(inline="always")
+def standstill_event(P: Any, moving: bool, j: int, y: Any) -> float:
+    """The event function of vehicle ``j``'s standstill in state ``y``: the mode switches where
+    it crosses zero upwards. While the vehicle moves (``moving`` true) it is −v (the car stops
+    when its speed falls to 0, m/s); while it stands, its drivetrain's acceleration a (m/s²;
+    it moves off when a turns positive). Reads only the vehicle's speed and third state."""
+    if moving:
+        return -y[P.n + j]  # type: ignore[no-any-return]
+    return state_acceleration(P, j, y)  # type: ignore[no-any-return]
+
+
+def initial_modes(P: Any, standstill: bool) -> Any:
+    """Every vehicle's standstill mode at t = 0 (int64 array): :data:`NO_STANDSTILL` unless
+    ``standstill``; otherwise :data:`STOPPED` for a vehicle at rest (v = 0) whose drivetrain
+    does not push it forward (a ≤ 0), :data:`MOVING` for the others."""
+    n = P.n
+    y0 = P.history.y0
+    if not standstill:
+        return np.full(n, NO_STANDSTILL, dtype=np.int64)
+    return np.array([STOPPED if y0[n + j] <= 0.0 and state_acceleration(P, j, y0) <= 0.0
+                     else MOVING for j in range(n)], dtype=np.int64)
+
+
 # --- what the controllers see ----------------------------------------------------------------
 @register_jitable(inline="always")
 def gather_current(P: Any, y: Any, ws: Any) -> None:
@@ -206,13 +252,14 @@ def gather_packets(P: Any, t: float, held: Any, ws: Any) -> None:
 
 
 @register_jitable(inline="always")
-def _gathered_rhs(P, t, left, y, z, held, ws, dy, sig):
+def _gathered_rhs(P, t, left, y, z, held, mode, ws, dy, sig):
     """The closed loop from gathered signals (the nonlinear model, and sampled communication).
 
     ``y`` is the current state, ``z`` the state at t − τ(t) (continuous delay) and ``held``
-    the newest packets (sampled communication); ``left`` selects left limits at a switch.
-    Fills ``dy`` and the rows of ``sig``: 0 the commanded jerk u (m/s³, eq. 13), 1 the applied
-    input α (N, eq. 10 within the actuator limits), 2 the saturation flags.
+    the newest packets (sampled communication), ``mode`` each vehicle's standstill mode;
+    ``left`` selects left limits at a switch. Fills ``dy`` and the rows of ``sig``: 0 the
+    commanded jerk u (m/s³, eq. 13), 1 the applied input α (N, eq. 10 within the actuator
+    limits), 2 the saturation flags.
     """
     gather_current(P, y, ws)
     if P.packets.sampled:
@@ -223,6 +270,7 @@ def _gathered_rhs(P, t, left, y, z, held, ws, dy, sig):
     sig[0, 0] = leader_command(P.leader, t, left, y[n], ws[0, 0])
     follower_commands(P, t, left, y, ws, sig, dy)
     vehicle_rates(P, y, ws, sig, dy)
+    hold_stopped(P, mode, dy)
 
 
 @register_jitable(inline="always")
@@ -258,13 +306,13 @@ def follower_commands(P: Any, t: float, left: bool, y: Any, ws: Any, sig: Any,
 
 
 @register_jitable(inline="always")
-def _linear_rhs(P, t, left, y, z, held, ws, dy, sig):
+def _linear_rhs(P, t, left, y, z, held, mode, ws, dy, sig):
     """The closed loop of the exactly linearised platoon with a continuous delay: the states
     (x, v, a) are what the controllers read, so the law reads them in place (rows of the
     state vector viewed as 3 × n), without gathering; sampled communication and the classic
     laws go through the gathered path."""
     if P.packets.sampled or P.law.kind != KIND_CONSENSUS:
-        _gathered_rhs(P, t, left, y, z, held, ws, dy, sig)
+        _gathered_rhs(P, t, left, y, z, held, mode, ws, dy, sig)
         return
     n = P.n
     received = z.reshape((3, n))
@@ -277,22 +325,26 @@ def _linear_rhs(P, t, left, y, z, held, ws, dy, sig):
         sig[0, i] = consensus_command(law, links, segment, i, own[0, i], own[1, i], own[2, i],
                                       received, False)
     _linear_rates(P, y, ws, sig, dy)
+    hold_stopped(P, mode, dy)
 
 
-def closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig):  # type: ignore[no-untyped-def]
+def closed_loop_rhs(P, t, left, y, z, held, mode, ws, dy, sig):  # type: ignore[no-untyped-def]
     """Right-hand side of the closed loop at time ``t`` (s).
 
-    ``y`` is the current state, ``z`` the state at t − τ(t) (continuous delay) and ``held``
-    the newest packets (sampled communication); ``left`` selects left limits at a switch.
+    ``y`` is the current state, ``z`` the state at t − τ(t) (continuous delay), ``held``
+    the newest packets (sampled communication) and ``mode`` every vehicle's standstill mode
+    (:data:`MOVING`, :data:`STOPPED`, :data:`NO_STANDSTILL`; the integrator locates its
+    switches, :func:`standstill_event`); ``left`` selects left limits at a switch.
     Fills ``dy`` and the rows of ``sig``: 0 the commanded jerk u (m/s³, eq. 13), 1 the applied
     input α (N, eq. 10 within the actuator limits), 2 the saturation flags. ``ws`` is the
     workspace of the gathered signals (module docstring).
     """
-    (_linear_rhs if _linear(P) else _gathered_rhs)(P, t, left, y, z, held, ws, dy, sig)
+    (_linear_rhs if _linear(P) else _gathered_rhs)(P, t, left, y, z, held, mode, ws, dy, sig)
 
 
 @overload(closed_loop_rhs, inline="always")
-def _closed_loop_rhs_compiled(P, t, left, y, z, held, ws, dy, sig):  # type: ignore[no-untyped-def]
+def _closed_loop_rhs_compiled(P, t, left, y, z, held, mode, ws, dy,  # type: ignore[no-untyped-def]
+                              sig):
     return _linear_rhs if _linear(P) else _gathered_rhs
 
 

@@ -24,6 +24,12 @@ step's extension extrapolated), as in RADAR5/dde23-style overlapping steps.
 Sampled communication: the held packets are constant between arrivals, so the closed loop is
 an ODE there; steps land on every arrival, where :func:`_deliver` updates the packets.
 
+Standstill is an event located on the continuous extension: a step in which a vehicle's
+event function (:func:`platoonlab.model._platoon.standstill_event`: −v while it moves, its
+drivetrain's acceleration while it stands) turns positive is retaken to end where it crosses
+zero (bisection, :func:`standstill_roots`), and the vehicle's mode switches there
+(:func:`switch_modes`; a stopping car's speed is set to exactly 0, so it stays 0).
+
 numba caches this module keyed on this file alone; :mod:`platoonlab._jit_cache` removes the
 cache when the model sources it inlines change.
 """
@@ -45,7 +51,14 @@ from platoonlab.delays._compiled import delay_value
 from platoonlab.model import closed_loop_rhs as model_rhs
 from platoonlab.model import history_state, state_acceleration
 from platoonlab.model._classic import transmitted_acceleration
-from platoonlab.model._platoon import WORKSPACE_ROWS
+from platoonlab.model._platoon import (
+    MOVING,
+    NO_STANDSTILL,
+    STOPPED,
+    WORKSPACE_ROWS,
+    initial_modes,
+    standstill_event,
+)
 
 _jit_cache.refresh(__file__)
 
@@ -55,7 +68,7 @@ and keep no array beyond the call; see :func:`closed_loop_rhs`)."""
 
 
 @njit(**NO_REFCOUNT)
-def closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig):
+def closed_loop_rhs(P, t, left, y, z, held, mode, ws, dy, sig):
     """The model's right-hand side (:func:`platoonlab.model.closed_loop_rhs`), compiled once
     per model type and called from every place the integrator evaluates it (inlining it at
     each call site multiplies numba's compile time).
@@ -66,7 +79,7 @@ def closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig):
     each part passed to an inlined law) cost an atomic increment and decrement: 30–60 % of the
     linear model's evaluation and ~85 % of the nonlinear one's (measured). The results are
     bitwise the same."""
-    model_rhs(P, t, left, y, z, held, ws, dy, sig)
+    model_rhs(P, t, left, y, z, held, mode, ws, dy, sig)
 
 
 # --- Dormand–Prince 5(4) tableau -----------------------------------------------------------
@@ -99,6 +112,13 @@ seed's β ∈ [1.5, 6] × τ ∈ [0, 0.06] s this limit cuts the passes by 39 % 
 steps by 63 %; 0.1–0.25 do about as well, 0.35 and above markedly worse)."""
 
 STATUS_OK, STATUS_DIVERGED, STATUS_UNDERFLOW, STATUS_MAXSTEPS = 0, 1, 2, 3
+
+EVENT_SNAP = 1e-12
+"""A standstill switch within this fraction of the step from its end is taken at the end, not
+by retaking the step (two vehicles stopping together switch in one step)."""
+EVENT_AT_START = 1e-12
+"""A switch found within this time (relative to max(1, t)) of the step's start is made there,
+without a step (a car that moves off with a ≈ 0 and stops again at once)."""
 
 
 @njit(cache=True, inline="always")
@@ -143,28 +163,28 @@ def delayed_state(P, theta, t_step, h_step, cur, have_cur, ring, out):
 @njit(cache=True, inline="always")
 def _stage(P, s, t, h, y, left_end, cur, have_cur, ring, work):
     """Evaluate stage ``s`` (1..6 → k[s]) of the Dormand–Prince step from ``y`` at ``t``.
-    ``work`` = (k, stage argument, delayed state, held packets, workspace, signals). Returns
-    True if the delayed argument lies inside the current step (overlap)."""
-    k, ytmp, z, held, ws, sig = work
+    ``work`` = (k, stage argument, delayed state, held packets, standstill modes, workspace,
+    signals). Returns True if the delayed argument lies inside the current step (overlap)."""
+    k, ytmp, z, held, mode, ws, sig = work
     cs = stage_state(s, h, y, k, ytmp)
     ts = t + cs * h
     left = left_end and cs == 1.0
     kk = k[s]
     if P.packets.sampled:  # no delayed argument: the held packets are constant over the step
-        closed_loop_rhs(P, ts, left, ytmp, ytmp, held, ws, kk, sig)
+        closed_loop_rhs(P, ts, left, ytmp, ytmp, held, mode, ws, kk, sig)
         return False
     tau = delay_value(ts, left, P.delay)
     theta = ts - tau
     if theta > t and tau <= SMALL_DELAY * h:
         # Delay far below the step: y(t_s − τ) = Y_s − τ·ẏ(t_s) + O(τ²), with ẏ(t_s) from
         # the stage itself evaluated without delay (the RK method of the τ → 0 limit).
-        closed_loop_rhs(P, ts, left, ytmp, ytmp, held, ws, kk, sig)
+        closed_loop_rhs(P, ts, left, ytmp, ytmp, held, mode, ws, kk, sig)
         for c in range(ytmp.size):
             z[c] = ytmp[c] - tau * kk[c]
-        closed_loop_rhs(P, ts, left, ytmp, z, held, ws, kk, sig)
+        closed_loop_rhs(P, ts, left, ytmp, z, held, mode, ws, kk, sig)
         return False
     delayed_state(P, theta, t, h, cur, have_cur, ring, z)
-    closed_loop_rhs(P, ts, left, ytmp, z, held, ws, kk, sig)
+    closed_loop_rhs(P, ts, left, ytmp, z, held, mode, ws, kk, sig)
     return theta > t
 
 
@@ -173,14 +193,14 @@ def _sample(P, to, at_end, t, h, t_new, slot, cur, ring, work):
     """The state (into ``work``'s stage argument) and the signals (into its ``sig``) at the
     output time ``to`` in the step [t, t_new] just accepted (ring slot ``slot``); ``at_end``
     selects left limits at its end."""
-    k, ytmp, z, held, ws, sig = work
+    k, ytmp, z, held, mode, ws, sig = work
     r_coef = ring[2]
     s_frac = (to - t) / h
     for c in range(ytmp.size):
         ytmp[c] = eval_dense(r_coef, slot, s_frac, c)
     theta = to - delay_value(to, at_end, P.delay)
     delayed_state(P, theta, t_new, h, cur, False, ring, z)
-    closed_loop_rhs(P, to, at_end, ytmp, z, held, ws, k[1], sig)
+    closed_loop_rhs(P, to, at_end, ytmp, z, held, mode, ws, k[1], sig)
 
 
 @njit(cache=True)
@@ -467,6 +487,80 @@ def diverged(n, y, offset, headway, div_pos, div_speed):
 
 
 @njit(cache=True)
+def standstill_roots(P, mode, ynew, cur, ev, roots):
+    """Where in the step just taken (ending in ``ynew``, continuous extension ``cur``) each
+    vehicle's standstill event function crosses zero upwards: the fraction of the step into
+    ``roots`` (2.0 where it is not positive at the end: no switch); returns the earliest.
+    Bisection to the last bit of the fraction on the continuous extension (order 4), with
+    ``ev`` as the buffer of the vehicle's interpolated speed and third state."""
+    n = P.n
+    earliest = 2.0
+    for j in range(n):
+        roots[j] = 2.0
+        if mode[j] == NO_STANDSTILL:
+            continue
+        moving = mode[j] == MOVING
+        if standstill_event(P, moving, j, ynew) <= 0.0:
+            continue
+        lo = 0.0
+        hi = 1.0
+        for _ in range(53):
+            mid = 0.5 * (lo + hi)
+            ev[n + j] = eval_dense(cur, 0, mid, n + j)
+            ev[2 * n + j] = eval_dense(cur, 0, mid, 2 * n + j)
+            if standstill_event(P, moving, j, ev) > 0.0:
+                hi = mid
+            else:
+                lo = mid
+        roots[j] = hi
+        earliest = min(earliest, hi)
+    return earliest
+
+
+@njit(cache=True)
+def landing_roots(mode, located, roots):
+    """At the step that lands on a located switch: the vehicles it was located for
+    (``located``) switch at the step's end — a stopping one always, one moving off if its
+    acceleration did turn positive — and never make the step be retaken again (their root
+    in the landing step is where the step's own error puts it, a local error before its end;
+    retaking for it would march towards the start by that much each time). Returns the
+    earliest root left; clears ``located``."""
+    earliest = 2.0
+    for j in range(mode.size):
+        if located[j]:
+            if mode[j] == MOVING or roots[j] <= 1.0:
+                roots[j] = 1.0
+            located[j] = 0
+        earliest = min(earliest, roots[j])
+    return earliest
+
+
+@njit(cache=True)
+def switch_modes(n, mode, roots, upto, y, t, log, count):
+    """Switch every vehicle whose event lies at or before the fraction ``upto`` of the step
+    (``roots``, from :func:`standstill_roots`) at time ``t``: a moving one stops, its speed
+    in ``y`` set to exactly 0; a stopped one moves off. Each switch is appended to ``log``
+    (rows: time s, vehicle, new mode; ``count`` rows used, grown when full); returns the log
+    and its count."""
+    for j in range(n):
+        if roots[j] <= upto:
+            if mode[j] == MOVING:
+                mode[j] = STOPPED
+                y[n + j] = 0.0
+            else:
+                mode[j] = MOVING
+            if count == log.shape[0]:
+                grown = np.zeros((2 * log.shape[0], 3))
+                grown[:count] = log
+                log = grown
+            log[count, 0] = t
+            log[count, 1] = j
+            log[count, 2] = mode[j]
+            count += 1
+    return log, count
+
+
+@njit(cache=True)
 def _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send):
     """Store every vehicle's measured (x, v, a) + noise at its send times in (t, t_new]."""
     n = P.n
@@ -526,25 +620,31 @@ def _initial_packets(P):
 
 
 @njit(cache=True, inline="always")
-def _store(Y, U, ALPHA, SAT, row, y, sig):
-    """The outputs at sample ``row``: the state and the signals (u, α, saturation)."""
+def _store(outputs, row, y, sig, mode):
+    """The outputs (Y, U, ALPHA, SAT, STOPPED) at sample ``row``: the state, the signals (u,
+    α, saturation) and whether each vehicle stands."""
+    Y, U, ALPHA, SAT, STOP = outputs
     Y[row] = y
     U[row] = sig[0]
     ALPHA[row] = sig[1]
     SAT[row] = sig[2]
+    for j in range(mode.size):
+        STOP[row, j] = 1.0 if mode[j] == STOPPED else 0.0
 
 
 Run = namedtuple("Run", ["clock", "counts", "y", "k", "ring_t", "ring_h", "ring_coef", "held",
-                         "samples", "next_send", "outputs"])
+                         "mode", "located", "switches", "samples", "next_send", "outputs"])
 Run.__doc__ = """Everything a run carries from one call of :func:`advance` to the next:
-``clock`` = (t s, next step h s, facmax, iter_cost), ``counts`` (indexed by the ``C_*``
-constants), the state ``y``, the stages ``k`` (``k[0]`` is the FSAL stage of the next step),
-the ring of stored steps (start times, lengths, CONTD5 coefficients), the held packets, the
-recorded samples and next send index of sampled communication, and the outputs (Y, U, ALPHA,
-SAT)."""
+``clock`` = (t s, next step h s, facmax, iter_cost, time of a located standstill switch the
+next step lands on s (inf: none)), ``counts`` (indexed by the ``C_*`` constants), the state
+``y``, the stages ``k`` (``k[0]`` is the FSAL stage of the next step), the ring of stored
+steps (start times, lengths, CONTD5 coefficients), the held packets, every vehicle's
+standstill mode, the vehicles the located switch is for (:func:`landing_roots`) and the log of
+the switches (:func:`switch_modes`), the recorded samples and
+next send index of sampled communication, and the outputs (Y, U, ALPHA, SAT, STOPPED)."""
 
 (C_OUT, C_BP, C_STATUS, C_STEPS, C_REJECTED, C_ITERATIONS, C_NEED_K1, C_EVENT, C_RING_FIRST,
- C_RING_COUNT, C_STARTED, C_DONE) = range(12)
+ C_RING_COUNT, C_STARTED, C_DONE, C_SWITCHES) = range(13)
 """Indices of ``Run.counts``."""
 
 CHUNK_WORK = 4_000_000
@@ -552,18 +652,22 @@ CHUNK_WORK = 4_000_000
 Python (which then handles signals such as Ctrl-C): 0.1–1 s of work."""
 
 
-def new_run(P, t_out):  # type: ignore[no-untyped-def]
-    """The :class:`Run` of model ``P`` before its first step, sampled at ``t_out``."""
+def new_run(P, t_out, standstill):  # type: ignore[no-untyped-def]
+    """The :class:`Run` of model ``P`` before its first step, sampled at ``t_out``, with
+    standstill modelled if ``standstill``."""
     n = P.n
     dim = P.history.y0.size
     n_out = t_out.size
     cap = 64
-    counts = np.zeros(12, dtype=np.int64)
-    return Run(np.zeros(4), counts, P.history.y0.copy(), np.zeros((7, dim)), np.zeros(cap),
+    counts = np.zeros(13, dtype=np.int64)
+    clock = np.array([0.0, 0.0, 0.0, 0.0, np.inf])
+    return Run(clock, counts, P.history.y0.copy(), np.zeros((7, dim)), np.zeros(cap),
                np.ones(cap), np.zeros((cap, 5, dim)), np.zeros((4, P.packets.link_sender.size)),
-               np.zeros(P.packets.noise.shape), np.zeros(n, dtype=np.int64),
+               initial_modes(P, standstill), np.zeros(n, dtype=np.int64), np.zeros((8, 3)),
+               np.zeros(P.packets.noise.shape),
+               np.zeros(n, dtype=np.int64),
                (np.full((n_out, dim), np.nan), np.full((n_out, n), np.nan),
-                np.full((n_out, n), np.nan), np.zeros((n_out, n))))
+                np.full((n_out, n), np.nan), np.zeros((n_out, n)), np.zeros((n_out, n))))
 
 
 @contextmanager
@@ -600,7 +704,8 @@ def deferred_interrupts() -> Iterator[Callable[[], None]]:
         signal.signal(signal.SIGINT, previous)
 
 
-def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):  # type: ignore[no-untyped-def]
+def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps,  # type: ignore[no-untyped-def]
+              standstill=False):
     """Integrate the closed loop of model ``P`` from 0 to ``t_end`` (s); sample at ``t_out``.
 
     The compiled loop (:func:`advance`) returns to Python every :data:`CHUNK_WORK` / dim steps
@@ -623,24 +728,30 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):  # type: igno
     div : tuple
         Blow-up thresholds on |position error| (m) and |speed error| (m/s).
     max_steps : int
-        Accepted plus rejected steps after which the run stops.
+        Accepted plus rejected steps after which the run stops (steps retaken to end at a
+        standstill switch count as rejected).
+    standstill : bool
+        Whether cars stop (:func:`platoonlab.model._platoon.hold_stopped`): their speed
+        clamps at 0, a switch located as an event (module docstring).
 
     Returns
     -------
     tuple
-        ``(Y, U, ALPHA, SAT, n_filled, status, t_stop, n_steps, n_rejected, n_iterations)``:
-        the sampled states, commands u (m/s³), inputs α (N) and saturation flags.
+        ``(Y, U, ALPHA, SAT, STOPPED, switches, n_filled, status, t_stop, n_steps,
+        n_rejected, n_iterations)``: the sampled states, commands u (m/s³), inputs α (N),
+        saturation flags, standstill flags (1: the vehicle stands) and the standstill
+        switches (rows: time s, vehicle, new mode).
     """
-    run = new_run(P, t_out)
+    run = new_run(P, t_out, standstill)
     chunk = max(1, CHUNK_WORK // run.y.size)
     with deferred_interrupts() as check_interrupt:
         while not run.counts[C_DONE]:
             run = advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, chunk)
             check_interrupt()
     c = run.counts
-    Y, U, ALPHA, SAT = run.outputs
-    return (Y, U, ALPHA, SAT, int(c[C_OUT]), int(c[C_STATUS]), float(run.clock[0]),
-            int(c[C_STEPS]), int(c[C_REJECTED]), int(c[C_ITERATIONS]))
+    Y, U, ALPHA, SAT, STOP = run.outputs
+    return (Y, U, ALPHA, SAT, STOP, run.switches[:c[C_SWITCHES]], int(c[C_OUT]),
+            int(c[C_STATUS]), float(run.clock[0]), int(c[C_STEPS]), int(c[C_REJECTED]), int(c[C_ITERATIONS]))
 
 
 @njit(cache=True)
@@ -652,7 +763,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     n = P.n
     dim = run.y.size
     n_out = t_out.size
-    Y, U, ALPHA, SAT = run.outputs
+    outputs = run.outputs
     counts = run.counts
     ring = (run.ring_t, run.ring_h, run.ring_coef, counts[C_RING_FIRST], counts[C_RING_COUNT],
             run.ring_t.size)
@@ -660,28 +771,38 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
 
     y = run.y
     held = run.held
+    mode = run.mode
+    standstill = False
+    for j in range(n):
+        if mode[j] != NO_STANDSTILL:
+            standstill = True
+    ev = np.zeros(dim)
+    roots = np.full(n, 2.0)
+    located = run.located
+    switches = run.switches
+    n_switches = counts[C_SWITCHES]
     ynew = np.empty(dim)
     sc = np.empty(dim)
     cur = np.zeros((1, 5, dim))
     ynew_prev = np.empty(dim)
     mix = (np.empty((6, dim)), np.empty((6, dim)), np.empty((6, dim)))
     n_links = held.shape[1]
-    work = (run.k, np.empty(dim), np.empty(dim), held,
+    work = (run.k, np.empty(dim), np.empty(dim), held, mode,
             np.zeros((WORKSPACE_ROWS, n + P.links.indices.size + n_links)), np.zeros((3, n)))
-    k, ytmp, z, _held, ws, sig = work
+    k, ytmp, z, _held, _mode, ws, sig = work
     samples = run.samples
     next_send = run.next_send
 
-    t, h, facmax, iter_cost = run.clock
+    t, h, facmax, iter_cost, t_event = run.clock
     out_idx = counts[C_OUT]
     not_left = t > t_end  # False, typed as a plain bool: a literal would compile the
     # right-hand side a second time
     if not counts[C_STARTED]:  # outputs at t = 0 (and any t_out <= 0)
         held[:, :] = _initial_packets(P)
         history_state(P, -delay_value(0.0, not_left, P.delay), z)
-        closed_loop_rhs(P, 0.0, not_left, y, z, held, ws, k[0], sig)
+        closed_loop_rhs(P, 0.0, not_left, y, z, held, mode, ws, k[0], sig)
         while out_idx < n_out and t_out[out_idx] <= 0.0:
-            _store(Y, U, ALPHA, SAT, out_idx, y, sig)
+            _store(outputs, out_idx, y, sig, mode)
             out_idx += 1
         h = min(h_init, h_max, t_end)
         facmax = 5.0
@@ -696,6 +817,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     ev_idx = counts[C_EVENT]
     stop = n_steps + n_rej + budget
     done = True
+    instant_switches = 0  # standstill switches made at the current t without a step
     while t < t_end:
         if n_steps + n_rej >= max_steps:
             status = STATUS_MAXSTEPS
@@ -704,13 +826,18 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
             done = False
             break
         h, target, lands, bp_idx = plan_step(t, h, t_end, breakpoints, bp_idx)
+        at_switch = t_event < target and t + h >= t_event - 1e-12 * max(1.0, abs(t_event))
+        if at_switch:
+            h = t_event - t  # end the step at the located standstill switch
+            target = t_event
+            lands = True
         if h <= 1e-13 * max(1.0, abs(t)):
             status = STATUS_UNDERFLOW
             break
         if need_k1:
             theta = t - delay_value(t, not_left, P.delay)
             delayed_state(P, theta, t, h, cur, False, ring, z)
-            closed_loop_rhs(P, t, not_left, y, z, held, ws, k[0], sig)
+            closed_loop_rhs(P, t, not_left, y, z, held, mode, ws, k[0], sig)
             need_k1 = False
 
         overlap = False
@@ -744,16 +871,36 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
             facmax = 1.0
             continue
 
+        _dense_coefficients(y, ynew, k, h, cur)
+        s_event = 2.0
+        if standstill and instant_switches <= 2 * n:
+            s_event = standstill_roots(P, mode, ynew, cur, ev, roots)
+            if at_switch:
+                s_event = landing_roots(mode, located, roots)
+            if s_event <= 1.0 and s_event * h <= EVENT_AT_START * max(1.0, abs(t)):  # at t
+                switches, n_switches = switch_modes(n, mode, roots, s_event + EVENT_SNAP, y,
+                                                    t, switches, n_switches)
+                instant_switches += 1
+                need_k1 = True
+                continue
+            if s_event < 1.0 - EVENT_SNAP:  # inside: retake the step to end at the switch
+                t_event = t + s_event * h
+                for j in range(n):
+                    located[j] = 1 if roots[j] <= s_event + EVENT_SNAP else 0
+                h = t_event - t
+                n_rej += 1
+                continue
+
         # --- accept ---------------------------------------------------------------------
         n_steps += 1
-        _dense_coefficients(y, ynew, k, h, cur)
+        instant_switches = 0
         ring, slot = ring_store(ring, t, h, cur[0], t - horizon - 1e-9)
         r_coef = ring[2]
         t_new = target if lands else t + h
         while out_idx < n_out and t_out[out_idx] <= t_new * (1.0 + 1e-14) + 1e-14:
             to = t_out[out_idx]
             _sample(P, to, to == t_new and lands, t, h, t_new, slot, cur, ring, work)
-            _store(Y, U, ALPHA, SAT, out_idx, ytmp, sig)
+            _store(outputs, out_idx, ytmp, sig, mode)
             out_idx += 1
         if P.packets.sampled:
             _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send)
@@ -764,6 +911,11 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
             k[0, c] = k[6, c]
         t = t_new
         if lands:
+            need_k1 = True
+            t_event = np.inf
+        if s_event <= 1.0:  # switches at the step's end
+            switches, n_switches = switch_modes(n, mode, roots, 1.0, y, t, switches,
+                                                n_switches)
             need_k1 = True
         if diverged(n, y, P.law.offset, P.law.headway, div[0], div[1]):
             status = STATUS_DIVERGED
@@ -778,6 +930,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     run.clock[1] = h
     run.clock[2] = facmax
     run.clock[3] = iter_cost
+    run.clock[4] = t_event
     counts[C_OUT] = out_idx
     counts[C_BP] = bp_idx
     counts[C_STATUS] = status
@@ -789,5 +942,6 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     counts[C_RING_FIRST] = ring[3]
     counts[C_RING_COUNT] = ring[4]
     counts[C_DONE] = 1 if done else 0
-    return Run(run.clock, counts, y, k, ring[0], ring[1], ring[2], held, samples, next_send,
-               run.outputs)
+    counts[C_SWITCHES] = n_switches
+    return Run(run.clock, counts, y, k, ring[0], ring[1], ring[2], held, mode, located,
+               switches, samples, next_send, run.outputs)

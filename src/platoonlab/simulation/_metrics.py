@@ -13,8 +13,14 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from platoonlab.model._platoon import STOPPED
 from platoonlab.simulation._problem import Problem
-from platoonlab.simulation._result import CollisionEvent, SimulationResult, SolverStats
+from platoonlab.simulation._result import (
+    CollisionEvent,
+    SimulationResult,
+    SolverStats,
+    StandstillEvent,
+)
 from platoonlab.simulation._run_metrics import row_max_abs
 from platoonlab.vehicles._model import _resistance
 
@@ -163,7 +169,8 @@ KERNEL_FAILURES = {
 
 def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
              ALPHA: FloatArray, kernel_status: int, t_stop: float,
-             stats: SolverStats, saturated: BoolArray | None = None, reason: str = ""
+             stats: SolverStats, saturated: BoolArray | None = None, reason: str = "",
+             standstill: tuple[BoolArray | None, FloatArray | None] = (None, None)
              ) -> SimulationResult:
     """Build the result: signals, collisions and status (metrics and energy on demand).
 
@@ -193,6 +200,10 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
         reported per vehicle in ``metrics.saturation_time`` (trapezoidal rule on the 0/1 flag:
         each interval contributes half the sum of its end flags times its length). ``None``:
         zeros if the scenario's actuator has no limits, otherwise unknown (``None``).
+    standstill : tuple, optional
+        ``(stopped, switches)``: whether vehicle j stood (standstill, its brakes holding) at
+        sample k, shape (N, n) — its acceleration is 0 there, whatever its drivetrain's state
+        — and the located switches, rows (time s, vehicle, new mode). ``None``: not reported.
 
     Returns
     -------
@@ -206,6 +217,11 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
     pos, spd, xi = Y[:, :n], Y[:, n:2 * n], Y[:, 2 * n:3 * n]
     flags = _check_flags(problem, saturated, Y.shape[0])
     acc = _acceleration(problem, spd, xi)
+    stopped, switches = standstill
+    if stopped is not None and stopped.any():
+        acc = np.where(stopped, 0.0, acc)
+    else:
+        stopped = None
     gap, spacing_error, position_error = spacing_signals(problem, pos, spd)
 
     collisions = _collisions(time, gap)
@@ -230,6 +246,8 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
         gap, spacing_error, position_error = gap[:cut], spacing_error[:cut], position_error[:cut]
         if flags is not None:
             flags = flags[:cut]
+        if stopped is not None:
+            stopped = stopped[:cut]
         collisions = collisions[:1]
     return SimulationResult(
         scenario=sc, time=time, position=pos, speed=spd, acceleration=acc, command=U,
@@ -237,4 +255,14 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
         position_error=position_error, status=status,  # type: ignore[arg-type]
         collisions=collisions, diverged_time=diverged_time, divergence_reason=reason,
         stats=stats, growth_rate=growth, vehicles=problem.vehicles, saturated=flags,
+        stopped=stopped, standstill_events=_standstill_events(switches, time),
     )
+
+
+def _standstill_events(switches: FloatArray | None, time: FloatArray
+                       ) -> tuple[StandstillEvent, ...]:
+    """The integrator's standstill switches up to the last sample, as events."""
+    if switches is None or not time.size:
+        return ()
+    return tuple(StandstillEvent(float(t), int(j), "stop" if int(m) == STOPPED else "start")
+                 for t, j, m in switches if t <= time[-1])

@@ -9,6 +9,11 @@ discontinuity points, and a cubic Hermite interpolant per step as the history (g
 (the previous step's interpolant extrapolated) and two corrector passes on the step's own
 interpolant.
 
+Standstill (``[actuator] standstill``) is an event: a step in which a vehicle's event function
+(:func:`platoonlab.model._platoon.standstill_event`) turns positive is retaken to end where it
+crosses zero (:func:`scipy.optimize.brentq` on the step's interpolant; the compiled integrator
+bisects its own), and the vehicle's mode switches there.
+
 Sampled (packet) communication is not covered: :func:`~platoonlab.simulate` with
 ``method="dopri5"`` integrates it.
 
@@ -25,15 +30,28 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from scipy.optimize import brentq
 
 from platoonlab._tables import step_table
 from platoonlab.model import WORKSPACE_ROWS, closed_loop_rhs, history_state
+from platoonlab.model._platoon import (
+    MOVING,
+    NO_STANDSTILL,
+    STOPPED,
+    initial_modes,
+    standstill_event,
+)
 from platoonlab.simulation._problem import Problem
 from platoonlab.simulation._result import SimulationResult, SolverStats
 from platoonlab.simulation._status import KernelRun, classify
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
+
+EVENT_SNAP = 1e-12
+"""A standstill switch within this fraction of the step from its end is made at the end."""
+EVENT_AT_START = 1e-12
+"""A switch within this time (relative to max(1, t)) of the step's start is made there."""
 
 SAMPLED_COMMUNICATION = (
     "the reference integrator covers the continuous-delay model; sampled communication "
@@ -63,7 +81,8 @@ class HermiteStep:
 class ClosedLoop:
     """The platoon's right-hand side ``fun(t, y, z, left) -> (dy, signals)`` for the reference
     integrator: :func:`platoonlab.model.closed_loop_rhs` on the problem's model, ``signals``
-    rows the commands u (m/s³), the inputs α (N) and the saturation flags.
+    rows the commands u (m/s³), the inputs α (N) and the saturation flags. ``mode`` holds each
+    vehicle's standstill mode, which the solver switches at located events.
 
     Raises
     ------
@@ -78,12 +97,14 @@ class ClosedLoop:
         n = problem.n_vehicles
         self.workspace = np.zeros((WORKSPACE_ROWS, n + self.model.links.indices.size))
         self.held = np.zeros((4, 0))
+        self.mode = initial_modes(self.model, problem.scenario.actuator.standstill)
 
     def __call__(self, t: float, y: FloatArray, z: FloatArray, left: bool = False
                  ) -> tuple[FloatArray, FloatArray]:
         dy = np.empty_like(y)
         signals = np.zeros((3, self.model.n))
-        closed_loop_rhs(self.model, t, left, y, z, self.held, self.workspace, dy, signals)
+        closed_loop_rhs(self.model, t, left, y, z, self.held, self.mode, self.workspace, dy,
+                        signals)
         return dy, signals
 
 
@@ -117,6 +138,9 @@ class DDESolver:
         self.n = n
         self.delay = problem.delay
         self.fun = ClosedLoop(problem) if fun is None else fun
+        self.mode = getattr(self.fun, "mode", np.full(n, NO_STANDSTILL))
+        self.step_mode = self.mode.copy()
+        self.switches: list[tuple[float, int, int]] = []
 
     # --- history ---------------------------------------------------------------------------
     def initial_state(self) -> FloatArray:
@@ -133,7 +157,7 @@ class DDESolver:
     def leader_jerk(self, t: float) -> float:
         """The leader's jerk profile at ``t`` (m/s³)."""
         plan = self.problem.model.leader
-        return float(step_table(t, plan.jerk_times, plan.jerk_values))
+        return float(step_table(t, plan.jerk_times, plan.jerk_values, False))
 
     def state_at(self, theta: float) -> FloatArray:
         """The solution at θ: initial history, a stored step, or the step being taken."""
@@ -174,18 +198,65 @@ class DDESolver:
         raise NotImplementedError
 
     def step(self, target: float) -> None:
-        """Advance by one step, not beyond ``target`` (a breakpoint or the end)."""
+        """Advance by one step, not beyond ``target`` (a breakpoint or the end) and not beyond
+        a standstill switch (:meth:`switch_roots`), where the vehicles' modes switch."""
         h = min(self.h, target - self.t)
         lands = self.t + h >= target - 1e-12 * max(1.0, target)
         if lands:
             h = target - self.t
-        piece = self._step_impl(self.t, self.y, h, lands)
+        ends_at_switch: set[int] = set()
+        for _ in range(2 * self.n + 2):
+            piece = self._step_impl(self.t, self.y, h, lands)
+            roots = self.switch_roots(piece)
+            for j in ends_at_switch:  # located already: switches at the end, no retake
+                roots.pop(j, None)
+            first = min(roots.values(), default=2.0)
+            if roots and first * h <= EVENT_AT_START * max(1.0, self.t):  # at the start
+                self.y = self.y.copy()
+                self.switch([j for j, s in roots.items() if s <= first + EVENT_SNAP], self.y)
+                continue
+            if first >= 1.0 - EVENT_SNAP:
+                break
+            h, lands = first * h, True  # retake the step to end at the switch
+            target = self.t + h
+            ends_at_switch = {j for j, s in roots.items() if s <= first + EVENT_SNAP}
         self.current = None
         self.steps.append(piece)
         self._starts.append(piece.t0)
         self.t = target if lands else self.t + h
-        self.y = piece.y1
+        self.y = piece.y1.copy()
         self.n_steps += 1
+        self.step_mode = self.mode.copy()
+        self.switch(sorted(ends_at_switch | set(roots)), self.y)
+
+    def switch_roots(self, piece: HermiteStep) -> dict[int, float]:
+        """The vehicles whose standstill event function is positive at the end of ``piece``,
+        each with where in the step it crosses zero (a fraction of the step)."""
+        model = self.problem.model
+        roots: dict[int, float] = {}
+        for j in range(self.n):
+            if self.mode[j] == NO_STANDSTILL:
+                continue
+            moving = bool(self.mode[j] == MOVING)
+
+            def event(s: float, j: int = j, moving: bool = moving) -> float:
+                return float(standstill_event(model, moving, j, piece(piece.t0 + s * piece.h)))
+
+            if event(1.0) > 0.0:
+                roots[j] = 0.0 if event(0.0) >= 0.0 else float(brentq(event, 0.0, 1.0,
+                                                                       xtol=1e-15))
+        return roots
+
+    def switch(self, vehicles: list[int], y: FloatArray) -> None:
+        """Switch the standstill mode of ``vehicles`` at the current time: a moving one stops
+        (its speed in ``y`` set to 0), a stopped one moves off; logged in ``switches``."""
+        for j in vehicles:
+            if self.mode[j] == MOVING:
+                self.mode[j] = STOPPED
+                y[self.n + j] = 0.0
+            else:
+                self.mode[j] = MOVING
+            self.switches.append((self.t, j, int(self.mode[j])))
 
     def diverged(self, y: FloatArray, div_pos: float, div_speed: float) -> bool:
         """Non-finite state, or a position error (x_i + s_i + h i v_i − x_0, m) or speed error
@@ -211,6 +282,11 @@ class DDESolver:
         self._starts = []
         self.current = None
         self.n_steps = 0
+        if isinstance(self.fun, ClosedLoop):
+            self.fun.mode[:] = initial_modes(self.problem.model,
+                                             self.problem.scenario.actuator.standstill)
+        self.step_mode = self.mode.copy()
+        self.switches = []
 
     def integrate(self, t_out: FloatArray, thresholds: tuple[float, float]) -> KernelRun:
         """Integrate from t = 0 to the scenario's duration, sampling at ``t_out`` (s), until
@@ -220,7 +296,7 @@ class DDESolver:
         t_end = p.scenario.duration
         bps = [b for b in p.breakpoints if b < t_end] + [t_end]
         div_pos, div_speed = thresholds
-        Y, U, A, S = [], [], [], []
+        Y, U, A, S, STOP = [], [], [], [], []
         status = 0
         out_idx = 0
 
@@ -231,6 +307,7 @@ class DDESolver:
             U.append(u)
             A.append(alpha)
             S.append(self.saturation_flags(t, y, left))
+            STOP.append(self.step_mode == STOPPED)  # the mode over the step the sample is in
 
         while out_idx < t_out.size and t_out[out_idx] <= 0.0:
             sample(0.0, False)
@@ -248,7 +325,9 @@ class DDESolver:
                 break
         stats = SolverStats(self.name, self.n_steps, 0, 0, len(p.breakpoints), 0.0, 0.0)
         return KernelRun(t_out[:out_idx], np.array(Y), np.array(U), np.array(A), status, self.t,
-                         stats, np.array(S, dtype=bool).reshape(-1, self.n))
+                         stats, np.array(S, dtype=bool).reshape(-1, self.n),
+                         np.array(STOP, dtype=bool).reshape(-1, self.n),
+                         np.array(self.switches, dtype=float).reshape(-1, 3))
 
 
 class ReferenceRK4(DDESolver):

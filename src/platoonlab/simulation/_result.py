@@ -28,7 +28,8 @@ if TYPE_CHECKING:
     from platoonlab.scenarios import Scenario
     from platoonlab.vehicles import VehicleParameters
 
-__all__ = ["CSV_COLUMNS", "CollisionEvent", "Metrics", "SimulationResult", "SolverStats"]
+__all__ = ["CSV_COLUMNS", "CollisionEvent", "Metrics", "SimulationResult", "SolverStats",
+           "StandstillEvent"]
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -58,6 +59,26 @@ class CollisionEvent:
     rear: int
     time: float
     min_gap: float
+
+
+@dataclass(frozen=True)
+class StandstillEvent:
+    """A vehicle stops (its speed reaches 0, the brakes hold it) or moves off again (its
+    drivetrain's acceleration turns positive), located by the integrator (``[actuator]
+    standstill``).
+
+    Attributes
+    ----------
+    time : float
+        When, s.
+    vehicle : int
+        Vehicle index (0 = leader).
+    kind : {"stop", "start"}
+    """
+
+    time: float
+    vehicle: int
+    kind: Literal["stop", "start"]
 
 
 @dataclass(frozen=True)
@@ -162,6 +183,12 @@ class SimulationResult:
     saturated : ndarray of bool or None
         Shape (time, vehicle): whether the vehicle's actuator was at a limit at the sample, as
         reported by the integrator (``None`` if it did not report it).
+    stopped : ndarray of bool or None
+        Shape (time, vehicle): whether the vehicle stood at the sample (standstill, ``[actuator]
+        standstill``; its speed and acceleration are 0, its drivetrain's state ``engine_force``
+        keeps following the command). ``None`` if no vehicle stood.
+    standstill_events : tuple of StandstillEvent
+        Every stop and start, in time order.
     metrics : Metrics
         Summary numbers (``docs/metrics.md``); computed on first access.
     energy : EnergyReport or None
@@ -189,6 +216,8 @@ class SimulationResult:
     growth_rate: float = math.nan
     vehicles: tuple[VehicleParameters, ...] = ()
     saturated: BoolArray | None = None
+    stopped: BoolArray | None = None
+    standstill_events: tuple[StandstillEvent, ...] = ()
 
     @_Lazy
     def metrics(self) -> Metrics:
@@ -263,6 +292,7 @@ class SimulationResult:
             "diverged_time": self.diverged_time,
             "divergence_reason": self.divergence_reason,
             "collisions": [asdict(c) for c in self.collisions],
+            "standstill_events": [asdict(e) for e in self.standstill_events],
             "metrics": self.metrics.to_dict(),
             "energy": self.energy.to_dict() if self.energy is not None else None,
             "solver": asdict(self.stats),
@@ -345,6 +375,11 @@ class SimulationResult:
                                  {"units": "1", "long_name": "actuator at a limit (1) or not (0)",
                                   "flag_values": np.array([0, 1], dtype=np.int8),
                                   "flag_meanings": "free at_limit"})
+        if self.stopped is not None:
+            data["stopped"] = (("time", "vehicle"), np.asarray(self.stopped, dtype=np.int8),
+                               {"units": "1", "long_name": "standing, brakes holding (1) or "
+                                "moving (0)", "flag_values": np.array([0, 1], dtype=np.int8),
+                                "flag_meanings": "moving standing"})
         if self.metrics.saturation_time is not None:
             data["saturation_time"] = (("vehicle",), np.asarray(self.metrics.saturation_time),
                                        {"units": "s", "long_name": "time the actuator was at a limit"})

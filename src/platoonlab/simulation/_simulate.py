@@ -46,10 +46,10 @@ def _run_dopri5(problem: Problem, t_out: np.ndarray, linear: bool) -> Simulation
     model = linear_model(problem) if linear else problem.model
 
     def run(thresholds: tuple[float, float]) -> KernelRun:
-        Y, U, A, SAT, filled, status, t_stop, n_steps, n_rej, n_iter = integrate(
+        Y, U, A, SAT, STOP, switches, filled, status, t_stop, n_steps, n_rej, n_iter = integrate(
             model, sc.duration, (s.rtol, s.atol, s.initial_step, s.max_step),
-            problem.breakpoints, t_out, thresholds, MAX_STEPS)
-        Y, U, A, SAT = Y[:filled], U[:filled], A[:filled], SAT[:filled]
+            problem.breakpoints, t_out, thresholds, MAX_STEPS, sc.actuator.standstill)
+        Y, U, A, SAT, STOP = Y[:filled], U[:filled], A[:filled], SAT[:filled], STOP[:filled]
         saturated = None
         if linear:
             Y, A = nonlinear_signals(problem, Y, U)
@@ -58,7 +58,8 @@ def _run_dopri5(problem: Problem, t_out: np.ndarray, linear: bool) -> Simulation
         stats = SolverStats(LINEAR_METHOD if linear else NONLINEAR_METHOD, int(n_steps),
                             int(n_rej), int(n_iter), int(problem.breakpoints.size), s.rtol,
                             s.atol)
-        return KernelRun(t_out[:filled], Y, U, A, int(status), float(t_stop), stats, saturated)
+        return KernelRun(t_out[:filled], Y, U, A, int(status), float(t_stop), stats, saturated,
+                         STOP > 0.5, switches)
 
     return classify(problem, run)
 

@@ -82,6 +82,11 @@ class KernelRun:
     stats : SolverStats
     saturated : ndarray of bool or None
         Actuator-at-limit flags, shape (N, n).
+    stopped : ndarray of bool or None
+        Standstill flags, shape (N, n): the vehicle stands, its brakes holding.
+    switches : ndarray or None
+        The standstill switches, shape (k, 3): time (s), vehicle, new mode
+        (:data:`platoonlab.model._platoon.STOPPED` or ``MOVING``).
     """
 
     time: FloatArray
@@ -92,13 +97,16 @@ class KernelRun:
     t_stop: float
     stats: SolverStats
     saturated: BoolArray | None = None
+    stopped: BoolArray | None = None
+    switches: FloatArray | None = None
 
 
 def _finish(problem: Problem, run: KernelRun, status: int | None = None, reason: str = ""
             ) -> SimulationResult:
     return finalize(problem, run.time, run.Y, run.U, run.ALPHA,
                     run.status if status is None else status, run.t_stop, run.stats,
-                    saturated=run.saturated, reason=reason)
+                    saturated=run.saturated, reason=reason,
+                    standstill=(run.stopped, run.switches))
 
 
 def loop_spectrum(problem: Problem) -> SpectralAbscissa | None:

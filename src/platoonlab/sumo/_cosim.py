@@ -86,7 +86,9 @@ _labels = itertools.count()
 @njit(cache=True)
 def _closed_loop(P, t, y, z, ws, dy, sig):  # type: ignore[no-untyped-def]
     """The model's right-hand side at ``t`` (:func:`platoonlab.model.closed_loop_rhs`)."""
-    closed_loop_rhs(P, t, False, y, z, np.zeros((4, 0)), ws, dy, sig)
+    # SUMO stops the cars itself: every vehicle moving as far as the right-hand side goes
+    closed_loop_rhs(P, t, False, y, z, np.zeros((4, 0)), np.zeros(P.n, dtype=np.int64), ws,
+                    dy, sig)
 
 
 @njit(cache=True)
@@ -168,7 +170,7 @@ class PlatoonController:
         edges = [t, *cuts, t + h]
         out = []
         for a, b in itertools.pairwise(edges):
-            j = jerk if a == t else float(step_table(a, jt, self.model.leader.jerk_values))
+            j = jerk if a == t else float(step_table(a, jt, self.model.leader.jerk_values, False))
             out.append((b - a, j))
         return out
 

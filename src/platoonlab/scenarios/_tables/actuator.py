@@ -1,4 +1,5 @@
-"""``[actuator]``: limits and lag of the actuators (default: ideal, as in the seed)."""
+"""``[actuator]``: limits and lag of the actuators (default: ideal, as in the seed), and whether
+the brakes hold a stopped car (standstill)."""
 
 from __future__ import annotations
 
@@ -36,6 +37,12 @@ class ActuatorSpec:
         that drives the engine model (eq. 8), s; ``0`` for none.
     leader : bool
         Whether the limits and lag apply to the leader as well.
+    standstill : bool
+        Whether cars stop: a vehicle whose speed falls to 0 stands, its brakes holding, until
+        its drivetrain's acceleration turns positive (an event the integrators locate;
+        ``docs/model.md``, "Standstill"). ``false``: the seed's model, in which the speed
+        may turn negative (the paper's followers reverse after starting at rest). Applies to
+        every vehicle, the leader included.
     """
 
     max_acceleration: float = INF
@@ -44,6 +51,7 @@ class ActuatorSpec:
     max_braking_force: float = INF
     lag: float = 0.0
     leader: bool = True
+    standstill: bool = True
 
     @property
     def limited(self) -> bool:
@@ -58,15 +66,31 @@ class ActuatorSpec:
 
 
 def read(r: Reader, ctx: ReadContext) -> Fields:
-    """Read ``[actuator]``: limits > 0 (``inf``: none), ``lag`` s >= 0, ``leader`` (bool).
+    """Read ``[actuator]``: limits > 0 (``inf``: none), ``lag`` s >= 0, ``leader`` and
+    ``standstill`` (bool). With standstill, no vehicle may start at a negative speed.
 
-    Every key is optional; an empty table is the ideal actuator.
+    Every key is optional; an empty table is the ideal actuator with standstill.
     """
     d = ActuatorSpec()
     limits = {key: r.number(key, getattr(d, key), positive=True, infinite=True)
               for key in _LIMITS}
+    standstill = r.boolean("standstill", d.standstill)
+    if standstill:
+        _check_no_reversing(r, ctx)
     return {"actuator": ActuatorSpec(lag=r.number("lag", d.lag, minimum=0.0),
-                                     leader=r.boolean("leader", d.leader), **limits)}
+                                     leader=r.boolean("leader", d.leader),
+                                     standstill=standstill, **limits)}
+
+
+def _check_no_reversing(r: Reader, ctx: ReadContext) -> None:
+    """With standstill, cars do not reverse: every initial speed must be >= 0."""
+    speeds = [ctx.fields["leader"].speed, *ctx.fields["followers"].speeds]
+    negative = [i for i, v in enumerate(speeds) if v < 0.0]
+    if negative:
+        who = "the leader" if negative[0] == 0 else f"follower {negative[0]}"
+        raise r.error("standstill", f"is true (cars stop, they do not reverse) but {who} "
+                      f"starts at {speeds[negative[0]]:g} m/s < 0; set standstill = false "
+                      "for the seed's model, in which speeds may be negative")
 
 
 def write(s: Scenario) -> dict[str, Any] | None:
@@ -77,4 +101,5 @@ def write(s: Scenario) -> dict[str, Any] | None:
     out: dict[str, Any] = {k: getattr(spec, k) for k in _LIMITS if math.isfinite(getattr(spec, k))}
     out["lag"] = spec.lag
     out["leader"] = spec.leader
+    out["standstill"] = spec.standstill
     return out
