@@ -156,7 +156,8 @@ def test_builtin_roundtrip(name: str) -> None:
 @pytest.mark.parametrize("name", ["paper-constant", "paper-varying"])
 def test_seed_builtins_gain_no_tables(name: str) -> None:
     data = load_scenario(name).to_dict()
-    assert not {"actuator", "communication", "sensors"} & set(data)
+    assert not {"communication", "sensors"} & set(data)
+    assert data["actuator"] == {"standstill": False}  # the seed's model: speeds may turn < 0
     assert data["spacing"] == {"gap": 20.0}
     assert data["topology"] == {"kind": "complete"}
     assert "profile" not in data["leader"]
@@ -164,7 +165,8 @@ def test_seed_builtins_gain_no_tables(name: str) -> None:
 
 def test_builtin_values() -> None:
     sat = load_scenario("saturation")
-    assert sat.actuator == ActuatorSpec(max_acceleration=2.5, max_deceleration=8.0, lag=0.2)
+    assert sat.actuator == ActuatorSpec(max_acceleration=2.5, max_deceleration=8.0, lag=0.2,
+                                        standstill=False)
     lossy = load_scenario("lossy-10hz")
     assert lossy.delay.states == "received"
     assert lossy.communication == CommunicationSpec(0.1, LossSpec("bernoulli", p=0.3))
@@ -227,7 +229,8 @@ def test_replace_dotted_new_keys() -> None:
     seed = load_scenario("paper-varying")
     sampled = seed.replace(**{"communication.period": 0.05})
     assert sampled.communication == CommunicationSpec(period=0.05)
-    assert seed.replace(**{"actuator.lag": 0.3}).actuator == ActuatorSpec(lag=0.3)
+    assert seed.replace(**{"actuator.lag": 0.3}).actuator == ActuatorSpec(lag=0.3,
+                                                                          standstill=False)
     switch = seed.replace(**{"topology.schedule": [{"time": 5.0, "kind": "predecessor"}]})
     assert switch.topology.schedule == (ScheduledTopology(5.0, "predecessor"),)
 

@@ -47,6 +47,11 @@ def test_unreachable_followers_agree_with_networkx(seed: int) -> None:
         assert from_matrix(adjacency, pinning).unreachable_followers() == []
 
 
+WARM_UP = """
+import platoonlab
+platoonlab.simulate(platoonlab.load_scenario("paper-constant").replace(duration=1.0))
+"""
+
 MEASURE = """
 import resource, sys
 import platoonlab
@@ -65,7 +70,10 @@ print(after - before, sum(n.bytes for n in run_needs(sc)))
 @pytest.mark.slow
 def test_the_memory_estimate_bounds_a_measured_run() -> None:
     """A 1e6-sample run: the peak resident memory it adds (getrusage, in a fresh process) is
-    below the estimate, and the estimate is not more than twice the measurement."""
+    below the estimate, and the estimate is not more than twice the measurement. The kernel
+    is compiled in a process of its own first: compiling peaks above the run, and the peak is
+    all getrusage reports."""
+    subprocess.run([sys.executable, "-c", WARM_UP], env=_env(), timeout=1800, check=True)
     proc = subprocess.run([sys.executable, "-c", MEASURE], capture_output=True, text=True,
                           env=_env(), timeout=600, check=True)
     measured, estimate = map(float, proc.stdout.split()[-2:])

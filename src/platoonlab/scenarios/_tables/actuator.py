@@ -94,12 +94,10 @@ def _check_no_reversing(r: Reader, ctx: ReadContext) -> None:
 
 
 def write(s: Scenario) -> dict[str, Any] | None:
-    """``[actuator]`` (finite limits only), or ``None`` for the ideal actuator."""
+    """``[actuator]`` with the keys that differ from their defaults, or ``None`` for the ideal
+    actuator with standstill."""
     spec = s.actuator
-    if spec == ActuatorSpec():
-        return None
-    out: dict[str, Any] = {k: getattr(spec, k) for k in _LIMITS if math.isfinite(getattr(spec, k))}
-    out["lag"] = spec.lag
-    out["leader"] = spec.leader
-    out["standstill"] = spec.standstill
-    return out
+    default = ActuatorSpec()
+    out = {k: getattr(spec, k) for k in (*_LIMITS, "lag", "leader", "standstill")
+           if getattr(spec, k) != getattr(default, k)}
+    return out or None
