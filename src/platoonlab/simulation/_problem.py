@@ -187,12 +187,20 @@ def _packets(plan: PacketPlan | None, n: int, compensate: bool) -> Packets:
                    plan.arrival, plan.link, plan.sender, plan.beacon)
 
 
+def kernel_array(values: Any) -> FloatArray:
+    """``values`` as a new writable, C-contiguous float64 array, as every array of the model
+    records is: numba gives a read-only (or strided) array another type, and each distinct
+    record type compiles the integrator once more (minutes on a cold cache)."""
+    return np.array(values, dtype=np.float64, order="C")
+
+
 def delay_code(delay: Delay, own_delayed: bool, sampled: bool) -> DelayCode:
-    """τ(t) for the kernel; nothing is read back from the history with sampled communication."""
+    """τ(t) for the kernel; nothing is read back from the history with sampled communication.
+    The table's arrays are copied: a :class:`~platoonlab.delays.TableDelay` holds read-only
+    ones (:func:`kernel_array`)."""
     kind, par, times, values = delay.kernel_code()
-    return DelayCode(int(kind), np.asarray(par, float), np.asarray(times, float),
-                     np.asarray(values, float), 0.0 if sampled else float(delay.max_value),
-                     own_delayed)
+    return DelayCode(int(kind), kernel_array(par), kernel_array(times), kernel_array(values),
+                     0.0 if sampled else float(delay.max_value), own_delayed)
 
 
 def control_law(scenario: Scenario, offsets: FloatArray, nominal: Any, links: LinkSchedule,
