@@ -14,13 +14,14 @@ from platoonlab.controllers import CLASSIC_CONTROLLERS
 from platoonlab.delays import ConstantDelay, RandomDelay, SawtoothDelay, SineDelay, TableDelay
 from platoonlab.delays._compiled import delay_value
 from platoonlab.simulation import compile_problem
+from platoonlab.simulation._integrator import closed_loop_rhs as _compiled_rhs
 from platoonlab.simulation._linear import linear_model
 from platoonlab.simulation._problem import delay_code
 
-
-@njit
-def _compiled_rhs(P, t, left, y, z, held, ws, dy, sig):  # type: ignore[no-untyped-def]
-    model.closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig)
+# ``_compiled_rhs`` is the integrator's own compiled right-hand side (one specialisation per
+# model type, cached): the compiled code checked here is the code every simulation runs, and
+# it is not compiled a second time for the test (a cold compile of the closed loop takes
+# minutes per model type).
 
 
 @njit
