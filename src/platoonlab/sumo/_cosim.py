@@ -49,7 +49,6 @@ from platoonlab._tables import step_table
 from platoonlab.model import (
     WORKSPACE_ROWS,
     acceleration,
-    closed_loop_rhs,
     engine_rate,
     history_state,
     throttle_for_jerk,
@@ -59,6 +58,7 @@ from platoonlab.simulation import (
     SimulationResult,
     SolverStats,
 )
+from platoonlab.simulation._integrator import closed_loop_rhs
 from platoonlab.simulation._metrics import divergence_thresholds, finalize
 from platoonlab.sumo._errors import SumoError
 from platoonlab.sumo._network import (
@@ -83,10 +83,9 @@ _labels = itertools.count()
 
 
 # --- the platoon model, compiled once for the co-simulation's steps ------------------------
-@njit(cache=True)
-def _closed_loop(P, t, y, z, ws, dy, sig):  # type: ignore[no-untyped-def]
-    """The model's right-hand side at ``t`` (:func:`platoonlab.model.closed_loop_rhs`)."""
-    closed_loop_rhs(P, t, False, y, z, np.zeros((4, 0)), ws, dy, sig)
+NO_PACKETS = np.zeros((4, 0))
+"""The held packets the right-hand side reads: none (the co-simulation's delay is
+continuous)."""
 
 
 @njit(cache=True)
@@ -155,7 +154,9 @@ class PlatoonController:
         z = self.delayed(t - float(self.delay.value(t)), k)
         dy = np.zeros(self.width)
         sig = np.zeros((3, n))
-        _closed_loop(self.model, t, y, z, self.workspace, dy, sig)
+        # the integrator's compiled right-hand side: the same specialisation (and cache) as
+        # every simulation of this model, not a second compile of the closed loop
+        closed_loop_rhs(self.model, t, False, y, z, NO_PACKETS, self.workspace, dy, sig)
         self.state_rate = dy[3 * n:]
         return dy[n:2 * n], sig[0], sig[1]
 
