@@ -49,16 +49,17 @@ from platoonlab._tables import step_table
 from platoonlab.model import (
     WORKSPACE_ROWS,
     acceleration,
-    closed_loop_rhs,
     engine_rate,
     history_state,
     throttle_for_jerk,
 )
+from platoonlab.model._platoon import MOVING
 from platoonlab.simulation import (
     Problem,
     SimulationResult,
     SolverStats,
 )
+from platoonlab.simulation._integrator import closed_loop_rhs
 from platoonlab.simulation._metrics import divergence_thresholds, finalize
 from platoonlab.sumo._errors import SumoError
 from platoonlab.sumo._network import (
@@ -83,12 +84,9 @@ _labels = itertools.count()
 
 
 # --- the platoon model, compiled once for the co-simulation's steps ------------------------
-@njit(cache=True)
-def _closed_loop(P, t, y, z, ws, dy, sig):  # type: ignore[no-untyped-def]
-    """The model's right-hand side at ``t`` (:func:`platoonlab.model.closed_loop_rhs`)."""
-    # SUMO stops the cars itself: every vehicle moving as far as the right-hand side goes
-    closed_loop_rhs(P, t, False, y, z, np.zeros((4, 0)), np.zeros(P.n, dtype=np.int64), ws,
-                    dy, sig)
+NO_PACKETS = np.zeros((4, 0))
+"""The held packets the right-hand side reads: none (the co-simulation's delay is
+continuous)."""
 
 
 @njit(cache=True)
@@ -133,6 +131,7 @@ class PlatoonController:
         self.buffer = np.empty((n_steps + 1, self.width))
         self.delay = problem.delay
         self.workspace = np.zeros((WORKSPACE_ROWS, n + self.model.links.indices.size))
+        self.moving = np.full(n, MOVING, dtype=np.int64)  # SUMO stops the cars itself
         self.state_rate = np.zeros(self.width - 3 * n)
         """Rates (1/s) of the controller states at the last :meth:`commands`."""
 
@@ -157,7 +156,10 @@ class PlatoonController:
         z = self.delayed(t - float(self.delay.value(t)), k)
         dy = np.zeros(self.width)
         sig = np.zeros((3, n))
-        _closed_loop(self.model, t, y, z, self.workspace, dy, sig)
+        # the integrator's compiled right-hand side: the same specialisation (and cache) as
+        # every simulation of this model, not a second compile of the closed loop
+        closed_loop_rhs(self.model, t, False, y, z, NO_PACKETS, self.moving, self.workspace,
+                        dy, sig)
         self.state_rate = dy[3 * n:]
         return dy[n:2 * n], sig[0], sig[1]
 
