@@ -102,6 +102,14 @@ STATUS_OK, STATUS_DIVERGED, STATUS_UNDERFLOW, STATUS_MAXSTEPS = 0, 1, 2, 3
 
 
 @njit(cache=True, inline="always")
+def copy_into(src, out):
+    """``out[:] = src`` (vectors) element by element: allocates nothing (numba's slice
+    assignment may copy ``src`` first), so it also compiles without reference counting."""
+    for c in range(out.size):
+        out[c] = src[c]
+
+
+@njit(cache=True, inline="always")
 def eval_dense(coef, k, theta_frac, comp):
     """Continuous extension of stored step ``k`` at fraction ``theta_frac`` for component ``comp``."""
     s = theta_frac
@@ -341,8 +349,9 @@ def plan_step(t, h, t_end, breakpoints, bp_idx):
 
 @njit(cache=True, inline="always")
 def ring_store(ring, t, h, coef, horizon):
-    """Drop stored steps that end before ``horizon`` (no delayed argument reaches them), grow
-    the ring if full, store step [t, t+h] with coefficients ``coef``.
+    """Drop stored steps that end before ``horizon`` (no delayed argument reaches them), store
+    step [t, t+h] with coefficients ``coef``. The ring has room: :func:`advance` returns to
+    Python to have it grown (:func:`grown_ring`) before a step that could fill it.
 
     The callers pass ``t − τ_max``: the output samples inside the step just taken read the
     solution at their own time minus the delay, which may lie up to h before t + h − τ_max.
@@ -356,21 +365,12 @@ def ring_store(ring, t, h, coef, horizon):
     while count > 1 and r_t[first] + r_h[first] < horizon:
         first = (first + 1) % cap
         count -= 1
-    if count == cap:
-        new_cap = 2 * cap
-        nt = np.zeros(new_cap)
-        nh = np.ones(new_cap)
-        nc = np.zeros((new_cap, 5, coef.shape[1]))
-        for q in range(count):
-            src = (first + q) % cap
-            nt[q] = r_t[src]
-            nh[q] = r_h[src]
-            nc[q] = r_coef[src]
-        r_t, r_h, r_coef, cap, first = nt, nh, nc, new_cap, 0
     slot = (first + count) % cap
     r_t[slot] = t
     r_h[slot] = h
-    r_coef[slot] = coef
+    for q in range(coef.shape[0]):
+        for c in range(coef.shape[1]):
+            r_coef[slot, q, c] = coef[q, c]
     return (r_t, r_h, r_coef, first, count + 1, cap), slot
 
 
@@ -419,9 +419,11 @@ def tau_step(h, iter_cost, tau_next):
 def begin_pass(h, y, ynew, k, cur, x_cur, ynew_prev):
     """Before a pass of the overlap iteration: keep the stages (for the mixing) and the end
     point, and build the continuous extension the pass reads the delayed values from."""
-    x_cur[:, :] = k[1:7]
+    for r in range(6):
+        for c in range(y.size):
+            x_cur[r, c] = k[r + 1, c]
     _dense_coefficients(y, ynew, k, h, cur)
-    ynew_prev[:] = ynew
+    copy_into(ynew, ynew_prev)
 
 
 @njit(cache=True, inline="always")
@@ -467,12 +469,12 @@ def diverged(n, y, offset, headway, div_pos, div_speed):
 
 
 @njit(cache=True)
-def _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send):
-    """Store every vehicle's measured (x, v, a) + noise at its send times in (t, t_new]."""
+def _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send, state):
+    """Store every vehicle's measured (x, v, a) + noise at its send times in (t, t_new]
+    (``state``: scratch of the state's size)."""
     n = P.n
     pk = P.packets
     beacons = pk.send_times.shape[1]
-    state = np.empty(r_coef.shape[2])
     for j in range(n):
         while next_send[j] < beacons:
             k = next_send[j]
@@ -511,37 +513,37 @@ def _deliver(P, t_new, ev_idx, samples, held):
 
 
 @njit(cache=True)
-def _initial_packets(P):
-    """The held packets before the first arrival: every link's sender at t = 0."""
+def _initial_packets(P, held):
+    """The held packets before the first arrival (into ``held``): every link's sender at
+    t = 0."""
     n = P.n
     y0 = P.history.y0
     link_sender = P.packets.link_sender
-    held = np.zeros((4, link_sender.size))
     for q in range(link_sender.size):
         j = link_sender[q]
         held[0, q] = y0[j]
         held[1, q] = y0[n + j]
         held[2, q] = transmitted_acceleration(P.law, n, j, y0, state_acceleration(P, j, y0))
-    return held
+        held[3, q] = 0.0
 
 
 @njit(cache=True, inline="always")
 def _store(Y, U, ALPHA, SAT, row, y, sig):
     """The outputs at sample ``row``: the state and the signals (u, α, saturation)."""
-    Y[row] = y
-    U[row] = sig[0]
-    ALPHA[row] = sig[1]
-    SAT[row] = sig[2]
+    copy_into(y, Y[row])
+    copy_into(sig[0], U[row])
+    copy_into(sig[1], ALPHA[row])
+    copy_into(sig[2], SAT[row])
 
 
 Run = namedtuple("Run", ["clock", "counts", "y", "k", "ring_t", "ring_h", "ring_coef", "held",
-                         "samples", "next_send", "outputs"])
+                         "samples", "next_send", "outputs", "scratch"])
 Run.__doc__ = """Everything a run carries from one call of :func:`advance` to the next:
 ``clock`` = (t s, next step h s, facmax, iter_cost), ``counts`` (indexed by the ``C_*``
 constants), the state ``y``, the stages ``k`` (``k[0]`` is the FSAL stage of the next step),
 the ring of stored steps (start times, lengths, CONTD5 coefficients), the held packets, the
-recorded samples and next send index of sampled communication, and the outputs (Y, U, ALPHA,
-SAT)."""
+recorded samples and next send index of sampled communication, the outputs (Y, U, ALPHA,
+SAT), and the loop's scratch arrays (:func:`new_run`; :func:`advance` allocates nothing)."""
 
 (C_OUT, C_BP, C_STATUS, C_STEPS, C_REJECTED, C_ITERATIONS, C_NEED_K1, C_EVENT, C_RING_FIRST,
  C_RING_COUNT, C_STARTED, C_DONE) = range(12)
@@ -559,11 +561,34 @@ def new_run(P, t_out):  # type: ignore[no-untyped-def]
     n_out = t_out.size
     cap = 64
     counts = np.zeros(12, dtype=np.int64)
+    n_links = P.packets.link_sender.size
+    # ynew, error weights sc, the current step's CONTD5 coefficients, ynew_prev, the mixing's
+    # (stages of the iterate, previous stages, previous residual), stage argument ytmp,
+    # delayed state z, workspace ws, signals sig, scratch state of _record_samples
+    scratch = (np.empty(dim), np.empty(dim), np.zeros((1, 5, dim)), np.empty(dim),
+               (np.empty((6, dim)), np.empty((6, dim)), np.empty((6, dim))), np.empty(dim),
+               np.empty(dim), np.zeros((WORKSPACE_ROWS, n + P.links.indices.size + n_links)),
+               np.zeros((3, n)), np.empty(dim))
     return Run(np.zeros(4), counts, P.history.y0.copy(), np.zeros((7, dim)), np.zeros(cap),
-               np.ones(cap), np.zeros((cap, 5, dim)), np.zeros((4, P.packets.link_sender.size)),
+               np.ones(cap), np.zeros((cap, 5, dim)), np.zeros((4, n_links)),
                np.zeros(P.packets.noise.shape), np.zeros(n, dtype=np.int64),
                (np.full((n_out, dim), np.nan), np.full((n_out, n), np.nan),
-                np.full((n_out, n), np.nan), np.zeros((n_out, n))))
+                np.full((n_out, n), np.nan), np.zeros((n_out, n))), scratch)
+
+
+def grown_ring(run):  # type: ignore[no-untyped-def]
+    """``run`` with its ring of stored steps twice as large (oldest step first)."""
+    c = run.counts
+    cap = run.ring_t.size
+    order = (c[C_RING_FIRST] + np.arange(c[C_RING_COUNT])) % cap
+    ring_t = np.zeros(2 * cap)
+    ring_h = np.ones(2 * cap)
+    ring_coef = np.zeros((2 * cap, *run.ring_coef.shape[1:]))
+    ring_t[:order.size] = run.ring_t[order]
+    ring_h[:order.size] = run.ring_h[order]
+    ring_coef[:order.size] = run.ring_coef[order]
+    c[C_RING_FIRST] = 0
+    return run._replace(ring_t=ring_t, ring_h=ring_h, ring_coef=ring_coef)
 
 
 @contextmanager
@@ -604,7 +629,8 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):  # type: igno
     """Integrate the closed loop of model ``P`` from 0 to ``t_end`` (s); sample at ``t_out``.
 
     The compiled loop (:func:`advance`) returns to Python every :data:`CHUNK_WORK` / dim steps
-    with its whole state and is resumed, so that a long run can be interrupted (Ctrl-C raises
+    with its whole state (and when its ring of stored steps is full, to have it grown) and is
+    resumed, so that a long run can be interrupted (Ctrl-C raises
     :class:`KeyboardInterrupt` between two calls, see :func:`deferred_interrupts`) without
     changing a single bit of the result.
 
@@ -635,7 +661,9 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):  # type: igno
     chunk = max(1, CHUNK_WORK // run.y.size)
     with deferred_interrupts() as check_interrupt:
         while not run.counts[C_DONE]:
-            run = advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, chunk)
+            if run.counts[C_RING_COUNT] == run.ring_t.size:
+                run = grown_ring(run)
+            advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, chunk)
             check_interrupt()
     c = run.counts
     Y, U, ALPHA, SAT = run.outputs
@@ -643,11 +671,16 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps):  # type: igno
             int(c[C_STEPS]), int(c[C_REJECTED]), int(c[C_ITERATIONS]))
 
 
-@njit(cache=True)
+@njit(**NO_REFCOUNT)
 def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
-    """Continue the :class:`Run` of model ``P`` (arguments as :func:`integrate`) for at most
-    ``budget`` accepted plus rejected steps; returns the run (its ring may have grown), with
-    ``counts[C_DONE]`` set when it ended."""
+    """Continue the :class:`Run` of model ``P`` (arguments as :func:`integrate`) in place for
+    at most ``budget`` accepted plus rejected steps, or until its ring of stored steps is full;
+    ``counts[C_DONE]`` is set when the run ended.
+
+    Compiled without numba's reference counting, as :func:`closed_loop_rhs`: every array
+    comes from the caller (:func:`new_run`, :func:`grown_ring`) and outlives the call.
+    With reference counting, the model record and the tuples passed to every inlined helper
+    cost an atomic increment and decrement per array at every stage and output sample."""
     rtol, atol, h_init, h_max = tols
     n = P.n
     dim = run.y.size
@@ -660,15 +693,9 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
 
     y = run.y
     held = run.held
-    ynew = np.empty(dim)
-    sc = np.empty(dim)
-    cur = np.zeros((1, 5, dim))
-    ynew_prev = np.empty(dim)
-    mix = (np.empty((6, dim)), np.empty((6, dim)), np.empty((6, dim)))
-    n_links = held.shape[1]
-    work = (run.k, np.empty(dim), np.empty(dim), held,
-            np.zeros((WORKSPACE_ROWS, n + P.links.indices.size + n_links)), np.zeros((3, n)))
-    k, ytmp, z, _held, ws, sig = work
+    ynew, sc, cur, ynew_prev, mix, ytmp, z, ws, sig, state = run.scratch
+    work = (run.k, ytmp, z, held, ws, sig)
+    k = run.k
     samples = run.samples
     next_send = run.next_send
 
@@ -677,7 +704,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     not_left = t > t_end  # False, typed as a plain bool: a literal would compile the
     # right-hand side a second time
     if not counts[C_STARTED]:  # outputs at t = 0 (and any t_out <= 0)
-        held[:, :] = _initial_packets(P)
+        _initial_packets(P, held)
         history_state(P, -delay_value(0.0, not_left, P.delay), z)
         closed_loop_rhs(P, 0.0, not_left, y, z, held, ws, k[0], sig)
         while out_idx < n_out and t_out[out_idx] <= 0.0:
@@ -700,7 +727,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
         if n_steps + n_rej >= max_steps:
             status = STATUS_MAXSTEPS
             break
-        if n_steps + n_rej >= stop:
+        if n_steps + n_rej >= stop or ring[4] == ring[5]:
             done = False
             break
         h, target, lands, bp_idx = plan_step(t, h, t_end, breakpoints, bp_idx)
@@ -730,7 +757,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
             for s in range(1, 7):
                 if _stage(P, s, t, h, y, lands, cur, sweep > 0, ring, work):
                     overlap = True
-            ynew[:] = ytmp
+            copy_into(ytmp, ynew)
             if sweep > 0:
                 converged, rho, prev_change = end_pass(sweep - 1, n, h, y, ynew, ynew_prev, k,
                                                        mix, sc, (rtol, atol), rho,
@@ -756,10 +783,10 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
             _store(Y, U, ALPHA, SAT, out_idx, ytmp, sig)
             out_idx += 1
         if P.packets.sampled:
-            _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send)
+            _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send, state)
             ev_idx = _deliver(P, t_new, ev_idx, samples, held)
 
-        y[:] = ynew
+        copy_into(ynew, y)
         for c in range(dim):
             k[0, c] = k[6, c]
         t = t_new
@@ -789,5 +816,3 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     counts[C_RING_FIRST] = ring[3]
     counts[C_RING_COUNT] = ring[4]
     counts[C_DONE] = 1 if done else 0
-    return Run(run.clock, counts, y, k, ring[0], ring[1], ring[2], held, samples, next_send,
-               run.outputs)
