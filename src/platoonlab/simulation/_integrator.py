@@ -38,7 +38,9 @@ from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from platoonlab import _jit_cache
 from platoonlab.delays._compiled import delay_value
@@ -54,11 +56,38 @@ NO_REFCOUNT: dict[str, Any] = {"cache": True, "_nrt": False}
 and keep no array beyond the call; see :func:`closed_loop_rhs`)."""
 
 
+@intrinsic
+def by_reference(typingctx, value):  # type: ignore[no-untyped-def]
+    """A pointer to a copy of ``value`` (a model record) in the calling function's frame,
+    valid until it returns; :func:`dereference` reads it back.
+
+    numba passes a record by value, flattened into its scalars and the fields of every array
+    (the linear model: 282 machine words): each call of the right-hand side copied them all,
+    half the integrator's time (measured). Through a pointer a call passes one word."""
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        data = context.data_model_manager[value].as_data(builder, args[0])
+        ref = cgutils.alloca_once(builder, data.type)
+        builder.store(data, ref)
+        return ref
+
+    return types.CPointer(value)(value), codegen
+
+
+@intrinsic
+def dereference(typingctx, ref):  # type: ignore[no-untyped-def]
+    """The record :func:`by_reference` points to."""
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return context.data_model_manager[ref.dtype].from_data(builder, builder.load(args[0]))
+
+    return ref.dtype(ref), codegen
+
+
 @njit(**NO_REFCOUNT)
-def closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig):
-    """The model's right-hand side (:func:`platoonlab.model.closed_loop_rhs`), compiled once
-    per model type and called from every place the integrator evaluates it (inlining it at
-    each call site multiplies numba's compile time).
+def closed_loop_rhs(P_ref, t, left, y, z, held, ws, dy, sig):
+    """The model's right-hand side (:func:`platoonlab.model.closed_loop_rhs`) of the model
+    ``P_ref`` points to (:func:`by_reference`), compiled once per model type and called from
+    every place the integrator evaluates it (inlining it at each call site multiplies numba's
+    compile time).
 
     Compiled without numba's reference counting (``_nrt=False``): the right-hand side
     allocates nothing and keeps no array beyond the call, and every array it reads belongs to
@@ -66,7 +95,7 @@ def closed_loop_rhs(P, t, left, y, z, held, ws, dy, sig):
     each part passed to an inlined law) cost an atomic increment and decrement: 30–60 % of the
     linear model's evaluation and ~85 % of the nonlinear one's (measured). The results are
     bitwise the same."""
-    model_rhs(P, t, left, y, z, held, ws, dy, sig)
+    model_rhs(dereference(P_ref), t, left, y, z, held, ws, dy, sig)
 
 
 # --- Dormand–Prince 5(4) tableau -----------------------------------------------------------
@@ -149,38 +178,39 @@ def delayed_state(P, theta, t_step, h_step, cur, have_cur, ring, out):
             out[c] = y0[c]
 
 @njit(cache=True, inline="always")
-def _stage(P, s, t, h, y, left_end, cur, have_cur, ring, work):
-    """Evaluate stage ``s`` (1..6 → k[s]) of the Dormand–Prince step from ``y`` at ``t``.
-    ``work`` = (k, stage argument, delayed state, held packets, workspace, signals). Returns
-    True if the delayed argument lies inside the current step (overlap)."""
+def _stage(P, P_ref, s, t, h, y, left_end, cur, have_cur, ring, work):
+    """Evaluate stage ``s`` (1..6 → k[s]) of the Dormand–Prince step of model ``P`` (``P_ref``
+    points to it) from ``y`` at ``t``. ``work`` = (k, stage argument, delayed state, held
+    packets, workspace, signals). Returns True if the delayed argument lies inside the current
+    step (overlap)."""
     k, ytmp, z, held, ws, sig = work
     cs = stage_state(s, h, y, k, ytmp)
     ts = t + cs * h
     left = left_end and cs == 1.0
     kk = k[s]
     if P.packets.sampled:  # no delayed argument: the held packets are constant over the step
-        closed_loop_rhs(P, ts, left, ytmp, ytmp, held, ws, kk, sig)
+        closed_loop_rhs(P_ref, ts, left, ytmp, ytmp, held, ws, kk, sig)
         return False
     tau = delay_value(ts, left, P.delay)
     theta = ts - tau
     if theta > t and tau <= SMALL_DELAY * h:
         # Delay far below the step: y(t_s − τ) = Y_s − τ·ẏ(t_s) + O(τ²), with ẏ(t_s) from
         # the stage itself evaluated without delay (the RK method of the τ → 0 limit).
-        closed_loop_rhs(P, ts, left, ytmp, ytmp, held, ws, kk, sig)
+        closed_loop_rhs(P_ref, ts, left, ytmp, ytmp, held, ws, kk, sig)
         for c in range(ytmp.size):
             z[c] = ytmp[c] - tau * kk[c]
-        closed_loop_rhs(P, ts, left, ytmp, z, held, ws, kk, sig)
+        closed_loop_rhs(P_ref, ts, left, ytmp, z, held, ws, kk, sig)
         return False
     delayed_state(P, theta, t, h, cur, have_cur, ring, z)
-    closed_loop_rhs(P, ts, left, ytmp, z, held, ws, kk, sig)
+    closed_loop_rhs(P_ref, ts, left, ytmp, z, held, ws, kk, sig)
     return theta > t
 
 
 @njit(cache=True, inline="always")
-def _sample(P, to, at_end, t, h, t_new, slot, cur, ring, work):
-    """The state (into ``work``'s stage argument) and the signals (into its ``sig``) at the
-    output time ``to`` in the step [t, t_new] just accepted (ring slot ``slot``); ``at_end``
-    selects left limits at its end."""
+def _sample(P, P_ref, to, at_end, t, h, t_new, slot, cur, ring, work):
+    """The state (into ``work``'s stage argument) and the signals (into its ``sig``) of model
+    ``P`` (``P_ref`` points to it) at the output time ``to`` in the step [t, t_new] just
+    accepted (ring slot ``slot``); ``at_end`` selects left limits at its end."""
     k, ytmp, z, held, ws, sig = work
     r_coef = ring[2]
     s_frac = (to - t) / h
@@ -188,7 +218,7 @@ def _sample(P, to, at_end, t, h, t_new, slot, cur, ring, work):
         ytmp[c] = eval_dense(r_coef, slot, s_frac, c)
     theta = to - delay_value(to, at_end, P.delay)
     delayed_state(P, theta, t_new, h, cur, False, ring, z)
-    closed_loop_rhs(P, to, at_end, ytmp, z, held, ws, k[1], sig)
+    closed_loop_rhs(P_ref, to, at_end, ytmp, z, held, ws, k[1], sig)
 
 
 @njit(cache=True)
@@ -682,6 +712,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     With reference counting, the model record and the tuples passed to every inlined helper
     cost an atomic increment and decrement per array at every stage and output sample."""
     rtol, atol, h_init, h_max = tols
+    P_ref = by_reference(P)
     n = P.n
     dim = run.y.size
     n_out = t_out.size
@@ -706,7 +737,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     if not counts[C_STARTED]:  # outputs at t = 0 (and any t_out <= 0)
         _initial_packets(P, held)
         history_state(P, -delay_value(0.0, not_left, P.delay), z)
-        closed_loop_rhs(P, 0.0, not_left, y, z, held, ws, k[0], sig)
+        closed_loop_rhs(P_ref, 0.0, not_left, y, z, held, ws, k[0], sig)
         while out_idx < n_out and t_out[out_idx] <= 0.0:
             _store(Y, U, ALPHA, SAT, out_idx, y, sig)
             out_idx += 1
@@ -737,7 +768,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
         if need_k1:
             theta = t - delay_value(t, not_left, P.delay)
             delayed_state(P, theta, t, h, cur, False, ring, z)
-            closed_loop_rhs(P, t, not_left, y, z, held, ws, k[0], sig)
+            closed_loop_rhs(P_ref, t, not_left, y, z, held, ws, k[0], sig)
             need_k1 = False
 
         overlap = False
@@ -755,7 +786,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
                 step_iters += 1
                 begin_pass(h, y, ynew, k, cur, mix[0], ynew_prev)
             for s in range(1, 7):
-                if _stage(P, s, t, h, y, lands, cur, sweep > 0, ring, work):
+                if _stage(P, P_ref, s, t, h, y, lands, cur, sweep > 0, ring, work):
                     overlap = True
             copy_into(ytmp, ynew)
             if sweep > 0:
@@ -779,7 +810,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
         t_new = target if lands else t + h
         while out_idx < n_out and t_out[out_idx] <= t_new * (1.0 + 1e-14) + 1e-14:
             to = t_out[out_idx]
-            _sample(P, to, to == t_new and lands, t, h, t_new, slot, cur, ring, work)
+            _sample(P, P_ref, to, to == t_new and lands, t, h, t_new, slot, cur, ring, work)
             _store(Y, U, ALPHA, SAT, out_idx, ytmp, sig)
             out_idx += 1
         if P.packets.sampled:
