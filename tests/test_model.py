@@ -14,7 +14,7 @@ from platoonlab.controllers import CLASSIC_CONTROLLERS
 from platoonlab.delays import ConstantDelay, RandomDelay, SawtoothDelay, SineDelay, TableDelay
 from platoonlab.delays._compiled import delay_value
 from platoonlab.simulation import compile_problem
-from platoonlab.simulation._integrator import closed_loop_rhs as _compiled_rhs
+from platoonlab.simulation._integrator import rhs_by_value as _compiled_rhs
 from platoonlab.simulation._linear import linear_model
 from platoonlab.simulation._problem import delay_code
 

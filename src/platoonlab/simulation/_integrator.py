@@ -44,7 +44,9 @@ from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from platoonlab import _jit_cache
 from platoonlab.delays._compiled import delay_value
@@ -67,11 +69,38 @@ NO_REFCOUNT: dict[str, Any] = {"cache": True, "_nrt": False}
 and keep no array beyond the call; see :func:`closed_loop_rhs`)."""
 
 
+@intrinsic
+def by_reference(typingctx, value):  # type: ignore[no-untyped-def]
+    """A pointer to a copy of ``value`` (a model record) in the calling function's frame,
+    valid until it returns; :func:`dereference` reads it back.
+
+    numba passes a record by value, flattened into its scalars and the fields of every array
+    (the linear model: 282 machine words): each call of the right-hand side copied them all,
+    half the integrator's time (measured). Through a pointer a call passes one word."""
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        data = context.data_model_manager[value].as_data(builder, args[0])
+        ref = cgutils.alloca_once(builder, data.type)
+        builder.store(data, ref)
+        return ref
+
+    return types.CPointer(value)(value), codegen
+
+
+@intrinsic
+def dereference(typingctx, ref):  # type: ignore[no-untyped-def]
+    """The record :func:`by_reference` points to."""
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return context.data_model_manager[ref.dtype].from_data(builder, builder.load(args[0]))
+
+    return ref.dtype(ref), codegen
+
+
 @njit(**NO_REFCOUNT)
-def closed_loop_rhs(P, t, left, y, z, held, mode, ws, dy, sig):
-    """The model's right-hand side (:func:`platoonlab.model.closed_loop_rhs`), compiled once
-    per model type and called from every place the integrator evaluates it (inlining it at
-    each call site multiplies numba's compile time).
+def closed_loop_rhs(P_ref, t, left, y, z, held, mode, ws, dy, sig):
+    """The model's right-hand side (:func:`platoonlab.model.closed_loop_rhs`) of the model
+    ``P_ref`` points to (:func:`by_reference`), compiled once per model type and called from
+    every place the integrator evaluates it (inlining it at each call site multiplies numba's
+    compile time).
 
     Compiled without numba's reference counting (``_nrt=False``): the right-hand side
     allocates nothing and keeps no array beyond the call, and every array it reads belongs to
@@ -79,7 +108,16 @@ def closed_loop_rhs(P, t, left, y, z, held, mode, ws, dy, sig):
     each part passed to an inlined law) cost an atomic increment and decrement: 30–60 % of the
     linear model's evaluation and ~85 % of the nonlinear one's (measured). The results are
     bitwise the same."""
-    model_rhs(P, t, left, y, z, held, mode, ws, dy, sig)
+    model_rhs(dereference(P_ref), t, left, y, z, held, mode, ws, dy,  # type: ignore[call-arg]
+              sig)
+
+
+@njit(**NO_REFCOUNT)
+def rhs_by_value(P, t, left, y, z, held, mode, ws, dy, sig):
+    """:func:`closed_loop_rhs` of the model ``P`` itself, for callers outside the loop (the
+    co-simulation, tests): the same compiled right-hand side (and cache) every run uses."""
+    closed_loop_rhs(by_reference(P), t, left, y, z, held, mode, ws, dy,  # type: ignore[call-arg]
+                    sig)
 
 
 # --- Dormand–Prince 5(4) tableau -----------------------------------------------------------
@@ -122,6 +160,14 @@ without a step (a car that moves off with a ≈ 0 and stops again at once)."""
 
 
 @njit(cache=True, inline="always")
+def copy_into(src, out):
+    """``out[:] = src`` (vectors) element by element: allocates nothing (numba's slice
+    assignment may copy ``src`` first), so it also compiles without reference counting."""
+    for c in range(out.size):
+        out[c] = src[c]
+
+
+@njit(cache=True, inline="always")
 def eval_dense(coef, k, theta_frac, comp):
     """Continuous extension of stored step ``k`` at fraction ``theta_frac`` for component ``comp``."""
     s = theta_frac
@@ -161,38 +207,39 @@ def delayed_state(P, theta, t_step, h_step, cur, have_cur, ring, out):
             out[c] = y0[c]
 
 @njit(cache=True, inline="always")
-def _stage(P, s, t, h, y, left_end, cur, have_cur, ring, work):
-    """Evaluate stage ``s`` (1..6 → k[s]) of the Dormand–Prince step from ``y`` at ``t``.
-    ``work`` = (k, stage argument, delayed state, held packets, standstill modes, workspace,
-    signals). Returns True if the delayed argument lies inside the current step (overlap)."""
+def _stage(P, P_ref, s, t, h, y, left_end, cur, have_cur, ring, work):
+    """Evaluate stage ``s`` (1..6 → k[s]) of the Dormand–Prince step of model ``P`` (``P_ref``
+    points to it) from ``y`` at ``t``. ``work`` = (k, stage argument, delayed state, held
+    packets, standstill modes, workspace, signals). Returns True if the delayed argument lies
+    inside the current step (overlap)."""
     k, ytmp, z, held, mode, ws, sig = work
     cs = stage_state(s, h, y, k, ytmp)
     ts = t + cs * h
     left = left_end and cs == 1.0
     kk = k[s]
     if P.packets.sampled:  # no delayed argument: the held packets are constant over the step
-        closed_loop_rhs(P, ts, left, ytmp, ytmp, held, mode, ws, kk, sig)
+        closed_loop_rhs(P_ref, ts, left, ytmp, ytmp, held, mode, ws, kk, sig)
         return False
     tau = delay_value(ts, left, P.delay)
     theta = ts - tau
     if theta > t and tau <= SMALL_DELAY * h:
         # Delay far below the step: y(t_s − τ) = Y_s − τ·ẏ(t_s) + O(τ²), with ẏ(t_s) from
         # the stage itself evaluated without delay (the RK method of the τ → 0 limit).
-        closed_loop_rhs(P, ts, left, ytmp, ytmp, held, mode, ws, kk, sig)
+        closed_loop_rhs(P_ref, ts, left, ytmp, ytmp, held, mode, ws, kk, sig)
         for c in range(ytmp.size):
             z[c] = ytmp[c] - tau * kk[c]
-        closed_loop_rhs(P, ts, left, ytmp, z, held, mode, ws, kk, sig)
+        closed_loop_rhs(P_ref, ts, left, ytmp, z, held, mode, ws, kk, sig)
         return False
     delayed_state(P, theta, t, h, cur, have_cur, ring, z)
-    closed_loop_rhs(P, ts, left, ytmp, z, held, mode, ws, kk, sig)
+    closed_loop_rhs(P_ref, ts, left, ytmp, z, held, mode, ws, kk, sig)
     return theta > t
 
 
 @njit(cache=True, inline="always")
-def _sample(P, to, at_end, t, h, t_new, slot, cur, ring, work):
-    """The state (into ``work``'s stage argument) and the signals (into its ``sig``) at the
-    output time ``to`` in the step [t, t_new] just accepted (ring slot ``slot``); ``at_end``
-    selects left limits at its end."""
+def _sample(P, P_ref, to, at_end, t, h, t_new, slot, cur, ring, work):
+    """The state (into ``work``'s stage argument) and the signals (into its ``sig``) of model
+    ``P`` (``P_ref`` points to it) at the output time ``to`` in the step [t, t_new] just
+    accepted (ring slot ``slot``); ``at_end`` selects left limits at its end."""
     k, ytmp, z, held, mode, ws, sig = work
     r_coef = ring[2]
     s_frac = (to - t) / h
@@ -200,7 +247,7 @@ def _sample(P, to, at_end, t, h, t_new, slot, cur, ring, work):
         ytmp[c] = eval_dense(r_coef, slot, s_frac, c)
     theta = to - delay_value(to, at_end, P.delay)
     delayed_state(P, theta, t_new, h, cur, False, ring, z)
-    closed_loop_rhs(P, to, at_end, ytmp, z, held, mode, ws, k[1], sig)
+    closed_loop_rhs(P_ref, to, at_end, ytmp, z, held, mode, ws, k[1], sig)
 
 
 @njit(cache=True)
@@ -361,8 +408,9 @@ def plan_step(t, h, t_end, breakpoints, bp_idx):
 
 @njit(cache=True, inline="always")
 def ring_store(ring, t, h, coef, horizon):
-    """Drop stored steps that end before ``horizon`` (no delayed argument reaches them), grow
-    the ring if full, store step [t, t+h] with coefficients ``coef``.
+    """Drop stored steps that end before ``horizon`` (no delayed argument reaches them), store
+    step [t, t+h] with coefficients ``coef``. The ring has room: :func:`advance` returns to
+    Python to have it grown (:func:`grown_ring`) before a step that could fill it.
 
     The callers pass ``t − τ_max``: the output samples inside the step just taken read the
     solution at their own time minus the delay, which may lie up to h before t + h − τ_max.
@@ -376,21 +424,12 @@ def ring_store(ring, t, h, coef, horizon):
     while count > 1 and r_t[first] + r_h[first] < horizon:
         first = (first + 1) % cap
         count -= 1
-    if count == cap:
-        new_cap = 2 * cap
-        nt = np.zeros(new_cap)
-        nh = np.ones(new_cap)
-        nc = np.zeros((new_cap, 5, coef.shape[1]))
-        for q in range(count):
-            src = (first + q) % cap
-            nt[q] = r_t[src]
-            nh[q] = r_h[src]
-            nc[q] = r_coef[src]
-        r_t, r_h, r_coef, cap, first = nt, nh, nc, new_cap, 0
     slot = (first + count) % cap
     r_t[slot] = t
     r_h[slot] = h
-    r_coef[slot] = coef
+    for q in range(coef.shape[0]):
+        for c in range(coef.shape[1]):
+            r_coef[slot, q, c] = coef[q, c]
     return (r_t, r_h, r_coef, first, count + 1, cap), slot
 
 
@@ -439,9 +478,11 @@ def tau_step(h, iter_cost, tau_next):
 def begin_pass(h, y, ynew, k, cur, x_cur, ynew_prev):
     """Before a pass of the overlap iteration: keep the stages (for the mixing) and the end
     point, and build the continuous extension the pass reads the delayed values from."""
-    x_cur[:, :] = k[1:7]
+    for r in range(6):
+        for c in range(y.size):
+            x_cur[r, c] = k[r + 1, c]
     _dense_coefficients(y, ynew, k, h, cur)
-    ynew_prev[:] = ynew
+    copy_into(ynew, ynew_prev)
 
 
 @njit(cache=True, inline="always")
@@ -486,7 +527,7 @@ def diverged(n, y, offset, headway, div_pos, div_speed):
 
 
 
-@njit(cache=True)
+@njit(**NO_REFCOUNT)
 def standstill_roots(P, mode, ynew, cur, ev, roots):
     """Where in the step just taken (ending in ``ynew``, continuous extension ``cur``) each
     vehicle's standstill event function crosses zero upwards: the fraction of the step into
@@ -517,7 +558,7 @@ def standstill_roots(P, mode, ynew, cur, ev, roots):
     return earliest
 
 
-@njit(cache=True)
+@njit(**NO_REFCOUNT)
 def landing_roots(mode, located, roots):
     """At the step that lands on a located switch: the vehicles it was located for
     (``located``) switch at the step's end — a stopping one always, one moving off if its
@@ -535,13 +576,13 @@ def landing_roots(mode, located, roots):
     return earliest
 
 
-@njit(cache=True)
+@njit(**NO_REFCOUNT)
 def switch_modes(n, mode, roots, upto, y, t, log, count):
     """Switch every vehicle whose event lies at or before the fraction ``upto`` of the step
     (``roots``, from :func:`standstill_roots`) at time ``t``: a moving one stops, its speed
     in ``y`` set to exactly 0; a stopped one moves off. Each switch is appended to ``log``
-    (rows: time s, vehicle, new mode; ``count`` rows used, grown when full); returns the log
-    and its count."""
+    (rows: time s, vehicle, new mode; ``count`` rows used; :func:`advance` returns to Python
+    to have it grown while fewer than n rows are free); returns the new count."""
     for j in range(n):
         if roots[j] <= upto:
             if mode[j] == MOVING:
@@ -549,24 +590,20 @@ def switch_modes(n, mode, roots, upto, y, t, log, count):
                 y[n + j] = 0.0
             else:
                 mode[j] = MOVING
-            if count == log.shape[0]:
-                grown = np.zeros((2 * log.shape[0], 3))
-                grown[:count] = log
-                log = grown
             log[count, 0] = t
             log[count, 1] = j
             log[count, 2] = mode[j]
             count += 1
-    return log, count
+    return count
 
 
 @njit(cache=True)
-def _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send):
-    """Store every vehicle's measured (x, v, a) + noise at its send times in (t, t_new]."""
+def _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send, state):
+    """Store every vehicle's measured (x, v, a) + noise at its send times in (t, t_new]
+    (``state``: scratch of the state's size)."""
     n = P.n
     pk = P.packets
     beacons = pk.send_times.shape[1]
-    state = np.empty(r_coef.shape[2])
     for j in range(n):
         while next_send[j] < beacons:
             k = next_send[j]
@@ -605,18 +642,18 @@ def _deliver(P, t_new, ev_idx, samples, held):
 
 
 @njit(cache=True)
-def _initial_packets(P):
-    """The held packets before the first arrival: every link's sender at t = 0."""
+def _initial_packets(P, held):
+    """The held packets before the first arrival (into ``held``): every link's sender at
+    t = 0."""
     n = P.n
     y0 = P.history.y0
     link_sender = P.packets.link_sender
-    held = np.zeros((4, link_sender.size))
     for q in range(link_sender.size):
         j = link_sender[q]
         held[0, q] = y0[j]
         held[1, q] = y0[n + j]
         held[2, q] = transmitted_acceleration(P.law, n, j, y0, state_acceleration(P, j, y0))
-    return held
+        held[3, q] = 0.0
 
 
 @njit(cache=True, inline="always")
@@ -624,24 +661,26 @@ def _store(outputs, row, y, sig, mode):
     """The outputs (Y, U, ALPHA, SAT, STOPPED) at sample ``row``: the state, the signals (u,
     α, saturation) and whether each vehicle stands."""
     Y, U, ALPHA, SAT, STOP = outputs
-    Y[row] = y
-    U[row] = sig[0]
-    ALPHA[row] = sig[1]
-    SAT[row] = sig[2]
+    copy_into(y, Y[row])
+    copy_into(sig[0], U[row])
+    copy_into(sig[1], ALPHA[row])
+    copy_into(sig[2], SAT[row])
     for j in range(mode.size):
-        STOP[row, j] = 1.0 if mode[j] == STOPPED else 0.0
+        STOP[row, j] = 1 if mode[j] == STOPPED else 0
 
 
 Run = namedtuple("Run", ["clock", "counts", "y", "k", "ring_t", "ring_h", "ring_coef", "held",
-                         "mode", "located", "switches", "samples", "next_send", "outputs"])
+                         "mode", "located", "switches", "samples", "next_send", "outputs",
+                         "scratch"])
 Run.__doc__ = """Everything a run carries from one call of :func:`advance` to the next:
 ``clock`` = (t s, next step h s, facmax, iter_cost, time of a located standstill switch the
 next step lands on s (inf: none)), ``counts`` (indexed by the ``C_*`` constants), the state
 ``y``, the stages ``k`` (``k[0]`` is the FSAL stage of the next step), the ring of stored
 steps (start times, lengths, CONTD5 coefficients), the held packets, every vehicle's
 standstill mode, the vehicles the located switch is for (:func:`landing_roots`) and the log of
-the switches (:func:`switch_modes`), the recorded samples and
-next send index of sampled communication, and the outputs (Y, U, ALPHA, SAT, STOPPED)."""
+the switches (:func:`switch_modes`), the recorded samples and next send index of sampled
+communication, the outputs (Y, U, ALPHA, SAT, STOPPED), and the loop's scratch arrays
+(:func:`new_run`; :func:`advance` allocates nothing)."""
 
 (C_OUT, C_BP, C_STATUS, C_STEPS, C_REJECTED, C_ITERATIONS, C_NEED_K1, C_EVENT, C_RING_FIRST,
  C_RING_COUNT, C_STARTED, C_DONE, C_SWITCHES) = range(13)
@@ -660,14 +699,46 @@ def new_run(P, t_out, standstill):  # type: ignore[no-untyped-def]
     n_out = t_out.size
     cap = 64
     counts = np.zeros(13, dtype=np.int64)
+    n_links = P.packets.link_sender.size
+    # ynew, error weights sc, the current step's CONTD5 coefficients, ynew_prev, the mixing's
+    # (stages of the iterate, previous stages, previous residual), stage argument ytmp,
+    # delayed state z, workspace ws, signals sig, scratch state of _record_samples, the
+    # standstill roots and event buffer
+    scratch = (np.empty(dim), np.empty(dim), np.zeros((1, 5, dim)), np.empty(dim),
+               (np.empty((6, dim)), np.empty((6, dim)), np.empty((6, dim))), np.empty(dim),
+               np.empty(dim), np.zeros((WORKSPACE_ROWS, n + P.links.indices.size + n_links)),
+               np.zeros((3, n)), np.empty(dim), np.full(n, 2.0), np.zeros(dim))
     clock = np.array([0.0, 0.0, 0.0, 0.0, np.inf])
     return Run(clock, counts, P.history.y0.copy(), np.zeros((7, dim)), np.zeros(cap),
-               np.ones(cap), np.zeros((cap, 5, dim)), np.zeros((4, P.packets.link_sender.size)),
-               initial_modes(P, standstill), np.zeros(n, dtype=np.int64), np.zeros((8, 3)),
-               np.zeros(P.packets.noise.shape),
+               np.ones(cap), np.zeros((cap, 5, dim)), np.zeros((4, n_links)),
+               initial_modes(P, standstill), np.zeros(n, dtype=np.int64),
+               np.zeros((4 * n, 3)), np.zeros(P.packets.noise.shape),
                np.zeros(n, dtype=np.int64),
                (np.full((n_out, dim), np.nan), np.full((n_out, n), np.nan),
-                np.full((n_out, n), np.nan), np.zeros((n_out, n)), np.zeros((n_out, n))))
+                np.full((n_out, n), np.nan), np.zeros((n_out, n)),
+                np.zeros((n_out, n), dtype=np.int8)), scratch)
+
+
+def grown_switches(run):  # type: ignore[no-untyped-def]
+    """``run`` with its log of standstill switches twice as large."""
+    log = np.zeros((2 * run.switches.shape[0], 3))
+    log[:run.switches.shape[0]] = run.switches
+    return run._replace(switches=log)
+
+
+def grown_ring(run):  # type: ignore[no-untyped-def]
+    """``run`` with its ring of stored steps twice as large (oldest step first)."""
+    c = run.counts
+    cap = run.ring_t.size
+    order = (c[C_RING_FIRST] + np.arange(c[C_RING_COUNT])) % cap
+    ring_t = np.zeros(2 * cap)
+    ring_h = np.ones(2 * cap)
+    ring_coef = np.zeros((2 * cap, *run.ring_coef.shape[1:]))
+    ring_t[:order.size] = run.ring_t[order]
+    ring_h[:order.size] = run.ring_h[order]
+    ring_coef[:order.size] = run.ring_coef[order]
+    c[C_RING_FIRST] = 0
+    return run._replace(ring_t=ring_t, ring_h=ring_h, ring_coef=ring_coef)
 
 
 @contextmanager
@@ -709,7 +780,8 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps,  # type: ignor
     """Integrate the closed loop of model ``P`` from 0 to ``t_end`` (s); sample at ``t_out``.
 
     The compiled loop (:func:`advance`) returns to Python every :data:`CHUNK_WORK` / dim steps
-    with its whole state and is resumed, so that a long run can be interrupted (Ctrl-C raises
+    with its whole state (and when its ring of stored steps is full, to have it grown) and is
+    resumed, so that a long run can be interrupted (Ctrl-C raises
     :class:`KeyboardInterrupt` between two calls, see :func:`deferred_interrupts`) without
     changing a single bit of the result.
 
@@ -746,20 +818,31 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps,  # type: ignor
     chunk = max(1, CHUNK_WORK // run.y.size)
     with deferred_interrupts() as check_interrupt:
         while not run.counts[C_DONE]:
-            run = advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, chunk)
+            if run.counts[C_RING_COUNT] == run.ring_t.size:
+                run = grown_ring(run)
+            if run.counts[C_SWITCHES] + run.mode.size > run.switches.shape[0]:
+                run = grown_switches(run)
+            advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, chunk)
             check_interrupt()
     c = run.counts
     Y, U, ALPHA, SAT, STOP = run.outputs
     return (Y, U, ALPHA, SAT, STOP, run.switches[:c[C_SWITCHES]], int(c[C_OUT]),
-            int(c[C_STATUS]), float(run.clock[0]), int(c[C_STEPS]), int(c[C_REJECTED]), int(c[C_ITERATIONS]))
+            int(c[C_STATUS]), float(run.clock[0]), int(c[C_STEPS]), int(c[C_REJECTED]),
+            int(c[C_ITERATIONS]))
 
 
-@njit(cache=True)
+@njit(**NO_REFCOUNT)
 def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
-    """Continue the :class:`Run` of model ``P`` (arguments as :func:`integrate`) for at most
-    ``budget`` accepted plus rejected steps; returns the run (its ring may have grown), with
-    ``counts[C_DONE]`` set when it ended."""
+    """Continue the :class:`Run` of model ``P`` (arguments as :func:`integrate`) in place for
+    at most ``budget`` accepted plus rejected steps, or until its ring of stored steps is full;
+    ``counts[C_DONE]`` is set when the run ended.
+
+    Compiled without numba's reference counting, as :func:`closed_loop_rhs`: every array
+    comes from the caller (:func:`new_run`, :func:`grown_ring`) and outlives the call.
+    With reference counting, the model record and the tuples passed to every inlined helper
+    cost an atomic increment and decrement per array at every stage and output sample."""
     rtol, atol, h_init, h_max = tols
+    P_ref = by_reference(P)  # type: ignore[call-arg,var-annotated]
     n = P.n
     dim = run.y.size
     n_out = t_out.size
@@ -771,25 +854,17 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
 
     y = run.y
     held = run.held
+    ynew, sc, cur, ynew_prev, mix, ytmp, z, ws, sig, state, roots, ev = run.scratch
     mode = run.mode
+    located = run.located
+    switches = run.switches
+    n_switches = counts[C_SWITCHES]
     standstill = False
     for j in range(n):
         if mode[j] != NO_STANDSTILL:
             standstill = True
-    ev = np.zeros(dim)
-    roots = np.full(n, 2.0)
-    located = run.located
-    switches = run.switches
-    n_switches = counts[C_SWITCHES]
-    ynew = np.empty(dim)
-    sc = np.empty(dim)
-    cur = np.zeros((1, 5, dim))
-    ynew_prev = np.empty(dim)
-    mix = (np.empty((6, dim)), np.empty((6, dim)), np.empty((6, dim)))
-    n_links = held.shape[1]
-    work = (run.k, np.empty(dim), np.empty(dim), held, mode,
-            np.zeros((WORKSPACE_ROWS, n + P.links.indices.size + n_links)), np.zeros((3, n)))
-    k, ytmp, z, _held, _mode, ws, sig = work
+    work = (run.k, ytmp, z, held, mode, ws, sig)
+    k = run.k
     samples = run.samples
     next_send = run.next_send
 
@@ -798,9 +873,9 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     not_left = t > t_end  # False, typed as a plain bool: a literal would compile the
     # right-hand side a second time
     if not counts[C_STARTED]:  # outputs at t = 0 (and any t_out <= 0)
-        held[:, :] = _initial_packets(P)
+        _initial_packets(P, held)
         history_state(P, -delay_value(0.0, not_left, P.delay), z)
-        closed_loop_rhs(P, 0.0, not_left, y, z, held, mode, ws, k[0], sig)
+        closed_loop_rhs(P_ref, 0.0, not_left, y, z, held, mode, ws, k[0], sig)
         while out_idx < n_out and t_out[out_idx] <= 0.0:
             _store(outputs, out_idx, y, sig, mode)
             out_idx += 1
@@ -822,7 +897,8 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
         if n_steps + n_rej >= max_steps:
             status = STATUS_MAXSTEPS
             break
-        if n_steps + n_rej >= stop:
+        if (n_steps + n_rej >= stop or ring[4] == ring[5]
+                or n_switches + n > switches.shape[0]):
             done = False
             break
         h, target, lands, bp_idx = plan_step(t, h, t_end, breakpoints, bp_idx)
@@ -837,7 +913,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
         if need_k1:
             theta = t - delay_value(t, not_left, P.delay)
             delayed_state(P, theta, t, h, cur, False, ring, z)
-            closed_loop_rhs(P, t, not_left, y, z, held, mode, ws, k[0], sig)
+            closed_loop_rhs(P_ref, t, not_left, y, z, held, mode, ws, k[0], sig)
             need_k1 = False
 
         overlap = False
@@ -855,9 +931,9 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
                 step_iters += 1
                 begin_pass(h, y, ynew, k, cur, mix[0], ynew_prev)
             for s in range(1, 7):
-                if _stage(P, s, t, h, y, lands, cur, sweep > 0, ring, work):
+                if _stage(P, P_ref, s, t, h, y, lands, cur, sweep > 0, ring, work):
                     overlap = True
-            ynew[:] = ytmp
+            copy_into(ytmp, ynew)
             if sweep > 0:
                 converged, rho, prev_change = end_pass(sweep - 1, n, h, y, ynew, ynew_prev, k,
                                                        mix, sc, (rtol, atol), rho,
@@ -878,8 +954,8 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
             if at_switch:
                 s_event = landing_roots(mode, located, roots)
             if s_event <= 1.0 and s_event * h <= EVENT_AT_START * max(1.0, abs(t)):  # at t
-                switches, n_switches = switch_modes(n, mode, roots, s_event + EVENT_SNAP, y,
-                                                    t, switches, n_switches)
+                n_switches = switch_modes(n, mode, roots, s_event + EVENT_SNAP, y, t, switches,
+                                          n_switches)
                 instant_switches += 1
                 need_k1 = True
                 continue
@@ -899,14 +975,14 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
         t_new = target if lands else t + h
         while out_idx < n_out and t_out[out_idx] <= t_new * (1.0 + 1e-14) + 1e-14:
             to = t_out[out_idx]
-            _sample(P, to, to == t_new and lands, t, h, t_new, slot, cur, ring, work)
+            _sample(P, P_ref, to, to == t_new and lands, t, h, t_new, slot, cur, ring, work)
             _store(outputs, out_idx, ytmp, sig, mode)
             out_idx += 1
         if P.packets.sampled:
-            _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send)
+            _record_samples(P, t, h, t_new, slot, r_coef, samples, next_send, state)
             ev_idx = _deliver(P, t_new, ev_idx, samples, held)
 
-        y[:] = ynew
+        copy_into(ynew, y)
         for c in range(dim):
             k[0, c] = k[6, c]
         t = t_new
@@ -914,8 +990,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
             need_k1 = True
             t_event = np.inf
         if s_event <= 1.0:  # switches at the step's end
-            switches, n_switches = switch_modes(n, mode, roots, 1.0, y, t, switches,
-                                                n_switches)
+            n_switches = switch_modes(n, mode, roots, 1.0, y, t, switches, n_switches)
             need_k1 = True
         if diverged(n, y, P.law.offset, P.law.headway, div[0], div[1]):
             status = STATUS_DIVERGED
@@ -943,5 +1018,3 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     counts[C_RING_COUNT] = ring[4]
     counts[C_DONE] = 1 if done else 0
     counts[C_SWITCHES] = n_switches
-    return Run(run.clock, counts, y, k, ring[0], ring[1], ring[2], held, mode, located,
-               switches, samples, next_send, run.outputs)

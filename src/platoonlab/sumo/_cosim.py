@@ -59,7 +59,7 @@ from platoonlab.simulation import (
     SimulationResult,
     SolverStats,
 )
-from platoonlab.simulation._integrator import closed_loop_rhs
+from platoonlab.simulation._integrator import rhs_by_value
 from platoonlab.simulation._metrics import divergence_thresholds, finalize
 from platoonlab.sumo._errors import SumoError
 from platoonlab.sumo._network import (
@@ -158,8 +158,8 @@ class PlatoonController:
         sig = np.zeros((3, n))
         # the integrator's compiled right-hand side: the same specialisation (and cache) as
         # every simulation of this model, not a second compile of the closed loop
-        closed_loop_rhs(self.model, t, False, y, z, NO_PACKETS, self.moving, self.workspace,
-                        dy, sig)
+        rhs_by_value(self.model, t, False, y, z, NO_PACKETS, self.moving, self.workspace, dy,
+                     sig)
         self.state_rate = dy[3 * n:]
         return dy[n:2 * n], sig[0], sig[1]
 
