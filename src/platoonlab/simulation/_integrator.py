@@ -53,17 +53,16 @@ _jit_cache.refresh(__file__)
 
 NO_REFCOUNT: dict[str, Any] = {"cache": True, "_nrt": False}
 """numba options of the functions compiled without reference counting (they allocate nothing
-and keep no array beyond the call; see :func:`closed_loop_rhs`)."""
+and keep no array beyond the call; see :func:`closed_loop_rhs` and :func:`advance`)."""
 
 
-@intrinsic
-def by_reference(typingctx, value):  # type: ignore[no-untyped-def]
-    """A pointer to a copy of ``value`` (a model record) in the calling function's frame,
-    valid until it returns; :func:`dereference` reads it back.
+def _by_reference(typingctx, value):  # type: ignore[no-untyped-def]
+    """A pointer to a copy of ``value`` (a tuple of records and arrays) in the calling
+    function's frame, valid until it returns; :func:`dereference` reads it back.
 
-    numba passes a record by value, flattened into its scalars and the fields of every array
-    (the linear model: 282 machine words): each call of the right-hand side copied them all,
-    half the integrator's time (measured). Through a pointer a call passes one word."""
+    numba passes a tuple by value, flattened into its scalars and the fields of every array
+    (a call of the linear model's right-hand side: 282 machine words): each call copied them
+    all, half the integrator's time (measured). Through a pointer a call passes one word."""
     def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
         data = context.data_model_manager[value].as_data(builder, args[0])
         ref = cgutils.alloca_once(builder, data.type)
@@ -73,8 +72,7 @@ def by_reference(typingctx, value):  # type: ignore[no-untyped-def]
     return types.CPointer(value)(value), codegen
 
 
-@intrinsic
-def dereference(typingctx, ref):  # type: ignore[no-untyped-def]
+def _dereference(typingctx, ref):  # type: ignore[no-untyped-def]
     """The record :func:`by_reference` points to."""
     def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
         return context.data_model_manager[ref.dtype].from_data(builder, builder.load(args[0]))
@@ -82,12 +80,19 @@ def dereference(typingctx, ref):  # type: ignore[no-untyped-def]
     return ref.dtype(ref), codegen
 
 
+by_reference: Any = intrinsic(_by_reference)
+dereference: Any = intrinsic(_dereference)
+
+
 @njit(**NO_REFCOUNT)
-def closed_loop_rhs(P_ref, t, left, y, z, held, ws, dy, sig):
-    """The model's right-hand side (:func:`platoonlab.model.closed_loop_rhs`) of the model
-    ``P_ref`` points to (:func:`by_reference`), compiled once per model type and called from
-    every place the integrator evaluates it (inlining it at each call site multiplies numba's
-    compile time).
+def closed_loop_rhs(shared, t, left, y, z, dy):
+    """The model's right-hand side (:func:`platoonlab.model.closed_loop_rhs`), compiled once
+    per model type and called from every place the integrator evaluates it (inlining it at
+    each call site multiplies numba's compile time).
+
+    ``shared`` points (:func:`by_reference`) to what every evaluation of a run shares: (the
+    model, the held packets, the workspace, the signals); the arguments are those that change
+    from call to call.
 
     Compiled without numba's reference counting (``_nrt=False``): the right-hand side
     allocates nothing and keeps no array beyond the call, and every array it reads belongs to
@@ -95,7 +100,8 @@ def closed_loop_rhs(P_ref, t, left, y, z, held, ws, dy, sig):
     each part passed to an inlined law) cost an atomic increment and decrement: 30–60 % of the
     linear model's evaluation and ~85 % of the nonlinear one's (measured). The results are
     bitwise the same."""
-    model_rhs(dereference(P_ref), t, left, y, z, held, ws, dy, sig)
+    P, held, ws, sig = dereference(shared)
+    model_rhs(P, t, left, y, z, held, ws, dy, sig)
 
 
 # --- Dormand–Prince 5(4) tableau -----------------------------------------------------------
@@ -178,47 +184,47 @@ def delayed_state(P, theta, t_step, h_step, cur, have_cur, ring, out):
             out[c] = y0[c]
 
 @njit(cache=True, inline="always")
-def _stage(P, P_ref, s, t, h, y, left_end, cur, have_cur, ring, work):
-    """Evaluate stage ``s`` (1..6 → k[s]) of the Dormand–Prince step of model ``P`` (``P_ref``
-    points to it) from ``y`` at ``t``. ``work`` = (k, stage argument, delayed state, held
-    packets, workspace, signals). Returns True if the delayed argument lies inside the current
-    step (overlap)."""
-    k, ytmp, z, held, ws, sig = work
+def _stage(P, shared, s, t, h, y, left_end, cur, have_cur, ring, work):
+    """Evaluate stage ``s`` (1..6 → k[s]) of the Dormand–Prince step of model ``P`` from ``y``
+    at ``t``. ``work`` = (k, stage argument, delayed state), ``shared`` as
+    :func:`closed_loop_rhs`. Returns True if the delayed argument lies inside the current step
+    (overlap)."""
+    k, ytmp, z = work
     cs = stage_state(s, h, y, k, ytmp)
     ts = t + cs * h
     left = left_end and cs == 1.0
     kk = k[s]
     if P.packets.sampled:  # no delayed argument: the held packets are constant over the step
-        closed_loop_rhs(P_ref, ts, left, ytmp, ytmp, held, ws, kk, sig)
+        closed_loop_rhs(shared, ts, left, ytmp, ytmp, kk)
         return False
     tau = delay_value(ts, left, P.delay)
     theta = ts - tau
     if theta > t and tau <= SMALL_DELAY * h:
         # Delay far below the step: y(t_s − τ) = Y_s − τ·ẏ(t_s) + O(τ²), with ẏ(t_s) from
         # the stage itself evaluated without delay (the RK method of the τ → 0 limit).
-        closed_loop_rhs(P_ref, ts, left, ytmp, ytmp, held, ws, kk, sig)
+        closed_loop_rhs(shared, ts, left, ytmp, ytmp, kk)
         for c in range(ytmp.size):
             z[c] = ytmp[c] - tau * kk[c]
-        closed_loop_rhs(P_ref, ts, left, ytmp, z, held, ws, kk, sig)
+        closed_loop_rhs(shared, ts, left, ytmp, z, kk)
         return False
     delayed_state(P, theta, t, h, cur, have_cur, ring, z)
-    closed_loop_rhs(P_ref, ts, left, ytmp, z, held, ws, kk, sig)
+    closed_loop_rhs(shared, ts, left, ytmp, z, kk)
     return theta > t
 
 
 @njit(cache=True, inline="always")
-def _sample(P, P_ref, to, at_end, t, h, t_new, slot, cur, ring, work):
-    """The state (into ``work``'s stage argument) and the signals (into its ``sig``) of model
-    ``P`` (``P_ref`` points to it) at the output time ``to`` in the step [t, t_new] just
-    accepted (ring slot ``slot``); ``at_end`` selects left limits at its end."""
-    k, ytmp, z, held, ws, sig = work
+def _sample(P, shared, to, at_end, t, h, t_new, slot, cur, ring, work):
+    """The state (into ``work``'s stage argument) and the signals (into the shared ``sig``,
+    see :func:`closed_loop_rhs`) of model ``P`` at the output time ``to`` in the step
+    [t, t_new] just accepted (ring slot ``slot``); ``at_end`` selects left limits at its end."""
+    k, ytmp, z = work
     r_coef = ring[2]
     s_frac = (to - t) / h
     for c in range(ytmp.size):
         ytmp[c] = eval_dense(r_coef, slot, s_frac, c)
     theta = to - delay_value(to, at_end, P.delay)
     delayed_state(P, theta, t_new, h, cur, False, ring, z)
-    closed_loop_rhs(P_ref, to, at_end, ytmp, z, held, ws, k[1], sig)
+    closed_loop_rhs(shared, to, at_end, ytmp, z, k[1])
 
 
 @njit(cache=True)
@@ -712,7 +718,6 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     With reference counting, the model record and the tuples passed to every inlined helper
     cost an atomic increment and decrement per array at every stage and output sample."""
     rtol, atol, h_init, h_max = tols
-    P_ref = by_reference(P)
     n = P.n
     dim = run.y.size
     n_out = t_out.size
@@ -725,7 +730,8 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     y = run.y
     held = run.held
     ynew, sc, cur, ynew_prev, mix, ytmp, z, ws, sig, state = run.scratch
-    work = (run.k, ytmp, z, held, ws, sig)
+    work = (run.k, ytmp, z)
+    shared = by_reference((P, held, ws, sig))
     k = run.k
     samples = run.samples
     next_send = run.next_send
@@ -737,7 +743,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     if not counts[C_STARTED]:  # outputs at t = 0 (and any t_out <= 0)
         _initial_packets(P, held)
         history_state(P, -delay_value(0.0, not_left, P.delay), z)
-        closed_loop_rhs(P_ref, 0.0, not_left, y, z, held, ws, k[0], sig)
+        closed_loop_rhs(shared, 0.0, not_left, y, z, k[0])
         while out_idx < n_out and t_out[out_idx] <= 0.0:
             _store(Y, U, ALPHA, SAT, out_idx, y, sig)
             out_idx += 1
@@ -768,7 +774,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
         if need_k1:
             theta = t - delay_value(t, not_left, P.delay)
             delayed_state(P, theta, t, h, cur, False, ring, z)
-            closed_loop_rhs(P_ref, t, not_left, y, z, held, ws, k[0], sig)
+            closed_loop_rhs(shared, t, not_left, y, z, k[0])
             need_k1 = False
 
         overlap = False
@@ -786,7 +792,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
                 step_iters += 1
                 begin_pass(h, y, ynew, k, cur, mix[0], ynew_prev)
             for s in range(1, 7):
-                if _stage(P, P_ref, s, t, h, y, lands, cur, sweep > 0, ring, work):
+                if _stage(P, shared, s, t, h, y, lands, cur, sweep > 0, ring, work):
                     overlap = True
             copy_into(ytmp, ynew)
             if sweep > 0:
@@ -810,7 +816,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
         t_new = target if lands else t + h
         while out_idx < n_out and t_out[out_idx] <= t_new * (1.0 + 1e-14) + 1e-14:
             to = t_out[out_idx]
-            _sample(P, P_ref, to, to == t_new and lands, t, h, t_new, slot, cur, ring, work)
+            _sample(P, shared, to, to == t_new and lands, t, h, t_new, slot, cur, ring, work)
             _store(Y, U, ALPHA, SAT, out_idx, ytmp, sig)
             out_idx += 1
         if P.packets.sampled:
