@@ -18,7 +18,7 @@ except ImportError:  # pragma: no cover - not POSIX: warm without the lock
 
 WARM_METHODS = ("dopri5-nonlinear", "dopri5")
 """The methods whose compiled integrators (the nonlinear and the linear model's) the xdist
-workers warm: even workers in this order, odd ones in the reverse."""
+workers warm."""
 
 
 @contextmanager
@@ -33,20 +33,22 @@ def _held(lock: Path) -> Iterator[None]:
 @pytest.fixture(scope="session", autouse=True)
 def compiled_integrator(tmp_path_factory: pytest.TempPathFactory) -> None:
     """Under pytest-xdist, each worker loads the compiled integrator of both model types before
-    its first test, the two in opposite orders on even and odd workers and each under a lock
-    the workers share. On a cold numba cache (a fresh clone) each specialisation is a compile
-    of minutes: this way the two are compiled once each, in parallel on two workers, the other
-    worker waits for the cache file instead of compiling it a second time, and every later
-    process (the CLI, Dask workers, the tutorial's shell blocks) loads them from the cache.
-    Without xdist the tests compile what they need on demand."""
-    worker = os.environ.get("PYTEST_XDIST_WORKER")
-    if worker is None:
+    its first test, under one lock the workers share. On a cold numba cache (a fresh clone)
+    each specialisation is a compile of minutes: the first worker compiles both, one after
+    the other, the others wait and load them from the cache, and every later process (the
+    CLI, Dask workers, subprocess tests, the tutorial's shell blocks) loads them too.
+
+    One lock, not one per model type: numba rewrites a function's cache index whole when it
+    adds a specialisation, so two workers compiling the two types at the same time lost one
+    of them from the index (measured on a fresh clone: the next processes compiled it again,
+    for minutes, and three subprocess tests with 60 s limits failed). Without xdist the tests
+    compile what they need on demand."""
+    if os.environ.get("PYTEST_XDIST_WORKER") is None:
         return
     shared = tmp_path_factory.getbasetemp().parent
-    methods = WARM_METHODS if int(worker.removeprefix("gw")) % 2 == 0 else WARM_METHODS[::-1]
     short = platoonlab.load_scenario("paper-constant").replace(duration=0.5)
-    for method in methods:
-        with _held(shared / f"compile-{method}.lock"):
+    with _held(shared / "compile-integrator.lock"):
+        for method in WARM_METHODS:
             platoonlab.simulate(short, method=method)
 
 
