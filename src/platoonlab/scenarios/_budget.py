@@ -137,7 +137,7 @@ def run_needs(s: Scenario, output_step: float | None = None,
     n = s.n_followers
     step = s.solver.output_step if output_step is None else output_step
     samples = s.duration / step + 2
-    values = RESULT_COPIES * (4 * (n + 1) + 3 * n + 1)
+    values = RESULT_COPIES * (5 * (n + 1) + 3 * n + 1)  # per vehicle: x, v, ξ, u, α and flags
     needs = [Need(_samples_key(s, step, step_key, 0.01),
                   f"{samples:.3g} samples (duration {s.duration:.3g} s / {step_key} "
                   f"{step:.3g} s) × {values} values", 8.0 * samples * values)]
