@@ -1,4 +1,5 @@
-"""`platoonlab reproduce` end to end (quick mode: 20 s runs)."""
+"""`platoonlab reproduce` end to end (quick mode: 20 s runs), the "Beyond the seed" section
+included (its numbers are checked in test_reproduce_beyond.py)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from platoonlab.cli import main
+from test_reproduce_beyond import TITLES
 from test_reproduce_report import check_markdown_tables, markdown_tables
 
 
@@ -24,8 +26,12 @@ def test_reproduce_end_to_end(tmp_path: Path) -> None:
     claims = markdown_tables(md)[0]
     assert len(claims) == 2 + len(rep.rows)
     assert [row[3] for row in claims[2:]] == [r.we_get for r in rep.rows]
-    for k in range(2, 16):
+    # the seed's figures 2-15, then one per feature beyond the seed, each under its heading
+    for k in range(2, 16 + len(TITLES)):
         assert (out / f"fig{k:02d}.png").stat().st_size > 10_000, f"fig{k:02d}.png"
+    for k, title in enumerate(TITLES, 1):
+        assert f"### {k}. {title}" in md
+    assert len(rep.beyond) == len(TITLES)
     # every row is computed: a value, and an agreement flag that is a bool or n/a
     assert rep.n_rows >= 20
     for row in rep.rows:

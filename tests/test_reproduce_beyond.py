@@ -1,5 +1,6 @@
 """The report's "Beyond the seed" features: section, figures, and numbers against a direct
-computation from the built-in scenarios."""
+computation from the built-in scenarios. That ``reproduce`` writes the section into the whole
+report is checked by test_reproduce.py's end-to-end run."""
 
 from __future__ import annotations
 
@@ -17,6 +18,9 @@ from platoonlab.reproduce import _beyond
 from platoonlab.reproduce._format import num, nums
 from platoonlab.reproduce._records import Bullets, Paragraph, Table
 from test_reproduce_report import check_markdown_tables
+
+# the features are computed once (module fixture): keep the module's tests on one xdist worker
+pytestmark = pytest.mark.xdist_group("reproduce-beyond")
 
 TITLES = ["Actuator saturation", "Lossy 10 Hz communication", "Switching topology",
           "Heterogeneous platoon", "Leader manoeuvres", "Safety and comfort", "Energy",
@@ -248,16 +252,3 @@ def test_failing_builtin_is_reported(monkeypatch: pytest.MonkeyPatch) -> None:
     assert f.figure is None
     assert isinstance(f.blocks[0], Paragraph)
     assert "`heterogeneous` failed to load: ValueError: broken on purpose" in f.blocks[0].text
-
-
-@pytest.mark.slow
-def test_reproduce_writes_the_section(tmp_path: Path) -> None:
-    from platoonlab.reproduce import reproduce
-
-    rep = reproduce(tmp_path, quick=True, progress=False)
-    md = (tmp_path / "report.md").read_text(encoding="utf-8")
-    for k, title in enumerate(TITLES, 1):
-        assert f"### {k}. {title}" in md
-    for k in range(2, 16 + len(TITLES)):
-        assert (tmp_path / f"fig{k:02d}.png").stat().st_size > 10_000, k
-    assert len(rep.beyond) == len(TITLES)

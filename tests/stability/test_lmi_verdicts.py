@@ -94,10 +94,12 @@ def test_wirtinger_bound_not_below_jensen(seed: int) -> None:
 
 @pytest.mark.slow
 def test_issue_case_plf_wirtinger_not_below_jensen() -> None:
-    # PLF, 4 followers, β = 2.97, h = 0.1: before, Wirtinger 0.2206 s < Jensen 0.2231 s
+    # PLF, 4 followers, β = 2.97, h = 0.1: before, Wirtinger 0.2206 s < Jensen 0.2231 s. Both
+    # bisections to rtol = 1e-3 resolve that 1.1 % gap ten times over (each Wirtinger solve
+    # of this 12-state system takes Clarabel ~5-15 s; the default 1e-4 costs 4 more of them)
     A0, A1 = platoon_matrices(build("predecessor-leader", 4).H, 1.0, 1.0, 2.97)
     ds = DelaySystem(A0, A1)
-    j = ds.max_delay("jensen", h=0.1)
-    w = ds.max_delay("wirtinger", h=0.1)
+    j = ds.max_delay("jensen", h=0.1, rtol=1e-3)
+    w = ds.max_delay("wirtinger", h=0.1, rtol=1e-3)
     assert w.tau >= j.tau
     assert w.last_feasible is not None and w.last_feasible.feasible
