@@ -98,20 +98,21 @@ DELAYS = {
 }
 
 
-@pytest.mark.parametrize("method", KERNELS)
 @pytest.mark.parametrize("states", ["all", "received"])
 @pytest.mark.parametrize("delay", sorted(DELAYS))
-def test_fast_matches_reference(delay: str, states: str, method: str) -> None:
-    """The compiled DP5 kernels and the readable RK4 (independent code paths, eq. 13 as
-    printed)."""
+def test_fast_matches_reference(delay: str, states: str) -> None:
+    """Both compiled DP5 kernels and the readable RK4 (independent code paths, eq. 13 as
+    printed); the reference run, the same for both kernels, is integrated once."""
     sc = platoonlab.load_scenario("paper-varying").replace(
         **DELAYS[delay], **{"delay.states": states}, duration=4.0)
     ref = platoonlab.simulate(sc.replace(**{"solver.reference_step": 2e-3}), method="reference")
-    fast = platoonlab.simulate(sc.replace(**{"solver.rtol": 1e-11, "solver.atol": 1e-11}),
-                               method=method)
-    assert np.abs(ref.position - fast.position).max() < 2e-7
-    assert np.abs(ref.speed - fast.speed).max() < 2e-6
-    assert np.abs(ref.command - fast.command).max() < 1e-3 * max(1, np.abs(ref.command).max())
+    for method in KERNELS:
+        fast = platoonlab.simulate(sc.replace(**{"solver.rtol": 1e-11, "solver.atol": 1e-11}),
+                                   method=method)
+        assert np.abs(ref.position - fast.position).max() < 2e-7, method
+        assert np.abs(ref.speed - fast.speed).max() < 2e-6, method
+        assert (np.abs(ref.command - fast.command).max()
+                < 1e-3 * max(1, np.abs(ref.command).max())), method
 
 
 def test_model_mismatch_and_grade_fast_vs_reference() -> None:
