@@ -172,26 +172,24 @@ def test_single_link_failures_scan() -> None:
 
 
 @pytest.mark.slow
-def test_builtin_switching_scenario() -> None:
-    sc = platoonlab.load_scenario("switching")
-    assert [t for t, _ in sc.topology.timeline(4)] == [0.0, 20.0, 40.0]
-    sw = certify_switching(sc)
-    kinds = ["complete", "predecessor-leader", "bidirectional-leader"]
-    assert [m.kind for m in sw.modes] == kinds
-    for m, kind in zip(sw.modes, kinds, strict=True):
-        assert m.exact_margin == factorised_delay_margin(T.build(kind, 4).H, 1, 1, 1.5).tau
-        assert m.tau_below_exact_margin and m.lmi_feasible
-    assert sw.tau == 0.085 and sw.h == pytest.approx(0.085)
-    assert sw.common.exists is True and sw.guarantee == "arbitrary-switching"
-
-
-@pytest.mark.slow
-def test_cli_certify_switching_json(capsys: pytest.CaptureFixture[str]) -> None:
+def test_builtin_switching_scenario_by_the_cli(capsys: pytest.CaptureFixture[str]) -> None:
+    """``platoonlab certify switching --json``: the JSON contract, and the built-in's
+    certificate in it (one computation for both)."""
     from platoonlab.cli import main
 
+    sc = platoonlab.load_scenario("switching")
+    assert [t for t, _ in sc.topology.timeline(4)] == [0.0, 20.0, 40.0]
     assert main(["certify", "switching", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert CERT_KEYS <= set(d) and d["switching"]["n_modes"] == 3
+    sw = d["switching"]
+    kinds = ["complete", "predecessor-leader", "bidirectional-leader"]
+    assert [m["kind"] for m in sw["modes"]] == kinds
+    for m, kind in zip(sw["modes"], kinds, strict=True):
+        assert m["exact_margin"] == factorised_delay_margin(T.build(kind, 4).H, 1, 1, 1.5).tau
+        assert m["tau_below_exact_margin"] is True and m["lmi_feasible"] is True
+    assert sw["tau"] == 0.085 and sw["h"] == pytest.approx(0.085)
+    assert sw["common"]["exists"] is True and sw["guarantee"] == "arbitrary-switching"
 
 
 @pytest.mark.slow
