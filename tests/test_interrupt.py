@@ -84,7 +84,9 @@ def test_ctrl_c_ends_a_long_nonlinear_run_cleanly(tmp_path: Path) -> None:
     scenario = tmp_path / "long.toml"
     scenario.write_text(_long_scenario(200000.0))  # far longer than the test waits
     out = tmp_path / "out"
-    env = dict(os.environ, PYTHONPATH=str(Path(platoonlab.__file__).parents[1]))
+    # PYTHONFAULTHANDLER: should the run not stop, SIGABRT makes it print where it is
+    env = dict(os.environ, PYTHONPATH=str(Path(platoonlab.__file__).parents[1]),
+               PYTHONFAULTHANDLER="1")
     proc = subprocess.Popen([sys.executable, "-m", "platoonlab", "simulate", str(scenario),
                              "--out", str(out)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
@@ -95,9 +97,9 @@ def test_ctrl_c_ends_a_long_nonlinear_run_cleanly(tmp_path: Path) -> None:
     try:
         _stdout, stderr = proc.communicate(timeout=60)
     except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
-        pytest.fail("the run did not stop within 60 s of SIGINT")
+        proc.send_signal(signal.SIGABRT)
+        _stdout, stderr = proc.communicate()
+        pytest.fail(f"the run did not stop within 60 s of SIGINT; it was at:\n{stderr}")
     waited = time.monotonic() - sent
     assert proc.returncode == 130, (proc.returncode, stderr)
     assert "Traceback" not in stderr

@@ -47,47 +47,52 @@ def test_unreachable_followers_agree_with_networkx(seed: int) -> None:
         assert from_matrix(adjacency, pinning).unreachable_followers() == []
 
 
-WARM_UP = """
-import platoonlab
-platoonlab.simulate(platoonlab.load_scenario("paper-constant").replace(duration=1.0))
-"""
-
 MEASURE = """
-import resource, sys
 import platoonlab
 from platoonlab.scenarios._budget import run_needs
+
+def status(key):  # a line of /proc/self/status, bytes
+    for line in open("/proc/self/status"):
+        if line.startswith(key):
+            return int(line.split()[1]) * 1024
+
 sc = platoonlab.load_scenario("paper-constant").replace(
     duration=1000.0, **{"solver.output_step": 1e-3})
-platoonlab.simulate(sc.replace(duration=1.0))  # load the compiled kernel first
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+platoonlab.simulate(sc.replace(duration=1.0))  # compile or load the kernel first
+with open("/proc/self/clear_refs", "w") as f:
+    f.write("5")  # the peak resident set (VmHWM) starts again from the current one
+before = status("VmRSS:")
 result = platoonlab.simulate(sc)
 result.metrics
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-print(after - before, sum(n.bytes for n in run_needs(sc)))
+print(status("VmHWM:") - before, sum(n.bytes for n in run_needs(sc)))
 """
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not os.access("/proc/self/clear_refs", os.W_OK),
+                    reason="needs Linux's /proc/self/clear_refs to reset the peak memory")
 def test_the_memory_estimate_bounds_a_measured_run() -> None:
-    """A 1e6-sample run: the peak resident memory it adds (getrusage, in a fresh process) is
-    below the estimate, and the estimate is not more than twice the measurement. The kernel
-    is compiled in a process of its own first: compiling peaks above the run, and the peak is
-    all getrusage reports."""
-    subprocess.run([sys.executable, "-c", WARM_UP], env=_env(), timeout=1800, check=True)
+    """A 1e6-sample run: the peak resident memory it adds (Linux's VmHWM, reset after the
+    kernel is loaded, in a fresh process) is below the estimate, and the estimate is not more
+    than twice the measurement. Resetting the peak leaves out the compile, which peaks above
+    the run when numba's cache is cold."""
     proc = subprocess.run([sys.executable, "-c", MEASURE], capture_output=True, text=True,
-                          env=_env(), timeout=600, check=True)
+                          env=_env(), timeout=1800, check=True)
     measured, estimate = map(float, proc.stdout.split()[-2:])
     assert measured > 100 * 2**20  # the samples dominate: the measurement means something
     assert measured <= estimate <= 2.0 * measured, (measured, estimate)
 
 
+# each point integrates for about a second (20000 s of the paper's platoon): when two parts are
+# written, the rest of the sweep takes ten seconds or more, longer than the Ctrl-C needs to
+# arrive (with 200 s points the whole sweep took 0.2 s of work and could end first)
 SWEEP = """base = "paper-constant"
 [grid]
 "controller.beta" = { start = 1.0, stop = 4.0, num = 24 }
-"duration" = [200.0]
+"duration" = [20000.0]
 [options]
 batch_size = 1
-output_step = 0.1
+output_step = 1.0
 """
 
 

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import signal
 import threading
+import warnings
 from collections import namedtuple
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -46,6 +47,7 @@ from typing import Any
 import numpy as np
 from numba import njit, types
 from numba.core import cgutils
+from numba.core.errors import NumbaIRAssumptionWarning
 from numba.extending import intrinsic
 
 from platoonlab import _jit_cache
@@ -780,6 +782,17 @@ def deferred_interrupts() -> Iterator[Callable[[], None]]:
         signal.signal(signal.SIGINT, previous)
 
 
+def compile_now(dispatcher: Any, args: tuple[Any, ...]) -> None:
+    """Compile ``dispatcher`` for the types of ``args`` (or load it from numba's cache) now,
+    in plain Python, where a Ctrl-C acts at once. Inside :func:`deferred_interrupts` the first
+    call would compile, and a SIGINT would be held for the whole compile (minutes when the
+    cache is cold). numba's internal "pedantic check" warnings of the compile (about its own
+    SSA pass, not the user's scenario) are not shown."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NumbaIRAssumptionWarning)
+        dispatcher.compile(tuple(dispatcher.typeof_pyval(a) for a in args))
+
+
 def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps,  # type: ignore[no-untyped-def]
               standstill=False):
     """Integrate the closed loop of model ``P`` from 0 to ``t_end`` (s); sample at ``t_out``.
@@ -821,6 +834,7 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps,  # type: ignor
     """
     run = new_run(P, t_out, standstill)
     chunk = max(1, CHUNK_WORK // run.y.size)
+    compile_now(advance, (P, t_end, tols, breakpoints, t_out, div, max_steps, run, chunk))
     with deferred_interrupts() as check_interrupt:
         while not run.counts[C_DONE]:
             if run.counts[C_RING_COUNT] == run.ring_t.size:
