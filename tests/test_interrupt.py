@@ -74,6 +74,7 @@ def test_resumed_run_is_the_uninterrupted_one(monkeypatch: pytest.MonkeyPatch, n
 
 
 @pytest.mark.slow
+@pytest.mark.usefixtures("sigint_default_in_children")
 def test_ctrl_c_ends_a_long_nonlinear_run_cleanly(tmp_path: Path) -> None:
     """SIGINT during a long nonlinear run (issue 15: 20 followers, sine delay, 20000 s): the
     CLI exits with 130 and one clear line, no traceback, no crash, no output files."""

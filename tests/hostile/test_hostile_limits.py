@@ -97,6 +97,7 @@ output_step = 1.0
 
 
 @pytest.mark.slow
+@pytest.mark.usefixtures("sigint_default_in_children")
 def test_ctrl_c_to_a_dask_sweep_is_one_line_exit_130_and_resumable(tmp_path: Path) -> None:
     """SIGINT to the whole process group (what Ctrl-C in a terminal sends: the workers get it
     too) ends the sweep with one line on stderr, no worker traceback, and --resume finishes

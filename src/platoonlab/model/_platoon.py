@@ -174,6 +174,28 @@ def hold_stopped(P: Any, mode: Any, dy: Any) -> None:
             dy[n + j] = 0.0
 
 
+EVENT_SNAP = 1e-12
+"""A standstill switch within this fraction of the step from its end is taken at the end, not
+by retaking the step (two vehicles stopping together switch in one step); both integrators."""
+EVENT_AT_START = 1e-12
+"""A switch found within this time (relative to max(1, t)) of the step's start is made there,
+without a step (a car that moves off with a ≈ 0 and stops again at once); both integrators."""
+
+
+@register_jitable(inline="always")
+def switch_mode(n: int, mode: Any, j: int, y: Any) -> int:
+    """Switch vehicle ``j``'s standstill mode in place (``n`` vehicles, state ``y``): a moving
+    one stops, its speed set to exactly 0 (so that it stays 0 while it stands, see
+    :func:`hold_stopped`); a stopped one moves off. Returns the new mode. The one transition
+    both integrators make at a located :func:`standstill_event`."""
+    if mode[j] == MOVING:
+        mode[j] = STOPPED
+        y[n + j] = 0.0
+    else:
+        mode[j] = MOVING
+    return mode[j]  # type: ignore[no-any-return]
+
+
 @register_jitable(inline="always")
 def standstill_event(P: Any, moving: bool, j: int, y: Any) -> float:
     """The event function of vehicle ``j``'s standstill in state ``y``: the mode switches where

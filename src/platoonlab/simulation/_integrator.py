@@ -56,12 +56,15 @@ from platoonlab.model import closed_loop_rhs as model_rhs
 from platoonlab.model import history_state, state_acceleration
 from platoonlab.model._classic import transmitted_acceleration
 from platoonlab.model._platoon import (
+    EVENT_AT_START,
+    EVENT_SNAP,
     MOVING,
     NO_STANDSTILL,
     STOPPED,
     WORKSPACE_ROWS,
     initial_modes,
     standstill_event,
+    switch_mode,
 )
 
 _jit_cache.refresh(__file__)
@@ -158,12 +161,6 @@ steps by 63 %; 0.1–0.25 do about as well, 0.35 and above markedly worse)."""
 
 STATUS_OK, STATUS_DIVERGED, STATUS_UNDERFLOW, STATUS_MAXSTEPS = 0, 1, 2, 3
 
-EVENT_SNAP = 1e-12
-"""A standstill switch within this fraction of the step from its end is taken at the end, not
-by retaking the step (two vehicles stopping together switch in one step)."""
-EVENT_AT_START = 1e-12
-"""A switch found within this time (relative to max(1, t)) of the step's start is made there,
-without a step (a car that moves off with a ≈ 0 and stops again at once)."""
 
 
 @njit(cache=True, inline="always")
@@ -592,14 +589,9 @@ def switch_modes(n, mode, roots, upto, y, t, log, count):
     to have it grown while fewer than n rows are free); returns the new count."""
     for j in range(n):
         if roots[j] <= upto:
-            if mode[j] == MOVING:
-                mode[j] = STOPPED
-                y[n + j] = 0.0
-            else:
-                mode[j] = MOVING
             log[count, 0] = t
             log[count, 1] = j
-            log[count, 2] = mode[j]
+            log[count, 2] = switch_mode(n, mode, j, y)
             count += 1
     return count
 

@@ -32,14 +32,16 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import brentq
 
-from platoonlab._tables import step_table
 from platoonlab.model import WORKSPACE_ROWS, closed_loop_rhs, history_state
 from platoonlab.model._platoon import (
+    EVENT_AT_START,
+    EVENT_SNAP,
     MOVING,
     NO_STANDSTILL,
     STOPPED,
     initial_modes,
     standstill_event,
+    switch_mode,
 )
 from platoonlab.simulation._problem import Problem
 from platoonlab.simulation._result import SimulationResult, SolverStats
@@ -48,10 +50,6 @@ from platoonlab.simulation._status import KernelRun, classify
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
-EVENT_SNAP = 1e-12
-"""A standstill switch within this fraction of the step from its end is made at the end."""
-EVENT_AT_START = 1e-12
-"""A switch within this time (relative to max(1, t)) of the step's start is made there."""
 
 SAMPLED_COMMUNICATION = (
     "the reference integrator covers the continuous-delay model; sampled communication "
@@ -154,11 +152,6 @@ class DDESolver:
         history_state(self.problem.model, theta, y)
         return y
 
-    def leader_jerk(self, t: float) -> float:
-        """The leader's jerk profile at ``t`` (m/s³)."""
-        plan = self.problem.model.leader
-        return float(step_table(t, plan.jerk_times, plan.jerk_values, False))
-
     def state_at(self, theta: float) -> FloatArray:
         """The solution at θ: initial history, a stored step, or the step being taken."""
         if theta <= 0.0 and (not self.steps or theta < self.steps[0].t0):
@@ -251,12 +244,7 @@ class DDESolver:
         """Switch the standstill mode of ``vehicles`` at the current time: a moving one stops
         (its speed in ``y`` set to 0), a stopped one moves off; logged in ``switches``."""
         for j in vehicles:
-            if self.mode[j] == MOVING:
-                self.mode[j] = STOPPED
-                y[self.n + j] = 0.0
-            else:
-                self.mode[j] = MOVING
-            self.switches.append((self.t, j, int(self.mode[j])))
+            self.switches.append((self.t, j, int(switch_mode(self.n, self.mode, j, y))))
 
     def diverged(self, y: FloatArray, div_pos: float, div_speed: float) -> bool:
         """Non-finite state, or a position error (x_i + s_i + h i v_i − x_0, m) or speed error
