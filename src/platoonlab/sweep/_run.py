@@ -226,11 +226,13 @@ def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
                                        f"({shorten(str(exc))})") from None
     n = workers or os.cpu_count() or 1
     # worker processes ignore SIGINT (they inherit it): a Ctrl-C reaches this process only,
-    # which closes the cluster; the workers print no traceback
+    # which closes the cluster; the workers print no traceback. Their logs are silenced up to
+    # CRITICAL: a worker still integrating when the cluster closes logs a failed heartbeat as
+    # an ERROR with a traceback; a failing task reaches this process as its exception anyway
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=None, silence_logs=logging.CRITICAL)
     finally:
         signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
