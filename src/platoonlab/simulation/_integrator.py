@@ -842,7 +842,7 @@ def integrate(P, t_end, tols, breakpoints, t_out, div, max_steps,  # type: ignor
             int(c[C_ITERATIONS]))
 
 
-@njit(nogil=True, **NO_REFCOUNT)
+@njit(**NO_REFCOUNT)
 def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     """Continue the :class:`Run` of model ``P`` (arguments as :func:`integrate`) in place for
     at most ``budget`` accepted plus rejected steps, or until its ring of stored steps is full;
@@ -851,9 +851,7 @@ def advance(P, t_end, tols, breakpoints, t_out, div, max_steps, run, budget):
     Compiled without numba's reference counting, as :func:`closed_loop_rhs`: every array
     comes from the caller (:func:`new_run`, :func:`grown_ring`) and outlives the call.
     With reference counting, the model record and the tuples passed to every inlined helper
-    cost an atomic increment and decrement per array at every stage and output sample.
-    It releases the GIL: in a Dask worker, whose tasks run in a thread, the worker's event
-    loop keeps answering the scheduler (heartbeats, a close) while a long point integrates."""
+    cost an atomic increment and decrement per array at every stage and output sample."""
     rtol, atol, h_init, h_max = tols
     n = P.n
     dim = run.y.size
