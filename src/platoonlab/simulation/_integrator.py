@@ -162,7 +162,6 @@ steps by 63 %; 0.1–0.25 do about as well, 0.35 and above markedly worse)."""
 STATUS_OK, STATUS_DIVERGED, STATUS_UNDERFLOW, STATUS_MAXSTEPS = 0, 1, 2, 3
 
 
-
 @njit(cache=True, inline="always")
 def copy_into(src, out):
     """``out[:] = src`` (vectors) element by element: allocates nothing (numba's slice
@@ -583,8 +582,8 @@ def landing_roots(mode, located, roots):
 @njit(**NO_REFCOUNT)
 def switch_modes(n, mode, roots, upto, y, t, log, count):
     """Switch every vehicle whose event lies at or before the fraction ``upto`` of the step
-    (``roots``, from :func:`standstill_roots`) at time ``t``: a moving one stops, its speed
-    in ``y`` set to exactly 0; a stopped one moves off. Each switch is appended to ``log``
+    (``roots``, from :func:`standstill_roots`) at time ``t``, in state ``y``
+    (:func:`platoonlab.model._platoon.switch_mode`). Each switch is appended to ``log``
     (rows: time s, vehicle, new mode; ``count`` rows used; :func:`advance` returns to Python
     to have it grown while fewer than n rows are free); returns the new count."""
     for j in range(n):

@@ -50,7 +50,6 @@ from platoonlab.simulation._status import KernelRun, classify
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
-
 SAMPLED_COMMUNICATION = (
     "the reference integrator covers the continuous-delay model; sampled communication "
     "([communication]) is not implemented in it: use method='dopri5'")
@@ -241,8 +240,8 @@ class DDESolver:
         return roots
 
     def switch(self, vehicles: list[int], y: FloatArray) -> None:
-        """Switch the standstill mode of ``vehicles`` at the current time: a moving one stops
-        (its speed in ``y`` set to 0), a stopped one moves off; logged in ``switches``."""
+        """Switch the standstill mode of ``vehicles`` at the current time, in state ``y``
+        (:func:`platoonlab.model._platoon.switch_mode`); logged in ``switches``."""
         for j in vehicles:
             self.switches.append((self.t, j, int(switch_mode(self.n, self.mode, j, y))))
 
