@@ -72,6 +72,18 @@ def best_of(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
     return best, out
 
 
+def alternating_cpu(calls: tuple[Callable[[], Any], ...], repeats: int) -> list[float]:
+    """Best CPU time (s, ``time.process_time``) of each of ``calls``, called in turn
+    ``repeats`` times (alternating, so that a change of machine load affects all alike)."""
+    best = [float("inf")] * len(calls)
+    for _ in range(repeats):
+        for i, fn in enumerate(calls):
+            t0 = time.process_time()
+            fn()
+            best[i] = min(best[i], time.process_time() - t0)
+    return best
+
+
 def _first_call(fn: Callable[[], Any]) -> float:
     t0 = time.perf_counter()
     fn()
@@ -163,10 +175,22 @@ def bench_matched(sc: platoonlab.Scenario, label: str, repeats: int, cache_dir: 
         tol, err = min(scan, key=lambda p: p[1])
         chosen = (tol, err, -1)
     tol_j, err_j, steps_j = chosen
-    t_j, _ = best_of(lambda: jp.integrate(built, t_out, rtol=tol_j, atol=tol_j,
-                                          shift_ratio=1e-6), baseline_repeats or repeats)
+
+    def baseline() -> Any:
+        return jp.integrate(built, t_out, rtol=tol_j, atol=tol_j, shift_ratio=1e-6)
+
+    def with_reads() -> Any:
+        result = call()
+        _ = result.metrics, result.energy
+        return result
+
+    t_j, _ = best_of(baseline, baseline_repeats or repeats)
+    cpu_pl, cpu_full, cpu_j = alternating_cpu((call, with_reads, baseline),
+                                              baseline_repeats or repeats)
     return [{
         "benchmark": label, "value": t_pl, "unit": "s", "baseline": t_j, "ratio": t_pl / t_j,
+        "cpu_s": cpu_pl, "cpu_with_metrics_energy_s": cpu_full, "jitcdde_cpu_s": cpu_j,
+        "speedup_cpu": cpu_j / cpu_pl, "speedup_cpu_with_metrics_energy": cpu_j / cpu_full,
         "platoonlab_error_m": err_pl, "jitcdde_error_m": err_j, "jitcdde_tol": tol_j,
         "jitcdde_compile_s": built.compile_seconds, "jitcdde_steps": steps_j,
         "platoonlab_steps": r_pl.stats.n_steps, "topology": topology,
@@ -175,7 +199,10 @@ def bench_matched(sc: platoonlab.Scenario, label: str, repeats: int, cache_dir: 
                 f"{t_out.size} samples; platoonlab ({r_pl.stats.method}; "
                 f"dopri5-nonlinear {t_nl:.4f} s) rtol=atol=1e-9 (err {err_pl:.1e} m) vs "
                 f"jitcdde rtol=atol={tol_j:.0e} (err {err_j:.1e} m, {steps_j} steps); "
-                f"jitcdde compile {built.compile_seconds:.1f} s (excluded)",
+                f"jitcdde compile {built.compile_seconds:.1f} s (excluded); CPU, alternating, "
+                f"best of {baseline_repeats or repeats}: platoonlab {cpu_pl * 1e3:.2f} ms "
+                f"({cpu_j / cpu_pl:.1f}x faster than jitcdde's {cpu_j * 1e3:.1f} ms), with "
+                f"metrics and energy read {cpu_full * 1e3:.2f} ms ({cpu_j / cpu_full:.1f}x)",
     }]
 
 

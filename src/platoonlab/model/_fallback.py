@@ -35,7 +35,7 @@ def fallback_active(law: Any, i: int, t: float, left: bool) -> bool:
     return (lo - first) % 2 == 1
 
 
-@register_jitable
+@register_jitable(inline="always")
 def fallback_commands(n: int, law: Any, t: float, left: bool, y: Any, ws: Any,
                       sig: Any) -> None:
     """Replace the command ``sig[0, i]`` (m/s³) of every follower in fallback at ``t`` by the

@@ -82,7 +82,7 @@ def follower_commands(P: Any, law: Any, t: float, left: bool, y: Any, ws: Any, s
     fallback_commands(P.n, P.law, t, left, y, ws, sig)
 
 
-@overload(follower_commands)
+@overload(follower_commands, inline="always")
 def _follower_commands_compiled(P, law, t, left, y, ws, sig, dy):  # type: ignore[no-untyped-def]
     def through_address(P, law, t, left, y, ws, sig, dy):  # type: ignore[no-untyped-def]
         call_rhs(law[0], law[1], t, left, y, y, dy)

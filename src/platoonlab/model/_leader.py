@@ -36,7 +36,7 @@ def reference_speed(plan: Any, t: float, left: bool) -> tuple[float, float]:
     return v, slope
 
 
-@register_jitable
+@register_jitable(inline="always")
 def leader_command(plan: Any, t: float, left: bool, speed: float, accel: float) -> float:
     """The leader's jerk u_0 (m/s³) at ``t``: its jerk profile, or, when tracking a reference
     speed, u_0 = k_a (v̇_ref + k_v (v_ref − v_0) − a_0) with its speed v_0 (m/s) and

@@ -13,6 +13,16 @@ The workspace ``ws`` (rows × (n + links + packet links)) carries the gathered s
 row 0 the accelerations now, 2–4 the own (x, v, a) each follower's controller uses, 5–7 what
 the followers received: the delayed (x, v, a) of every vehicle (continuous delay) or the held
 packet of every link (sampled communication).
+
+Compiled, the small functions the right-hand side calls for every evaluation (the gathers,
+the vehicle models' accelerations and rates, the leader's command, the standstill hold, the
+dispatch to the law and the fallback) are inlined at numba's IR level
+(``inline="always"``): as separate functions they are passed the model record by value,
+which LLVM does not inline. Measured on the seed's platoon (5 vehicles): one right-hand side
+238 → 117 ns (the linearised model) and 329 → 200 ns (the vehicle model), for a cold compile
+of the model's parts of 7.1 s instead of 2.8 s (linearised) and 7.7 s instead of 4.0 s
+(``benchmarks/bench_core.py``). :func:`closed_loop_rhs` itself is not inlined (once per
+evaluation; inlining it too doubled the compile for nothing measurable).
 """
 
 from __future__ import annotations
@@ -48,7 +58,7 @@ def _linear_acceleration(P, j, y):
     return y[2 * P.n + j]
 
 
-@register_jitable
+@register_jitable(inline="always")
 def _nonlinear_accelerations(P, y, out):
     n = P.n
     vehicles = P.vehicles
@@ -56,7 +66,7 @@ def _nonlinear_accelerations(P, y, out):
         out[j] = acceleration(vehicles, j, y[n + j], y[2 * n + j])
 
 
-@register_jitable
+@register_jitable(inline="always")
 def _linear_accelerations(P, y, out):
     n = P.n
     for j in range(n):
@@ -97,7 +107,7 @@ def _nonlinear_rates(P, y, ws, sig, dy):
         dy[2 * n + j] = engine_rate(vehicles, j, v, y[2 * n + j], drive)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def _linear_rates(P, y, ws, sig, dy):
     """ẋ = v, v̇ = a, ȧ = u (eq. 10 exact); the throttle is recovered afterwards."""
     n = P.n
@@ -133,7 +143,7 @@ def vehicle_rates(P, y, ws, sig, dy):  # type: ignore[no-untyped-def]
     (_linear_rates if _linear(P) else _nonlinear_rates)(P, y, ws, sig, dy)
 
 
-@overload(accelerations)
+@overload(accelerations, inline="always")
 def _accelerations_compiled(P, y, out):  # type: ignore[no-untyped-def]
     return _linear_accelerations if _linear(P) else _nonlinear_accelerations
 
@@ -143,7 +153,7 @@ def _state_acceleration_compiled(P, j, y):  # type: ignore[no-untyped-def]
     return _linear_acceleration if _linear(P) else _nonlinear_acceleration
 
 
-@overload(vehicle_rates)
+@overload(vehicle_rates, inline="always")
 def _vehicle_rates_compiled(P, y, ws, sig, dy):  # type: ignore[no-untyped-def]
     return _linear_rates if _linear(P) else _nonlinear_rates
 
@@ -162,7 +172,7 @@ def initial_modes(P: Any, standstill: bool) -> Any:
 
 
 # --- what the controllers see ----------------------------------------------------------------
-@register_jitable
+@register_jitable(inline="always")
 def gather_current(P: Any, y: Any, ws: Any) -> None:
     """Rows 0 (accelerations) and 2–4 (own x, v, a) from the current state ``y``."""
     n = P.n
@@ -173,7 +183,7 @@ def gather_current(P: Any, y: Any, ws: Any) -> None:
         ws[4, j] = ws[0, j]
 
 
-@register_jitable
+@register_jitable(inline="always")
 def gather_delayed(P: Any, z: Any, ws: Any) -> None:
     """Rows 5–7: every vehicle's (x, v, a) in the delayed state ``z`` (indexed by vehicle:
     with a continuous delay every receiver sees the same delayed sender), and 2–4 too if the
@@ -191,7 +201,7 @@ def gather_delayed(P: Any, z: Any, ws: Any) -> None:
             ws[4, j] = ws[7, j]
 
 
-@register_jitable
+@register_jitable(inline="always")
 def gather_packets(P: Any, t: float, held: Any, ws: Any) -> None:
     """Rows 5–7 (indexed by link) and, for own packets (states = all), 2–4 from the held
     packets.

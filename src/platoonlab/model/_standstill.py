@@ -58,7 +58,7 @@ def switch_mode(n: int, mode: Any, j: int, y: Any) -> int:
     return mode[j]  # type: ignore[no-any-return]
 
 
-@register_jitable
+@register_jitable(inline="always")
 def hold_stopped(n: int, mode: Any, dy: Any) -> None:
     """A stopped vehicle stays where it is: ẋ = v̇ = 0 while its ``mode`` is :data:`STOPPED`.
 

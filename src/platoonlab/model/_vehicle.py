@@ -37,35 +37,13 @@ def resistance(p: Any, j: Any, speed: Any) -> Any:
             + p.aero[j] / p.mass[j] * rel * np.abs(rel))
 
 
-def interpolate(x: Any, xs: Any, ys: Any, m: int) -> Any:
-    """Linear interpolation in the first ``m`` entries of the table (``xs`` increasing), held
-    beyond the ends: :func:`numpy.interp` in Python (``x`` a float or an array); compiled, the
-    same for a float ``x`` written as a short loop (numba's ``np.interp`` carries its input
-    checks into every call site)."""
-    return np.interp(x, xs[:m], ys[:m])
-
-
-@overload(interpolate)
-def _interpolate_compiled(x, xs, ys, m):  # type: ignore[no-untyped-def]
-    def impl(x, xs, ys, m):  # type: ignore[no-untyped-def]
-        if x <= xs[0]:
-            return ys[0]
-        if x >= xs[m - 1]:
-            return ys[m - 1]
-        k = 0
-        while xs[k + 1] < x:
-            k += 1
-        w = (x - xs[k]) / (xs[k + 1] - xs[k])
-        return ys[k] + w * (ys[k + 1] - ys[k])
-    return impl
-
-
-@register_jitable
 def _time_constant(p: Any, j: int, speed: Any) -> Any:
+    """μ(v) of vehicle ``j`` in Python (``speed`` a float or an array): its table of
+    ``mu_len[j]`` points interpolated by :func:`numpy.interp` (held beyond the ends)."""
     m = p.mu_len[j]
     if m == 1:
         return p.mu_values[j, 0]
-    return interpolate(speed, p.mu_speeds[j], p.mu_values[j], m)
+    return np.interp(speed, p.mu_speeds[j, :m], p.mu_values[j, :m])
 
 
 def engine_time_constant(p: Any, j: Any, speed: Any) -> Any:
@@ -85,7 +63,24 @@ def engine_time_constant(p: Any, j: Any, speed: Any) -> Any:
 
 @overload(engine_time_constant)
 def _engine_time_constant_compiled(p, j, speed):  # type: ignore[no-untyped-def]
-    return lambda p, j, speed: _time_constant(p, j, speed)
+    """The same for one vehicle ``j`` and a float ``speed``, compiled: the interpolation
+    written out in the body, as a call in it would keep LLVM from inlining the function into
+    its callers (measured, a loop over 6,001 × 5 samples: 2.4 ms with the table lookup a call,
+    0.045 ms so)."""
+    def impl(p, j, speed):  # type: ignore[no-untyped-def]
+        m = p.mu_len[j]
+        xs = p.mu_speeds
+        ys = p.mu_values
+        if m == 1 or speed <= xs[j, 0]:
+            return ys[j, 0]
+        if speed >= xs[j, m - 1]:
+            return ys[j, m - 1]
+        k = 0
+        while xs[j, k + 1] < speed:
+            k += 1
+        w = (speed - xs[j, k]) / (xs[j, k + 1] - xs[j, k])
+        return ys[j, k] + w * (ys[j, k + 1] - ys[j, k])
+    return impl
 
 
 @register_jitable

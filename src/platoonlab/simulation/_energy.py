@@ -168,7 +168,7 @@ class CirclesFuelModel:
         v = np.maximum(v, 0.0)
         v2 = v ** 2
         aplus = np.maximum(a, -(p0 + p1 * v + p2 * v2) / (2.0 * (q0 + q1 * np.maximum(v, 1e-12))))
-        f = (c0 + c1 * v + c2 * v2 + c3 * v ** 3
+        f = (c0 + c1 * v + c2 * v2 + c3 * v2 * v
              + p0 * a + p1 * a * v + p2 * a * v2
              + q0 * aplus ** 2 + q1 * aplus ** 2 * v
              + z0 * g + z1 * g * v + z2 * g * v2)
@@ -260,18 +260,18 @@ class EnergyReport:
         return dict(_clean(asdict(self)))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fuel_rate(v, a, g, coef):  # type: ignore[no-untyped-def]
     """One sample of :meth:`CirclesFuelModel.rate` (with projection), compiled: the same
     operations in the same order, so the same bits (``tests/test_safety_energy.py`` checks).
     ``coef`` is :func:`_coefficients`. Returns (rate g/s, infeasible)."""
-    b1, b2, b3, b4, b5, b6 = coef[0:6]
-    c0, c1, c2, c3 = coef[6:10]
-    p0, p1, p2 = coef[10:13]
-    q0, q1 = coef[13:15]
-    z0, z1, z2 = coef[15:18]
-    a0, a1, a2, a3, a4 = coef[18:23]
-    vc, beta0, f_idle = coef[23:26]
+    b1, b2, b3, b4, b5, b6 = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
+    c0, c1, c2, c3 = coef[6], coef[7], coef[8], coef[9]
+    p0, p1, p2 = coef[10], coef[11], coef[12]
+    q0, q1 = coef[13], coef[14]
+    z0, z1, z2 = coef[15], coef[16], coef[17]
+    a0, a1, a2, a3, a4 = coef[18], coef[19], coef[20], coef[21], coef[22]
+    vc, beta0, f_idle = coef[23], coef[24], coef[25]
     vp = np.maximum(v, 0.0)
     ma = (np.minimum(b1, b2 / np.maximum(v, 1e-12) - b3 * vp ** 2)
           - np.minimum(b4, b5 + b6 * vp) * g)
@@ -280,7 +280,7 @@ def _fuel_rate(v, a, g, coef):  # type: ignore[no-untyped-def]
     v = np.maximum(v, 0.0)
     v2 = v ** 2
     aplus = np.maximum(a, -(p0 + p1 * v + p2 * v2) / (2.0 * (q0 + q1 * np.maximum(v, 1e-12))))
-    f = (c0 + c1 * v + c2 * v2 + c3 * v ** 3.0
+    f = (c0 + c1 * v + c2 * v2 + c3 * v2 * v
          + p0 * a + p1 * a * v + p2 * a * v2
          + q0 * aplus ** 2 + q1 * aplus ** 2 * v
          + z0 * g + z1 * g * v + z2 * g * v2)
@@ -299,7 +299,7 @@ def _coefficients(model: CirclesFuelModel) -> FloatArray:
                      model.beta0, model.f_idle], dtype=float)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _integrals(t, v, a, xi, mass, ka, wind, grade, coef):  # type: ignore[no-untyped-def]
     """Per vehicle, the trapezoidal integrals over the samples of the tractive and braking
     power, the aerodynamic power, the fuel rate and the infeasibility flag (rows of the
@@ -307,10 +307,10 @@ def _integrals(t, v, a, xi, mass, ka, wind, grade, coef):  # type: ignore[no-unt
     does: d (y[k+1] + y[k]) / 2 summed over k in order."""
     n_t, n = v.shape
     out = np.zeros((5, n))
-    prev = np.empty((5, n))
+    prev = np.empty(5)
     cur = np.empty(5)
-    for k in range(n_t):
-        for j in range(n):
+    for j in range(n):  # vehicle by vehicle: the signals are stored one vehicle's samples together
+        for k in range(n_t):
             power = mass[j] * xi[k, j] * v[k, j]
             cur[0] = np.maximum(power, 0.0)
             cur[1] = np.maximum(-power, 0.0)
@@ -320,8 +320,8 @@ def _integrals(t, v, a, xi, mass, ka, wind, grade, coef):  # type: ignore[no-unt
             cur[4] = 1.0 if bad else 0.0
             for r in range(5):
                 if k > 0:
-                    out[r, j] += (t[k] - t[k - 1]) * (cur[r] + prev[r, j]) / 2.0
-                prev[r, j] = cur[r]
+                    out[r, j] += (t[k] - t[k - 1]) * (cur[r] + prev[r]) / 2.0
+                prev[r] = cur[r]
     return out
 
 

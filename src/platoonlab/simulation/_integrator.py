@@ -68,9 +68,12 @@ from platoonlab.model._standstill import (
 
 FloatArray = npt.NDArray[np.float64]
 
-NO_REFCOUNT: dict[str, Any] = {"cache": True, "_nrt": False}
-"""numba options of the loop's functions: cached, and without numba's reference counting (they
-allocate nothing and keep no array beyond the call; every array comes from :func:`new_run`)."""
+NO_REFCOUNT: dict[str, Any] = {"cache": True, "_nrt": False, "error_model": "numpy"}
+"""numba options of the loop's functions: cached, without numba's reference counting (they
+allocate nothing and keep no array beyond the call; every array comes from :func:`new_run`),
+and with NumPy's error model (a float division by zero gives inf or nan, which the loop sees as
+a blow-up: numba's default Python model checks every division for a ``ZeroDivisionError``, and a
+function that can raise is not inlined by LLVM into its callers)."""
 
 # --- Dormand–Prince 5(4) tableau -----------------------------------------------------------
 TABLEAU_A = np.array([

@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab.model import History, LinearPlatoon, resistance, throttle_for_jerk
+from platoonlab.model import History, LinearPlatoon, resistance
 from platoonlab.simulation._problem import Problem
+from platoonlab.simulation._samples import linearised_signals
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -55,26 +56,13 @@ def linear_model(problem: Problem) -> LinearPlatoon:
     return LinearPlatoon(n, m.links, law, m.delay, m.leader, history, m.packets)
 
 
-SIGNAL_CHUNK = 1 << 18
-"""Samples × vehicles converted at once by :func:`nonlinear_signals` (its temporaries stay
-a few MB whatever the size of the run)."""
-
-
 def nonlinear_signals(problem: Problem, Y: FloatArray, U: FloatArray
-                      ) -> tuple[FloatArray, FloatArray]:
-    """The nonlinear model's states (x, v, ξ) and throttles α (N, eq. 10) of samples of the
-    linear closed loop's (x, v, a) and commands u (m/s³).
+                      ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The nonlinear model's states (x, v, ξ), throttles α (N, eq. 10) and accelerations a
+    (m/s²) of samples of the linear closed loop's (x, v, a) and commands u (m/s³).
 
     ``Y`` is converted in place (its third block a becomes ξ = a + r(v)) and returned as a
-    view of its first 3n columns, in chunks of rows: no copy of the samples is made."""
+    view of its first 3n columns: no copy of the samples is made."""
     m = problem.model
-    n = m.n
-    vehicles = np.arange(n)
-    alpha = np.empty(U.shape)
-    rows = max(1, SIGNAL_CHUNK // max(n, 1))
-    for start in range(0, Y.shape[0], rows):
-        block = slice(start, start + rows)
-        speed, accel = Y[block, n:2 * n], Y[block, 2 * n:3 * n]
-        alpha[block] = throttle_for_jerk(m.nominal, vehicles, speed, accel, U[block])
-        accel += resistance(m.vehicles, vehicles, speed)  # a -> ξ = a + r(v) (eq. 8)
-    return Y[:, :3 * n], alpha
+    alpha, accel = linearised_signals(m.vehicles, m.nominal, Y, U)
+    return Y[:, :3 * m.n], alpha, accel

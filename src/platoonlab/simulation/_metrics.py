@@ -13,7 +13,6 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab.model import resistance
 from platoonlab.model._standstill import STOPPED
 from platoonlab.simulation._problem import Problem
 from platoonlab.simulation._result import (
@@ -23,6 +22,7 @@ from platoonlab.simulation._result import (
     StandstillEvent,
 )
 from platoonlab.simulation._run_metrics import row_max_abs
+from platoonlab.simulation._samples import accelerations
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -145,12 +145,6 @@ def _check_flags(problem: Problem, saturated: BoolArray | None, n_samples: int
     return flags
 
 
-def _acceleration(problem: Problem, speed: FloatArray, engine_force: FloatArray) -> FloatArray:
-    """a = ξ − resistance(v) of each vehicle (eq. 8), shape (time, vehicle), m/s²."""
-    vehicles = problem.model.vehicles
-    return engine_force - resistance(vehicles, np.arange(speed.shape[1]), speed)  # type: ignore[no-any-return]
-
-
 KERNEL_OK, KERNEL_BLOWUP, KERNEL_UNDERFLOW, KERNEL_MAXSTEPS, KERNEL_OVERFLOW = 0, 1, 2, 3, 4
 """Status codes of a run the integrator returned (the compiled kernel's ``STATUS_*`` 0–3;
 4 is set by :mod:`~platoonlab.simulation._status` for a run stopped at its overflow limit)."""
@@ -169,7 +163,8 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
              ALPHA: FloatArray, kernel_status: int, t_stop: float,
              stats: SolverStats, saturated: BoolArray | None = None, reason: str = "",
              standstill: tuple[BoolArray | None, FloatArray | None] = (None, None),
-             known_stable: bool = False) -> SimulationResult:
+             known_stable: bool = False, acceleration: FloatArray | None = None
+             ) -> SimulationResult:
     """Build the result: signals, collisions and status (metrics and energy on demand).
 
     Parameters
@@ -207,6 +202,9 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
         in Re s < 0 (:func:`platoonlab.simulation._status.loop_spectrum`): the root decides,
         so an error envelope still growing at the end of the run (a non-normal transient)
         does not make it ``diverged``; ``growth_rate`` still reports the fitted growth.
+    acceleration : ndarray, shape (N, n), optional
+        The accelerations a (m/s²) at the samples, if the integrator has them (the linearised
+        loop's state); default a = ξ − r(v) (eq. 8) from ``Y``.
 
     Returns
     -------
@@ -217,9 +215,13 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
     Y = np.asarray(Y, dtype=float)
     if Y.ndim != 2 or Y.shape[1] < 3 * n:
         raise ValueError(f"finalize: Y has shape {Y.shape}, expected (time, >= {3 * n})")
-    pos, spd, xi = Y[:, :n], Y[:, n:2 * n], Y[:, 2 * n:3 * n]
+    # (time, vehicle) arrays in Fortran order: each vehicle's samples contiguous, so that NumPy
+    # runs along time (an operation over a short inner axis of a few vehicles is ~10x slower)
+    pos, spd, xi = (np.asfortranarray(Y[:, b * n:(b + 1) * n]) for b in range(3))
+    U, ALPHA = np.asfortranarray(U), np.asfortranarray(ALPHA)
     flags = _check_flags(problem, saturated, Y.shape[0])
-    acc = _acceleration(problem, spd, xi)
+    acc = np.asfortranarray(accelerations(problem.model.vehicles, Y, n) if acceleration is None
+                            else acceleration)
     stopped, switches = standstill
     if stopped is not None and stopped.any():
         acc = np.where(stopped, 0.0, acc)

@@ -63,7 +63,7 @@ LawContext = namedtuple("LawContext", ["parts", "workspace", "signals", "dim"])
 LawContext.__doc__ = """What a law's compiled part reads: :class:`~platoonlab.model.LawParts`,
 the workspace and signals it shares with the model, and the length of the state vector."""
 
-MODEL_COMPILE_SECONDS = {LinearPlatoon: 5.0}
+MODEL_COMPILE_SECONDS = {LinearPlatoon: 7.0}
 """CPU seconds a cold compile of a model's parts takes (measured; others: the default)."""
 DEFAULT_MODEL_COMPILE_SECONDS = 8.0
 LAW_COMPILE_SECONDS = 3.0

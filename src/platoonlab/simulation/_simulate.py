@@ -23,6 +23,7 @@ from platoonlab.simulation._linear import (
 )
 from platoonlab.simulation._problem import MAX_STEPS, Problem, compile_problem
 from platoonlab.simulation._result import SimulationResult, SolverStats
+from platoonlab.simulation._samples import accelerations
 from platoonlab.simulation._status import KernelRun, classify
 
 log = logging.getLogger("platoonlab")
@@ -79,15 +80,16 @@ def _run_dopri5(problem: Problem, t_out: np.ndarray, linear: bool) -> Simulation
         Y, U, A = out.states[:filled], out.commands[:filled], out.inputs[:filled]
         saturated = None
         if linear:
-            Y, A = nonlinear_signals(problem, Y, U)
+            Y, A, acceleration = nonlinear_signals(problem, Y, U)
         else:
             saturated = out.saturated[:filled] > 0.5
+            acceleration = accelerations(problem.model.vehicles, Y, problem.model.n)
         stats = SolverStats(LINEAR_METHOD if linear else NONLINEAR_METHOD, out.n_steps,
                             out.n_rejected, out.n_iterations, int(problem.breakpoints.size),
                             s.rtol, s.atol, out.n_event_retakes)
         stopped = out.stopped[:filled] > 0.5 if out.stopped.shape[1] else None
         return KernelRun(t_out[:filled], Y, U, A, out.status, out.t_stop, stats, saturated,
-                         stopped, out.switches)
+                         stopped, out.switches, acceleration)
 
     return classify(problem, run)
 

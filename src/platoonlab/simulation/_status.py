@@ -92,6 +92,9 @@ class KernelRun:
     switches : ndarray or None
         The standstill switches, shape (k, 3): time (s), vehicle, new mode
         (:data:`platoonlab.model._platoon.STOPPED` or ``MOVING``).
+    acceleration : ndarray or None
+        The accelerations a (m/s²) at the samples, shape (N, n), if the integrator has them
+        (None: :func:`~platoonlab.simulation._metrics.finalize` computes a = ξ − r(v)).
     """
 
     time: FloatArray
@@ -104,6 +107,7 @@ class KernelRun:
     saturated: BoolArray | None = None
     stopped: BoolArray | None = None
     switches: FloatArray | None = None
+    acceleration: FloatArray | None = None
 
 
 def _finish(problem: Problem, run: KernelRun, status: int | None = None, reason: str = "",
@@ -111,7 +115,8 @@ def _finish(problem: Problem, run: KernelRun, status: int | None = None, reason:
     return finalize(problem, run.time, run.Y, run.U, run.ALPHA,
                     run.status if status is None else status, run.t_stop, run.stats,
                     saturated=run.saturated, reason=reason,
-                    standstill=(run.stopped, run.switches), known_stable=known_stable)
+                    standstill=(run.stopped, run.switches), known_stable=known_stable,
+                    acceleration=run.acceleration)
 
 
 SPECTRUM_MAX_FOLLOWERS = 400
