@@ -22,7 +22,7 @@ from platoonlab.model._vehicle import resistance, throttle_for_jerk
 
 FloatArray = npt.NDArray[np.float64]
 
-PASS_OPTIONS = {"cache": True, "error_model": "numpy"}
+PASS_OPTIONS: dict[str, Any] = {"cache": True, "error_model": "numpy"}
 """numba options of the passes: cached, with NumPy's error model (a float division by zero
 gives inf, as in NumPy: numba's default Python model checks every division for a
 ``ZeroDivisionError``, and a function that can raise is not inlined into its callers; measured
@@ -57,7 +57,6 @@ def linearised_signals(true: Any, nominal: Any, Y: FloatArray, U: FloatArray
     ``Y`` is converted in place: its third block a becomes the engine force ξ = a + r(v)
     (eq. 8, the ``true`` parameters). ``true`` and ``nominal`` are
     :class:`~platoonlab.model.VehicleArrays`."""
-    n = U.shape[1]
     alpha = np.empty(U.shape, order="F")
     accel = np.empty(U.shape, order="F")
     if U.size:
