@@ -918,6 +918,12 @@ buffer of what a vehicle transmits (:func:`new_run`; :func:`advance` allocates n
  C_RING_COUNT, C_STARTED, C_DONE, C_SWITCHES, C_RETAKES) = range(14)
 """Indices of ``Run.counts``."""
 
+RING_START_BYTES = 1 << 23
+"""Size the ring of stored steps starts at (at most 64 and at least 8 steps of 5 × dim
+coefficients): it doubles when full (:func:`grown_ring`), and a large platoon's run with a
+short delay keeps only a few steps, so it should not first touch 77 MB it never needs
+(10,000 followers)."""
+
 CHUNK_WORK = 4_000_000
 """Steps × state components one call of :func:`advance` takes at most before it returns to
 Python (which then handles signals such as Ctrl-C): 0.1–1 s of work."""
@@ -970,13 +976,14 @@ def new_run(P, t_out, modes, workspace_rows, inputs):  # type: ignore[no-untyped
     rows (:data:`platoonlab.model.WORKSPACE_ROWS`). The applied inputs α and the saturation
     flags are recorded at the samples if ``inputs`` (the nonlinear model; the linearised one
     has none), the standstill flags if a vehicle's mode is modelled: the others are empty
-    (samples, 0) arrays."""
+    (samples, 0) arrays. The outputs are in Fortran order, each component's samples together
+    (as the result holds them: :mod:`platoonlab.simulation._samples`)."""
     n = P.n
     dim = P.history.y0.size
     n_out = t_out.size
     n_inputs = n if inputs else 0
     n_stops = n if any(m != NO_STANDSTILL for m in modes) else 0
-    cap = 64
+    cap = int(np.clip(RING_START_BYTES // (40 * dim), 8, 64))
     counts = np.zeros(14, dtype=np.int64)
     n_links = P.packets.link_sender.size
     scratch = Scratch(np.empty(dim), np.empty(dim), np.zeros((1, 5, dim)), np.empty(dim),
@@ -990,8 +997,9 @@ def new_run(P, t_out, modes, workspace_rows, inputs):  # type: ignore[no-untyped
                np.array(modes, dtype=np.int64), np.zeros(n, dtype=np.int64),
                np.zeros((4 * n, 3)), np.zeros(P.packets.noise.shape),
                np.zeros(n, dtype=np.int64),
-               (np.empty((n_out, dim)), np.empty((n_out, n)), np.empty((n_out, n_inputs)),
-                np.empty((n_out, n_inputs)), np.zeros((n_out, n_stops), dtype=np.int8)),
+               (np.empty((n_out, dim), order="F"), np.empty((n_out, n), order="F"),
+                np.empty((n_out, n_inputs), order="F"), np.empty((n_out, n_inputs), order="F"),
+                np.zeros((n_out, n_stops), dtype=np.int8, order="F")),
                scratch, np.zeros(3))
 
 

@@ -8,7 +8,6 @@ import numpy.typing as npt
 
 from platoonlab.model import History, LinearPlatoon, resistance
 from platoonlab.simulation._problem import Problem
-from platoonlab.simulation._samples import linearised_signals
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -54,15 +53,3 @@ def linear_model(problem: Problem) -> LinearPlatoon:
         law = law._replace(state_offset=3 * n)
     history = History(m.history.kind, m.history.times, m.history.values, y0)
     return LinearPlatoon(n, m.links, law, m.delay, m.leader, history, m.packets)
-
-
-def nonlinear_signals(problem: Problem, Y: FloatArray, U: FloatArray
-                      ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """The nonlinear model's states (x, v, ξ), throttles α (N, eq. 10) and accelerations a
-    (m/s²) of samples of the linear closed loop's (x, v, a) and commands u (m/s³).
-
-    ``Y`` is converted in place (its third block a becomes ξ = a + r(v)) and returned as a
-    view of its first 3n columns: no copy of the samples is made."""
-    m = problem.model
-    alpha, accel = linearised_signals(m.vehicles, m.nominal, Y, U)
-    return Y[:, :3 * m.n], alpha, accel

@@ -22,7 +22,8 @@ from platoonlab.simulation._result import (
     StandstillEvent,
 )
 from platoonlab.simulation._run_metrics import row_max_abs
-from platoonlab.simulation._samples import accelerations
+from platoonlab.simulation._samples import SampledSignals
+from platoonlab.simulation._spacing import Spacing
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -89,7 +90,7 @@ def _growth_rate(centres: FloatArray, peaks: FloatArray) -> float:
     return float(np.polyfit(centres, np.log(np.maximum(peaks, 1e-300)), 1)[0])
 
 
-def _divergence(time: FloatArray, position_error: FloatArray, speed: FloatArray
+def _divergence(time: FloatArray, spacing: Spacing, position: FloatArray, speed: FloatArray
                 ) -> tuple[float, str | None]:
     """Growth rate of the error envelope over the second half of the run (1/s; NaN with < 24
     samples) and, if it grows steadily, why the run counts as diverged (else ``None``)."""
@@ -97,7 +98,8 @@ def _divergence(time: FloatArray, position_error: FloatArray, speed: FloatArray
         return float("nan"), None
     half = time.size // 2
     t = time[half:]
-    envelope = _envelope(position_error[half:], speed[half:, 1:] - speed[half:, :1])
+    position_error = spacing.position_error(position[half:], speed[half:])
+    envelope = _envelope(position_error, speed[half:, 1:] - speed[half:, :1])
     centres, peaks = _window_peaks(t, envelope)
     growth = _growth_rate(centres, peaks)
     long_enough = time[-1] - time[0] >= GROWTH_MIN_DURATION
@@ -108,28 +110,21 @@ def _divergence(time: FloatArray, position_error: FloatArray, speed: FloatArray
     return growth, None
 
 
+def spacing_of(problem: Problem) -> Spacing:
+    """The :class:`~platoonlab.simulation._spacing.Spacing` of ``problem``'s platoon: its
+    vehicles' lengths, slot offsets and the scenario's spacing policy."""
+    return Spacing(np.array([p.length for p in problem.vehicles]), problem.offsets,
+                   problem.scenario.spacing_policy)
+
+
 def spacing_signals(problem: Problem, pos: FloatArray, spd: FloatArray
                     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Gap, spacing error and position error of the followers (shape (time, follower), m).
-
-    The desired gap is the scenario's :attr:`~platoonlab.scenarios.Scenario.spacing_policy`,
-    R + h v_i for the consensus law (h = ``scenario.spacing_headway``, 0 for the seed's
-    constant spacing; a classic controller: its own policy, r + h v_i + h_L v_L), so
-
-    - gap_i = x_{i−1} − x_i − L_{i−1},
-    - spacing error_i = gap_i − desired gap_i,
-    - position error_i = x_i + s_i + i (h v_i + h_L v_L) − x_L (s_i = ``problem.offsets[i]``).
-    """
-    policy = problem.scenario.spacing_policy
-    lengths = np.array([p.length for p in problem.vehicles])
-    gap = pos[:, :-1] - pos[:, 1:] - lengths[None, :-1]
-    spacing_error = gap - policy.desired_gap(spd[:, 1:], spd[:, :1])
-    position_error = pos[:, 1:] + problem.offsets[None, 1:] - pos[:, :1]
-    headway = policy.own_headway * spd[:, 1:] + policy.leader_headway * spd[:, :1]
-    if policy.own_headway or policy.leader_headway:
-        index = np.arange(1, pos.shape[1], dtype=float)
-        position_error = position_error + index[None, :] * headway
-    return gap, spacing_error, position_error
+    """Gap, spacing error and position error of the followers (shape (time, follower), m) of
+    samples of the positions (m) and speeds (m/s), shape (time, vehicle)
+    (:mod:`platoonlab.simulation._spacing`)."""
+    spacing = spacing_of(problem)
+    gap = spacing.gap(pos)
+    return gap, spacing.spacing_error(gap, spd), spacing.position_error(pos, spd)
 
 
 def _check_flags(problem: Problem, saturated: BoolArray | None, n_samples: int
@@ -163,8 +158,7 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
              ALPHA: FloatArray, kernel_status: int, t_stop: float,
              stats: SolverStats, saturated: BoolArray | None = None, reason: str = "",
              standstill: tuple[BoolArray | None, FloatArray | None] = (None, None),
-             known_stable: bool = False, acceleration: FloatArray | None = None
-             ) -> SimulationResult:
+             known_stable: bool = False, linearised: bool = False) -> SimulationResult:
     """Build the result: signals, collisions and status (metrics and energy on demand).
 
     Parameters
@@ -202,9 +196,10 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
         in Re s < 0 (:func:`platoonlab.simulation._status.loop_spectrum`): the root decides,
         so an error envelope still growing at the end of the run (a non-normal transient)
         does not make it ``diverged``; ``growth_rate`` still reports the fitted growth.
-    acceleration : ndarray, shape (N, n), optional
-        The accelerations a (m/s²) at the samples, if the integrator has them (the linearised
-        loop's state); default a = ξ − r(v) (eq. 8) from ``Y``.
+    linearised : bool, optional
+        ``Y`` holds samples of the exactly linearised loop: its third block is the
+        acceleration a (m/s²), not ξ, and the throttles follow from eq. (10) (``ALPHA`` is
+        ignored).
 
     Returns
     -------
@@ -215,22 +210,23 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
     Y = np.asarray(Y, dtype=float)
     if Y.ndim != 2 or Y.shape[1] < 3 * n:
         raise ValueError(f"finalize: Y has shape {Y.shape}, expected (time, >= {3 * n})")
-    # (time, vehicle) arrays in Fortran order: each vehicle's samples contiguous, so that NumPy
-    # runs along time (an operation over a short inner axis of a few vehicles is ~10x slower)
-    pos, spd, xi = (np.asfortranarray(Y[:, b * n:(b + 1) * n]) for b in range(3))
-    U, ALPHA = np.asfortranarray(U), np.asfortranarray(ALPHA)
     flags = _check_flags(problem, saturated, Y.shape[0])
-    acc = np.asfortranarray(accelerations(problem.model.vehicles, Y, n) if acceleration is None
-                            else acceleration)
     stopped, switches = standstill
-    if stopped is not None and stopped.any():
-        acc = np.where(stopped, 0.0, acc)
-    else:
+    if stopped is None or not stopped.any():
         stopped = None
-    gap, spacing_error, position_error = spacing_signals(problem, pos, spd)
+    m = problem.model
+    # (time, vehicle) arrays in Fortran order: each vehicle's samples together, so that NumPy
+    # runs along time (the integrator records them so: no copy)
+    samples = SampledSignals(np.asfortranarray(Y[:, :3 * n]),
+                             np.asfortranarray(U, dtype=float),
+                             None if linearised else np.asfortranarray(ALPHA, dtype=float),
+                             m.vehicles, m.nominal, stopped)
+    pos, spd = samples.states[:, :n], samples.states[:, n:2 * n]
+    spacing = spacing_of(problem)
+    gap = spacing.gap(pos)
 
     collisions = _collisions(time, gap)
-    growth, growing = _divergence(time, position_error, spd)
+    growth, growing = _divergence(time, spacing, pos, spd)
     status = "ok"
     diverged_time: float | None = None
     if kernel_status != KERNEL_OK:
@@ -248,21 +244,19 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
         status = "collision"
     if sc.stop_on_collision and collisions:
         cut = int(np.searchsorted(time, collisions[0].time, side="right")) + 1
-        time, pos, spd, acc = time[:cut], pos[:cut], spd[:cut], acc[:cut]
-        U, ALPHA, xi = U[:cut], ALPHA[:cut], xi[:cut]
-        gap, spacing_error, position_error = gap[:cut], spacing_error[:cut], position_error[:cut]
+        time, pos, spd, gap, samples = time[:cut], pos[:cut], spd[:cut], gap[:cut], \
+            samples.rows(cut)
         if flags is not None:
             flags = flags[:cut]
-        if stopped is not None:
-            stopped = stopped[:cut]
+        stopped = samples.stopped
         collisions = collisions[:1]
     return SimulationResult(
-        scenario=sc, time=time, position=pos, speed=spd, acceleration=acc, command=U,
-        throttle=ALPHA, engine_force=xi, gap=gap, spacing_error=spacing_error,
-        position_error=position_error, status=status,  # type: ignore[arg-type]
+        scenario=sc, time=time, position=pos, speed=spd, command=samples.commands, gap=gap,
+        status=status,  # type: ignore[arg-type]
         collisions=collisions, diverged_time=diverged_time, divergence_reason=reason,
-        stats=stats, growth_rate=growth, vehicles=problem.vehicles, saturated=flags,
-        stopped=stopped, standstill_events=_standstill_events(switches, time),
+        stats=stats, samples=samples, spacing=spacing, growth_rate=growth,
+        vehicles=problem.vehicles, saturated=flags, stopped=stopped,
+        standstill_events=_standstill_events(switches, time),
     )
 
 

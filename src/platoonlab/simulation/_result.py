@@ -28,6 +28,8 @@ if TYPE_CHECKING:
 
     from platoonlab.scenarios import Scenario
     from platoonlab.simulation._fallback import FallbackEvent
+    from platoonlab.simulation._samples import SampledSignals
+    from platoonlab.simulation._spacing import Spacing
     from platoonlab.vehicles import VehicleParameters
 
 __all__ = ["CSV_COLUMNS", "CollisionEvent", "Metrics", "SimulationResult", "SolverStats",
@@ -143,8 +145,10 @@ class SimulationResult:
     ``spacing_error`` and ``position_error`` which have shape (time, follower): column ``i − 1``
     belongs to follower ``i``.
 
-    ``metrics`` and ``energy`` are computed from the stored samples on first access and then
-    kept; everything else is set when the run ends.
+    ``metrics`` and ``energy``, and the signals derived from the recorded samples
+    (``acceleration``, ``throttle``, ``engine_force``, ``spacing_error``,
+    ``position_error``), are computed on first access and then kept (a run pays only for what
+    is read: at 10,000 followers each is 80 MB); everything else is set when the run ends.
 
     Attributes
     ----------
@@ -180,6 +184,12 @@ class SimulationResult:
         ``max_steps``, ``step_underflow``), s.
     divergence_reason : str
     stats : SolverStats
+    samples : SampledSignals
+        The samples as the integrator recorded them (:mod:`platoonlab.simulation._samples`),
+        which ``acceleration``, ``throttle`` and ``engine_force`` are derived from.
+    spacing : Spacing
+        The lengths, slot offsets and spacing policy ``spacing_error`` and
+        ``position_error`` are derived with (:mod:`platoonlab.simulation._spacing`).
     growth_rate : float
         Growth rate of the error envelope over the second half of the run, 1/s, as the
         divergence classification measured it (``metrics.growth_rate``; NaN for < 24 samples).
@@ -211,24 +221,49 @@ class SimulationResult:
     time: FloatArray
     position: FloatArray
     speed: FloatArray
-    acceleration: FloatArray
     command: FloatArray
-    throttle: FloatArray
-    engine_force: FloatArray
     gap: FloatArray
-    spacing_error: FloatArray
-    position_error: FloatArray
     status: Status
     collisions: tuple[CollisionEvent, ...]
     diverged_time: float | None
     divergence_reason: str
     stats: SolverStats
+    samples: SampledSignals
+    """The samples the vehicle signals are derived from on first access (``acceleration``,
+    ``throttle``, ``engine_force``)."""
+    spacing: Spacing
+    """How ``spacing_error`` and ``position_error`` are derived (on first access)."""
     growth_rate: float = math.nan
     vehicles: tuple[VehicleParameters, ...] = ()
     saturated: BoolArray | None = None
     stopped: BoolArray | None = None
     standstill_events: tuple[StandstillEvent, ...] = ()
     fallback_events: tuple[FallbackEvent, ...] = ()
+
+    @_Lazy
+    def acceleration(self) -> FloatArray:
+        """a, m/s² (0 where the vehicle stood)."""
+        return self.samples.acceleration()
+
+    @_Lazy
+    def throttle(self) -> FloatArray:
+        """α of the feedback linearisation (eq. 10), N."""
+        return self.samples.throttle()
+
+    @_Lazy
+    def engine_force(self) -> FloatArray:
+        """ξ, specific engine force, m/s²."""
+        return self.samples.engine_force()
+
+    @_Lazy
+    def spacing_error(self) -> FloatArray:
+        """gap − R − h v_i, m (shape (time, follower))."""
+        return self.spacing.spacing_error(self.gap, self.speed)
+
+    @_Lazy
+    def position_error(self) -> FloatArray:
+        """x_i + s_i + h i v_i − x_L, m (shape (time, follower))."""
+        return self.spacing.position_error(self.position, self.speed)
 
     @_Lazy
     def metrics(self) -> Metrics:

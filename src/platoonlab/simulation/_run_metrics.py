@@ -138,10 +138,13 @@ class Metrics:
 def row_max_abs(values: FloatArray) -> FloatArray:
     """max_j |values[k, j]| for each row k (exact, so equal to ``np.abs(values).max(axis=1)``).
 
-    Reduced along the rows of a transposed copy: a reduction over a short inner axis (a few
-    vehicles) is about ten times slower in NumPy than elementwise maxima of long rows.
+    Reduced along the rows of the transpose (a copy only if ``values`` is not in Fortran order,
+    as a result's signals are): a reduction over a short inner axis (a few vehicles) is about
+    ten times slower in NumPy than elementwise maxima of long rows. max |x| = max(max x,
+    −min x), without a temporary |x| of the size of ``values``.
     """
-    return np.abs(np.ascontiguousarray(values.T)).max(axis=0)
+    rows = np.ascontiguousarray(values.T)
+    return np.maximum(rows.max(axis=0), -rows.min(axis=0))  # type: ignore[no-any-return]
 
 
 def _peak(values: FloatArray) -> float:

@@ -19,11 +19,9 @@ from platoonlab.simulation._linear import (
     NONLINEAR_METHOD,
     linear_model,
     linear_reason,
-    nonlinear_signals,
 )
 from platoonlab.simulation._problem import MAX_STEPS, Problem, compile_problem
 from platoonlab.simulation._result import SimulationResult, SolverStats
-from platoonlab.simulation._samples import accelerations
 from platoonlab.simulation._status import KernelRun, classify
 
 log = logging.getLogger("platoonlab")
@@ -77,19 +75,14 @@ def _run_dopri5(problem: Problem, t_out: np.ndarray, linear: bool) -> Simulation
         if problem.law is not None:
             check_no_nan(sc, parts.run.scratch.workspace, out.t_stop)
         filled = out.filled
-        Y, U, A = out.states[:filled], out.commands[:filled], out.inputs[:filled]
-        saturated = None
-        if linear:
-            Y, A, acceleration = nonlinear_signals(problem, Y, U)
-        else:
-            saturated = out.saturated[:filled] > 0.5
-            acceleration = accelerations(problem.model.vehicles, Y, problem.model.n)
+        saturated = None if linear else out.saturated[:filled] > 0.5
         stats = SolverStats(LINEAR_METHOD if linear else NONLINEAR_METHOD, out.n_steps,
                             out.n_rejected, out.n_iterations, int(problem.breakpoints.size),
                             s.rtol, s.atol, out.n_event_retakes)
         stopped = out.stopped[:filled] > 0.5 if out.stopped.shape[1] else None
-        return KernelRun(t_out[:filled], Y, U, A, out.status, out.t_stop, stats, saturated,
-                         stopped, out.switches, acceleration)
+        return KernelRun(t_out[:filled], out.states[:filled], out.commands[:filled],
+                         out.inputs[:filled], out.status, out.t_stop, stats, saturated, stopped,
+                         out.switches, linear)
 
     return classify(problem, run)
 

@@ -92,9 +92,8 @@ class KernelRun:
     switches : ndarray or None
         The standstill switches, shape (k, 3): time (s), vehicle, new mode
         (:data:`platoonlab.model._platoon.STOPPED` or ``MOVING``).
-    acceleration : ndarray or None
-        The accelerations a (m/s²) at the samples, shape (N, n), if the integrator has them
-        (None: :func:`~platoonlab.simulation._metrics.finalize` computes a = ξ − r(v)).
+    linearised : bool
+        ``Y`` holds samples of the exactly linearised loop (x, v, a; ``ALPHA`` unused).
     """
 
     time: FloatArray
@@ -107,7 +106,7 @@ class KernelRun:
     saturated: BoolArray | None = None
     stopped: BoolArray | None = None
     switches: FloatArray | None = None
-    acceleration: FloatArray | None = None
+    linearised: bool = False
 
 
 def _finish(problem: Problem, run: KernelRun, status: int | None = None, reason: str = "",
@@ -116,7 +115,7 @@ def _finish(problem: Problem, run: KernelRun, status: int | None = None, reason:
                     run.status if status is None else status, run.t_stop, run.stats,
                     saturated=run.saturated, reason=reason,
                     standstill=(run.stopped, run.switches), known_stable=known_stable,
-                    acceleration=run.acceleration)
+                    linearised=run.linearised)
 
 
 SPECTRUM_MAX_FOLLOWERS = 400
