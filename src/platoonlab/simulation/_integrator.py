@@ -119,7 +119,11 @@ OPS_RHS, OPS_VEHICLE, OPS_CONTEXT = range(3)
 
 
 # --- small helpers --------------------------------------------------------------------------
-@njit(**NO_REFCOUNT)
+# The helpers of a sample and of a delayed value (copy_into, eval_dense, ring_find,
+# stored_state, delayed_state, store_sample) are inlined at numba's IR level: measured on the
+# seed's platoon at its default 6,001 samples, the loop 2.78 -> 2.50 ms (best of 150, CPU),
+# for a cold compile of the loop 26.6 -> 29.3 s (benchmarks/bench_core.py).
+@njit(**NO_REFCOUNT, inline="always")
 def copy_into(src, out):  # type: ignore[no-untyped-def]
     """``out[:] = src`` (vectors) element by element: allocates nothing (numba's slice
     assignment may copy ``src`` first)."""
@@ -127,7 +131,7 @@ def copy_into(src, out):  # type: ignore[no-untyped-def]
         out[c] = src[c]
 
 
-@njit(**NO_REFCOUNT)
+@njit(**NO_REFCOUNT, inline="always")
 def eval_dense(coef, k, theta_frac, comp):  # type: ignore[no-untyped-def]
     """Continuous extension of stored step ``k`` at fraction ``theta_frac`` for component
     ``comp``."""
@@ -172,7 +176,7 @@ def stage_state(s, h, y, k, ytmp):  # type: ignore[no-untyped-def]
     return TABLEAU_C[s]
 
 
-@njit(**NO_REFCOUNT)
+@njit(**NO_REFCOUNT, inline="always")
 def ring_find(r_t, first, count, cap, theta):  # type: ignore[no-untyped-def]
     """Physical index of the stored step containing θ (binary search over logical order)."""
     lo = 0
@@ -186,7 +190,7 @@ def ring_find(r_t, first, count, cap, theta):  # type: ignore[no-untyped-def]
     return (first + lo) % cap
 
 
-@njit(**NO_REFCOUNT)
+@njit(**NO_REFCOUNT, inline="always")
 def stored_state(ring_ref, theta, t_step, h_step, cur, have_cur, out):  # type: ignore[no-untyped-def]
     """y(θ) for θ after the initial history: a stored step, the current step's continuous
     extension (``have_cur``) or the newest stored step extrapolated (the first guess of an
@@ -216,7 +220,7 @@ def stored_state(ring_ref, theta, t_step, h_step, cur, have_cur, out):  # type: 
     return False
 
 
-@njit(**NO_REFCOUNT)
+@njit(**NO_REFCOUNT, inline="always")
 def delayed_state(plan, ring_ref, theta, t_step, h_step, cur, have_cur, out):  # type: ignore[no-untyped-def]
     """y(θ) from the history, the stored steps (``ring_ref``, see :func:`ring_store`) or the
     current step's continuous extension."""
@@ -662,7 +666,7 @@ def initial_packets(ops, plan, held, sent):  # type: ignore[no-untyped-def]
         held[3, q] = 0.0
 
 
-@njit(**NO_REFCOUNT)
+@njit(**NO_REFCOUNT, inline="always")
 def store_sample(outputs, row, y, sig, mode):  # type: ignore[no-untyped-def]
     """The outputs (Y, U, ALPHA, SAT, STOPPED) at sample ``row``: the state, the signals (u,
     α, saturation) and whether each vehicle stands (those of width 0 are not recorded:
@@ -1059,7 +1063,7 @@ def deferred_interrupts() -> Iterator[Callable[[], None]]:
         signal.signal(signal.SIGINT, previous)
 
 
-LOOP_COMPILE_SECONDS = 15.0
+LOOP_COMPILE_SECONDS = 28.0
 """CPU seconds a cold compile of the loop takes on the project's machine (measured,
 ``docs/architecture.md``)."""
 
