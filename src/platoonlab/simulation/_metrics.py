@@ -78,16 +78,17 @@ def _window_peaks(time: FloatArray, envelope: FloatArray) -> tuple[FloatArray, F
     one sample longer."""
     q, r = divmod(time.size, 6)
     sizes = np.array([q + 1] * r + [q] * (6 - r))
-    ends = np.cumsum(sizes)
-    bounds = list(zip(ends - sizes, ends, strict=True))
-    centres = np.array([time[a:b].mean() for a, b in bounds])
-    peaks = np.array([envelope[a:b].max() for a, b in bounds])
+    starts = np.cumsum(sizes) - sizes
+    centres = np.add.reduceat(time, starts) / sizes
+    peaks = np.maximum.reduceat(envelope, starts)
     return centres, peaks
 
 
 def _growth_rate(centres: FloatArray, peaks: FloatArray) -> float:
-    """Least-squares slope of log(window peaks) (1/s)."""
-    return float(np.polyfit(centres, np.log(np.maximum(peaks, 1e-300)), 1)[0])
+    """Least-squares slope of log(window peaks) (1/s): Σ (t − t̄)(y − ȳ) / Σ (t − t̄)²."""
+    y = np.log(np.maximum(peaks, 1e-300))
+    dt = centres - centres.mean()
+    return float(np.dot(dt, y - y.mean()) / np.dot(dt, dt))
 
 
 def _divergence(time: FloatArray, spacing: Spacing, position: FloatArray, speed: FloatArray
