@@ -237,6 +237,13 @@ def large_platoons() -> Iterator[None]:
         _LARGE_PLATOONS.reset(token)
 
 
+def reading_state() -> tuple[str | None, bool]:
+    """What reading a scenario depends on besides its file: the memory limit as set
+    (``PLATOONLAB_MAX_MEMORY``) and whether :func:`large_platoons` is in force. A table read
+    under another state is read again (:func:`~platoonlab.scenarios._scenario.with_keys`)."""
+    return os.environ.get(MEMORY_ENV), _LARGE_PLATOONS.get()
+
+
 def topology_links(kind: str, n: int) -> float:
     """Links (pins included) of the topology ``kind`` for ``n`` followers: n² for the complete
     graph and an explicit matrix (held dense in the file), about 2n–3n for the chain graphs."""
@@ -282,4 +289,5 @@ def check_platoon_size(n: int, source: str, key: str, force: bool = False,
 
 
 __all__ = ["DEFAULT_MEMORY_LIMIT", "MAX_RUN_STEPS", "Need", "check_platoon_size", "check_run",
-           "format_bytes", "large_platoons", "memory_limit", "run_needs", "topology_links"]
+           "format_bytes", "large_platoons", "memory_limit", "reading_state", "run_needs",
+           "topology_links"]

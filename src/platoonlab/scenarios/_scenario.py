@@ -9,6 +9,7 @@ spec, reader and writer in one module of :mod:`platoonlab.scenarios._tables`.
 from __future__ import annotations
 
 import copy
+import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -20,6 +21,7 @@ from platoonlab.controllers import ClassicController, FallbackSpec, SpacingPolic
 from platoonlab.delays import Delay
 from platoonlab.errors import PlatoonlabInputError, ScenarioError
 from platoonlab.scenarios import _toml
+from platoonlab.scenarios._budget import reading_state
 from platoonlab.scenarios._reader import Reader
 from platoonlab.scenarios._tables import TABLES, ReadContext
 from platoonlab.scenarios._tables.actuator import ActuatorSpec
@@ -299,6 +301,7 @@ def with_keys(scenario: Scenario, keys: Mapping[str, Any]) -> Scenario:
     for key in keys:
         if not isinstance(key, str) or not key or any(not part for part in key.split(".")):
             raise ScenarioError(scenario.source, str(key), "is not a key of a scenario file")
+    previous = _reading_of(scenario)
     data = scenario.to_dict()
     dotted = {k: v for k, v in keys.items() if "." in k}
     for table in TABLES:
@@ -307,10 +310,12 @@ def with_keys(scenario: Scenario, keys: Mapping[str, Any]) -> Scenario:
     for key, value in keys.items():
         set_dotted(data, key, plain(value))
     try:
-        return from_mapping(data, source=scenario.source)
+        changed, reading = _read(data, scenario.source, None, previous)
     except RecursionError:
         raise ScenarioError(scenario.source, next(iter(keys), ""),
                             "values nested too deeply") from None
+    _remember(changed, reading)
+    return changed
 
 
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
@@ -350,20 +355,114 @@ def from_mapping(data: Any, source: str = "<scenario>",
     ScenarioError
         Naming ``source``, the dotted key and the reason, on the first bad value.
     """
-    top = Reader(source, copy.deepcopy(data))
+    return _read(data, source, base_dir)[0]
+
+
+@dataclass(frozen=True)
+class _TableReading:
+    """How one table of a scenario was read: its data, the fields of earlier tables it looked
+    up, the fields it gave, and whether it read a file."""
+
+    data: Any
+    uses: frozenset[str]
+    fields: dict[str, Any]
+    followers_key: str
+    used_files: bool
+
+
+@dataclass(frozen=True)
+class _Reading:
+    """How a whole scenario was read (:func:`_read`): what :func:`with_keys` needs to read a
+    changed copy of it again table by table, reusing the tables that did not change."""
+
+    state: tuple[Any, ...]
+    top: tuple[Any, Any]
+    tables: dict[str, _TableReading]
+
+
+_ABSENT = object()
+"""A table the scenario's mapping does not have."""
+
+_READINGS: dict[int, tuple[weakref.ref[Scenario], _Reading | None]] = {}
+"""The reading of each living scenario that has one, by ``id`` (a scenario is not hashable)."""
+
+
+def _remember(scenario: Scenario, reading: _Reading | None) -> None:
+    key = id(scenario)
+    _READINGS[key] = (weakref.ref(scenario, lambda _ref: _READINGS.pop(key, None)), reading)
+
+
+def _reading_of(scenario: Scenario) -> _Reading | None:
+    """How ``scenario`` reads as a file (read once per scenario, then remembered), if it does
+    so under the present :func:`~platoonlab.scenarios._budget.reading_state`."""
+    entry = _READINGS.get(id(scenario))
+    if entry is None or entry[0]() is not scenario:
+        try:
+            reading = _read(scenario.to_dict(), scenario.source, None)[1]
+        except (PlatoonlabInputError, RecursionError, TypeError, AttributeError, ValueError):
+            reading = None  # it does not read back: with_keys reads every table (and says why)
+        _remember(scenario, reading)
+    else:
+        reading = entry[1]
+    if reading is None or reading.state != reading_state():
+        return None
+    return reading
+
+
+def _read(data: Any, source: str, base_dir: str | Path | None,
+          previous: _Reading | None = None) -> tuple[Scenario, _Reading]:
+    """Read a scenario's mapping (owned by the caller: each table is copied before it is
+    read, and the mapping is kept in the returned reading) as :func:`from_mapping` does.
+
+    With ``previous`` (the reading of the scenario ``data`` was made from), a table whose data,
+    and the fields of earlier tables it looked up, are those of ``previous`` gives the fields it
+    gave then, without being read again: reading a table is a function of those, of the
+    scenario's source and of :func:`~platoonlab.scenarios._budget.reading_state` (``previous``
+    is used only under the same state), except for a table that read a file (a leader profile,
+    a custom law: it depends on the file and on the directory it is found in), which is always
+    read again. So the result equals a full reading, and a sweep
+    point that changes ``controller.beta`` reads ``[controller]`` alone.
+    """
+    top = Reader(source, data)
+    top.data = dict(data)  # each table is copied just before it is read
     ctx = ReadContext(source, Path(base_dir) if base_dir is not None else None)
     ctx.fields["name"] = top.string("name", "scenario")
     ctx.fields["duration"] = top.number("duration", 60.0, positive=True)
+    changed = {"name", "duration"}
+    if previous is not None:
+        changed = {k for k, v in zip(("name", "duration"), previous.top, strict=True)
+                   if ctx.fields[k] != v}
+    tables: dict[str, _TableReading] = {}
     for table in TABLES:
+        old = previous.tables.get(table.key) if previous is not None else None
         if table.optional and not top.has(table.key):
+            if old is not None:
+                changed.update(old.fields)
             continue
+        raw = data.get(table.key, _ABSENT)
+        if old is not None and not old.used_files and not old.uses & changed \
+                and raw == old.data:
+            top.table(table.key, required=table.required)  # read: not an unknown key
+            ctx.fields.update(old.fields)
+            ctx.followers_key = old.followers_key
+            tables[table.key] = old
+            continue
+        if raw is not _ABSENT:
+            top.data[table.key] = copy.deepcopy(raw)
+        ctx.fields.seen.clear()
+        ctx.used_files = False
         r = top.table(table.key, required=table.required)
-        ctx.fields.update(table.read(r, ctx))
+        fields = table.read(r, ctx)
         r.finish()
+        ctx.fields.update(fields)
+        changed.update(fields)
+        tables[table.key] = _TableReading(raw, frozenset(ctx.fields.seen), fields,
+                                          ctx.followers_key, ctx.used_files)
     ctx.fields["stop_on_collision"] = top.boolean("stop_on_collision", False)
     ctx.fields["seed"] = top.integer("seed", 0, minimum=0)
     top.finish()
-    return Scenario(source=source, **ctx.fields)
+    reading = _Reading(reading_state(), (ctx.fields["name"], ctx.fields["duration"]), tables)
+    return Scenario(source=source, **ctx.fields), reading
 
 
 __all__ = ["Scenario", "from_mapping", "set_dotted", "with_keys"]

@@ -39,6 +39,28 @@ def base_dir_of(source: str) -> Path:
     return Path.cwd()
 
 
+class SeenFields(dict[str, Any]):
+    """The :class:`Scenario` fields read so far, remembering which of them were looked up
+    (:attr:`seen`): what a table's reading depends on, so that it is read again only when
+    one of them changes (:func:`~platoonlab.scenarios._scenario.with_keys`)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen: set[str] = set()
+
+    def __getitem__(self, key: str) -> Any:
+        self.seen.add(key)
+        return super().__getitem__(key)
+
+    def get(self, key: str, default: Any = None) -> Any:  # type: ignore[override]
+        self.seen.add(key)
+        return super().get(key, default)
+
+    def __contains__(self, key: object) -> bool:
+        self.seen.add(str(key))
+        return super().__contains__(key)
+
+
 @dataclass
 class ReadContext:
     """What the tables read so far give the ones read after them.
@@ -49,21 +71,26 @@ class ReadContext:
         The scenario's file name (for messages and relative file names).
     explicit_base_dir : Path or None
         Directory relative file names refer to, if given (else the one of ``source``).
-    fields : dict
-        The :class:`Scenario` fields read so far.
+    fields : SeenFields
+        The :class:`Scenario` fields read so far (and which of them a table looked up).
     followers_key : str
         The key that set the number of followers (``followers.count`` or
         ``followers.positions``), named when the platoon is too large.
+    used_files : bool
+        Whether a table asked for :attr:`base_dir`, i.e. read a file (a leader profile, a
+        custom law): such a table is read again for every change of the scenario.
     """
 
     source: str
     explicit_base_dir: Path | None = None
-    fields: Fields = field(default_factory=dict)
+    fields: SeenFields = field(default_factory=SeenFields)
     followers_key: str = "followers.count"
+    used_files: bool = False
 
     @property
     def base_dir(self) -> Path:
         """Directory relative file names (``leader.profile.file``) refer to."""
+        self.used_files = True
         if self.explicit_base_dir is not None:
             return self.explicit_base_dir
         return base_dir_of(self.source)
@@ -146,4 +173,5 @@ def as_data(value: Any) -> Any:
     return value
 
 
-__all__ = ["Fields", "ReadContext", "Table", "as_data", "base_dir_of", "reset_kind", "subtable"]
+__all__ = ["Fields", "ReadContext", "SeenFields", "Table", "as_data", "base_dir_of", "reset_kind",
+           "subtable"]
