@@ -3,10 +3,13 @@ files: :mod:`platoonlab.sweep._store`)."""
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
+import sys
 import time
+import warnings
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -83,7 +86,45 @@ def check_workers(workers: int | None) -> None:
                                    f"processes, got {shorten(repr(workers))}")
 
 
-def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
+FORK_WORKERS = sys.platform == "linux"
+"""Whether a LocalCluster's worker processes are forked from this process (Linux) rather than
+spawned (dask's default, and elsewhere). A forked worker starts with platoonlab imported and
+the compiled integrator loaded as in this process: on the 2-core machine two workers ran
+their first points about 0.5 s after the cluster was asked for, against 5 s for spawned
+workers (which import platoonlab and load the kernel from numba's cache each), and closed in
+0.05 s instead of 1.5 s (``benchmarks/RESULTS.md``, issue 21)."""
+
+LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+"""dask settings of a LocalCluster the sweep starts: no statistical profiler in the workers
+(it samples their stacks every 10 ms, for a dashboard the sweep does not start), and the
+event-loop, system and memory monitors every 1–2 s instead of every 20–500 ms. Measured on
+the 2-core machine, an idle cluster of two workers then costs 0.34 s of CPU per 10 s instead
+of 1.2 s (which the workers' points would otherwise share the cores with)."""
+
+
+def _worker_start(stack: contextlib.ExitStack) -> None:
+    """Set :data:`LOCAL_CLUSTER_CONFIG` and make the LocalCluster's nannies fork their workers
+    (:data:`FORK_WORKERS`) for as long as ``stack`` is open (a worker lost and restarted is
+    forked too); dask's configuration is restored when it closes."""
+    import dask
+
+    config = dict(LOCAL_CLUSTER_CONFIG)
+    if FORK_WORKERS:
+        config["distributed.worker.multiprocessing-method"] = "fork"
+    stack.enter_context(dask.config.set(config))
+    # Python >= 3.12 warns about fork() in a process with threads (the cluster's event loop):
+    # the forking thread is the loop's own, which the worker process then runs
+    stack.enter_context(warnings.catch_warnings())
+    warnings.filterwarnings("ignore", message=".*fork.*", category=DeprecationWarning)
+
+
+def _client(scheduler: str | None, workers: int | None,
+            stack: contextlib.ExitStack) -> tuple[Any, Any]:
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
@@ -99,6 +140,7 @@ def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     # which closes the cluster; the workers print no traceback. Their logs are silenced up to
     # CRITICAL: a worker still integrating when the cluster closes logs a failed heartbeat as
     # an ERROR with a traceback; a failing task reaches this process as its exception anyway
+    _worker_start(stack)
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
@@ -338,18 +380,13 @@ def run_with_summary(sweep: SweepSpec | str | Path, out_dir: str | Path = "sweep
         return _run_locked(spec, out, scheduler, workers, resume, progress, engine)
 
 
-def _run_locked(spec: SweepSpec, out: Path, scheduler: str | None, workers: int | None,
-                resume: bool, progress: bool, engine: str) -> tuple[pd.DataFrame, SweepSummary]:
+def _run_tasks(spec: SweepSpec, out: Path, todo: range | list[int], done: int, resumed: bool,
+               progress: bool, client: Any, cluster: Any) -> int:
+    """Write the manifest and run the points ``todo`` (on ``client`` if given, else here);
+    the client and the cluster are closed at the end, also on an interrupt. Returns the
+    number of points computed."""
     from tqdm import tqdm
 
-    resumed = check_out(spec, out, resume)
-    done = done_indices(out, spec) if resumed else set()
-    todo = [i for i in range(spec.n_points) if i not in done] if done else range(spec.n_points)
-    used = _choose(engine, scheduler, workers,
-                   lambda: _todo_cost(spec, todo, IN_PROCESS_MAX_COST))
-    client, cluster = _client(scheduler, workers) if todo and used == "dask" else (None, None)
-    start = time.perf_counter()
-    computed = 0
     interrupted = False
     try:
         prepare(spec, out, resumed)
@@ -357,19 +394,32 @@ def _run_locked(spec: SweepSpec, out: Path, scheduler: str | None, workers: int 
             log.info("sweep: %d points; a cover of them was checked (every grid value, the "
                      "extreme draws), each other point is checked just before it runs",
                      spec.n_points)
-        with tqdm(total=spec.n_points, initial=len(done), unit="pt", desc="sweep",
+        with tqdm(total=spec.n_points, initial=done, unit="pt", desc="sweep",
                   disable=not progress, smoothing=0.1) as bar:
             chunks = _chunks(spec, todo)
             if client is not None:
-                computed = _run_on_dask(spec, out, chunks, bar, client)
-            else:
-                computed = _run_in_process(spec, out, chunks, bar)
+                return _run_on_dask(spec, out, chunks, bar, client)
+            return _run_in_process(spec, out, chunks, bar)
     except BaseException:
         interrupted = True
         raise
     finally:
         if client is not None:
             _close(client, cluster, interrupted)
+
+
+def _run_locked(spec: SweepSpec, out: Path, scheduler: str | None, workers: int | None,
+                resume: bool, progress: bool, engine: str) -> tuple[pd.DataFrame, SweepSummary]:
+    resumed = check_out(spec, out, resume)
+    done = done_indices(out, spec) if resumed else set()
+    todo = [i for i in range(spec.n_points) if i not in done] if done else range(spec.n_points)
+    used = _choose(engine, scheduler, workers,
+                   lambda: _todo_cost(spec, todo, IN_PROCESS_MAX_COST))
+    with contextlib.ExitStack() as stack:  # the workers' start method, while they live
+        client, cluster = (_client(scheduler, workers, stack) if todo and used == "dask"
+                           else (None, None))
+        start = time.perf_counter()
+        computed = _run_tasks(spec, out, todo, len(done), resumed, progress, client, cluster)
     results = read_parts(out, spec)
     path = write_results(out, results, spec)
     summary = SweepSummary(spec.n_points, len(done), computed,

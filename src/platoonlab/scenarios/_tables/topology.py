@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -22,13 +23,30 @@ BUILD_CHECK_MAX = 2000
 """Followers up to which a builder topology is built when read (to check it)."""
 
 
+KEEP_BUILT_MAX = 256
+"""Followers up to which a built topology is kept for the next run that asks for it (a
+sweep's points share their base's ``[topology]``: each run would build it again, about
+0.5 ms for 4 followers). A :class:`~platoonlab.topology.Topology` is immutable."""
+
+
 def _build(kind: str, adjacency: Matrix | None, pinning: tuple[float, ...] | None,
            n: int) -> Topology:
-    """The topology ``kind`` (a builder name, or ``"matrix"``) for ``n`` followers."""
+    """The topology ``kind`` (a builder name, or ``"matrix"``) for ``n`` followers (the same
+    object again for the same arguments, up to :data:`KEEP_BUILT_MAX` followers)."""
+    if n <= KEEP_BUILT_MAX:
+        return _kept(kind, adjacency, pinning, n)
+    return _make(kind, adjacency, pinning, n)
+
+
+def _make(kind: str, adjacency: Matrix | None, pinning: tuple[float, ...] | None,
+          n: int) -> Topology:
     if kind == "matrix":
         assert adjacency is not None and pinning is not None
         return from_matrix(adjacency, pinning)
     return build(kind, n)
+
+
+_kept = functools.lru_cache(maxsize=32)(_make)
 
 
 @dataclass(frozen=True)
