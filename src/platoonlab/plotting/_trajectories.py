@@ -226,6 +226,11 @@ def plot_result(result: SimulationResult, kind: str = "overview", title: str | N
     return fig
 
 
+PNG_COMPRESS_LEVEL = 1
+"""zlib level of PNG figures (Pillow's default is 6): the same pixels, written in about 0.22 s
+instead of 0.34 s for a 300-dpi sweep heatmap, in a file about 14 % larger (issue 21)."""
+
+
 def save_figure(fig: Any, path: Path, dpi: int = PNG_DPI, plot_format: str | None = None
                 ) -> Path:
     """Save ``fig`` atomically in the style's output settings and close it.
@@ -250,8 +255,9 @@ def save_figure(fig: Any, path: Path, dpi: int = PNG_DPI, plot_format: str | Non
     if fmt not in PLOT_FORMATS:
         raise ValueError(f"{path}: figure format {fmt!r}: must be one of "
                          f"{', '.join(PLOT_FORMATS)}")
+    extra = {"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}} if fmt == "png" else {}
     with paper_style(), atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format=fmt)
+        fig.savefig(tmp, dpi=dpi, format=fmt, **extra)
     plt.close(fig)
     return path
 

@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import brentq
 
 from platoonlab.model import (
     WORKSPACE_ROWS,
@@ -265,6 +264,8 @@ class DDESolver:
         crossed += [(int(j), False) for j in np.flatnonzero(self.mode == STOPPED)
                     if standstill_event(False, end[n + j],
                                         state_acceleration(model, int(j), end)) > 0.0]
+        from scipy.optimize import brentq  # imported when used (about 0.6 s)
+
         for j, is_moving in sorted(crossed):
             roots[j] = 0.0 if event(0.0, j, is_moving) >= 0.0 else float(
                 brentq(event, 0.0, 1.0, args=(j, is_moving), xtol=1e-15))

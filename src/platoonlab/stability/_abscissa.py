@@ -27,7 +27,6 @@ import numpy.typing as npt
 from platoonlab.stability._margin import factorised_delay_margin, h_eigenvalues
 from platoonlab.stability._matrices import mode_matrices, platoon_matrices
 from platoonlab.stability._spectral import CharacteristicRoots, rightmost_roots
-from platoonlab.stability._system import DelaySystem
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -100,6 +99,8 @@ def _margin_stable(H: FloatArray, kx: float, kv: float, ka: float, tau: float, s
     if states == "all":
         dm = factorised_delay_margin(H, kx, kv, ka)
     else:
+        from platoonlab.stability._system import DelaySystem  # its LMI module loads cvxpy
+
         dm = DelaySystem(*platoon_matrices(H, kx, kv, ka, states="received")).exact_margin(
             verify=False)
     return bool(dm.delay_free_stable and tau < dm.tau)

@@ -7,7 +7,6 @@ from typing import Any
 import numpy as np
 
 from platoonlab.stability._matrices import mode_matrices
-from platoonlab.stability._system import DelaySystem
 
 
 def modal_max_delay(H: Any, kx: float, kv: float, ka: float, criterion: str,
@@ -19,6 +18,8 @@ def modal_max_delay(H: Any, kx: float, kv: float, ka: float, criterion: str,
     data: the full LMI is feasible iff each per-eigenvalue (3-state) LMI is. So the bound is the
     minimum over the distinct eigenvalues. Returns 0.0 if a mode is not certified at all.
     """
+    from platoonlab.stability._system import DelaySystem  # its LMI module loads cvxpy
+
     Hm = np.asarray(getattr(H, "H", H), dtype=float)
     if not np.allclose(Hm, Hm.T):
         raise ValueError("modal_max_delay: H must be symmetric")
