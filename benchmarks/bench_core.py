@@ -99,9 +99,10 @@ def process_rows(src: Path, repeats: int) -> dict[str, float]:
     return out
 
 
-def _baseline_source(where: Path) -> Path | None:
-    """main before issue 21, extracted from this repository's history (None: unavailable)."""
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", BASELINE_COMMIT, "src"],
+def _baseline_source(where: Path, commit: str = BASELINE_COMMIT) -> Path | None:
+    """The source of ``commit`` (default: main before issue 21), extracted from this
+    repository's history into ``where`` (None: unavailable)."""
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit, "src"],
                              capture_output=True, check=False)
     if archive.returncode != 0:
         return None

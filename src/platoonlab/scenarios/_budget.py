@@ -238,9 +238,17 @@ def large_platoons() -> Iterator[None]:
 
 
 def reading_state() -> tuple[str | None, bool]:
-    """What reading a scenario depends on besides its file: the memory limit as set
-    (``PLATOONLAB_MAX_MEMORY``) and whether :func:`large_platoons` is in force. A table read
-    under another state is read again (:func:`~platoonlab.scenarios._scenario.with_keys`)."""
+    """What reading a scenario depends on besides its file.
+
+    A table read under another state is read again
+    (:func:`~platoonlab.scenarios._scenario.with_keys`).
+
+    Returns
+    -------
+    tuple of (str or None, bool)
+        The memory limit as set (``PLATOONLAB_MAX_MEMORY``, ``None`` if unset) and whether
+        :func:`large_platoons` is in force.
+    """
     return os.environ.get(MEMORY_ENV), _LARGE_PLATOONS.get()
 
 

@@ -48,11 +48,12 @@ ENGINES: tuple[str, ...] = ("auto", "process", "dask")
 
 IN_PROCESS_MAX_COST = 30_000.0
 """Largest cost (points × simulated seconds still to run) that ``engine="auto"`` runs in this
-process. Above it, starting a LocalCluster pays. Measured on a 2-core machine, the cluster costs
-4–15 s to start (worker processes importing platoonlab and loading the compiled integrator),
-and two workers overtake one process between about 300 and 1,000 points of the seed's 60 s
-runs, depending on the machine's load. The threshold is 500 such points
-(``docs/sweeps.md``, "Engine")."""
+process. Above it, starting a LocalCluster pays. Measured on a 2-core machine with spawned
+workers, the cluster cost 4–15 s to start (worker processes importing platoonlab and loading
+the compiled integrator), and two workers overtook one process between about 300 and 1,000
+points of the seed's 60 s runs, depending on the machine's load. The threshold is 500 such
+points (``docs/sweeps.md``, "Engine"). Forked workers (:data:`FORK_WORKERS`) start in about
+0.6 s, so on Linux the crossover is now lower; the threshold was not tuned again."""
 
 
 @dataclass(frozen=True)

@@ -280,10 +280,12 @@ MAX_POINTS = 1_000_000
 """Most points a sweep may have."""
 
 CHECK_ALL_POINTS = 5_000
-"""Most points :func:`load_sweep` checks one by one (about 1–4 ms each: the whole scenario
-is read again). A larger sweep gets a cover checked at once (every grid value, the extreme
-draws) and every point checked again just before its task runs, so that a sweep of
-:data:`MAX_POINTS` starts in seconds rather than after an hour of checks."""
+"""Most points :func:`load_sweep` checks one by one (about 0.3 ms each for the seed's platoon:
+a point's scenario reads again only the tables its keys change and those that depend on them,
+:func:`~platoonlab.scenarios._scenario.with_keys`; 2,000 points in about 0.6 s). A larger
+sweep gets a cover checked at once (every grid value, the extreme draws) and every point
+checked again just before its task runs, so that a sweep of :data:`MAX_POINTS` starts in
+seconds rather than after an hour of checks."""
 
 
 def _check_count(r: Reader, key: str, count: float) -> None:
