@@ -237,6 +237,21 @@ def large_platoons() -> Iterator[None]:
         _LARGE_PLATOONS.reset(token)
 
 
+def reading_state() -> tuple[str | None, bool]:
+    """What reading a scenario depends on besides its file.
+
+    A table read under another state is read again
+    (:func:`~platoonlab.scenarios._scenario.with_keys`).
+
+    Returns
+    -------
+    tuple of (str or None, bool)
+        The memory limit as set (``PLATOONLAB_MAX_MEMORY``, ``None`` if unset) and whether
+        :func:`large_platoons` is in force.
+    """
+    return os.environ.get(MEMORY_ENV), _LARGE_PLATOONS.get()
+
+
 def topology_links(kind: str, n: int) -> float:
     """Links (pins included) of the topology ``kind`` for ``n`` followers: n² for the complete
     graph and an explicit matrix (held dense in the file), about 2n–3n for the chain graphs."""
@@ -282,4 +297,5 @@ def check_platoon_size(n: int, source: str, key: str, force: bool = False,
 
 
 __all__ = ["DEFAULT_MEMORY_LIMIT", "MAX_RUN_STEPS", "Need", "check_platoon_size", "check_run",
-           "format_bytes", "large_platoons", "memory_limit", "run_needs", "topology_links"]
+           "format_bytes", "large_platoons", "memory_limit", "reading_state", "run_needs",
+           "topology_links"]
