@@ -375,12 +375,6 @@ _BUILDERS: dict[str, Callable[[int], Topology]] = {
 TOPOLOGY_KINDS: tuple[str, ...] = (*_BUILDERS, "matrix")
 
 
-BUILD_CACHE_MAX_FOLLOWERS = 1000
-"""Largest platoon whose built topologies are kept for reuse (:func:`build`): a topology is
-immutable, so a run, a sweep's points and a scenario's checks share one; larger ones (whose
-dense views would stay in memory with them) are built each time."""
-
-
 def build(kind: str, n: int) -> Topology:
     """Build a named topology (one of :data:`TOPOLOGY_KINDS` except ``"matrix"``) for ``n`` followers."""
     try:
@@ -389,11 +383,4 @@ def build(kind: str, n: int) -> Topology:
         raise TopologyError(
             f"topology: unknown kind {kind!r}; expected one of {', '.join(TOPOLOGY_KINDS)}"
         ) from None
-    if isinstance(n, int) and 0 < n <= BUILD_CACHE_MAX_FOLLOWERS:
-        return _built(kind, n)
     return builder(n)
-
-
-@functools.lru_cache(maxsize=32)
-def _built(kind: str, n: int) -> Topology:
-    return _BUILDERS[kind](n)
