@@ -68,6 +68,22 @@ def _history(theta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.zeros(5))
 
 
+def _add_runs(add: object, problem: object, name: str, t_out: np.ndarray) -> None:
+    """The integrator's run state (``Run``) of both models, with and without standstill, also
+    for a single sample: the loop is compiled once for all of them (its outputs are in Fortran
+    order, and an array of one row or column would be typed C-contiguous)."""
+    from platoonlab.model import WORKSPACE_ROWS, initial_modes
+    from platoonlab.simulation._integrator import new_run
+
+    for model, inputs in ((problem.model, True), (linear_model(problem), False)):  # type: ignore[attr-defined]
+        for standstill in (False, True):
+            modes = initial_modes(model, standstill)
+            for times in (t_out, t_out[:1]):
+                add("Run", new_run(model, times, modes, WORKSPACE_ROWS, inputs),  # type: ignore[operator]
+                    f"{name} ({type(model).__name__}, standstill {standstill}, "
+                    f"{times.size} samples)")
+
+
 def test_every_scenario_gives_one_record_type_per_model() -> None:
     types: dict[str, dict[str, list[str]]] = {}
 
@@ -78,6 +94,7 @@ def test_every_scenario_gives_one_record_type_per_model() -> None:
         problem = compile_problem(sc)
         add("NonlinearPlatoon", problem.model, name)
         add("LinearPlatoon", linear_model(problem), name)
+        _add_runs(add, problem, name, output_times(sc.duration, sc.solver.output_step))
         add("breakpoints", problem.breakpoints, name)
         add("output times", output_times(sc.duration, sc.solver.output_step), name)
         s = sc.solver

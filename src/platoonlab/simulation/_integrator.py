@@ -919,7 +919,7 @@ communication, the outputs (Y, U, ALPHA, SAT, STOPPED), the loop's scratch array
 buffer of what a vehicle transmits (:func:`new_run`; :func:`advance` allocates nothing)."""
 
 (C_OUT, C_BP, C_STATUS, C_STEPS, C_REJECTED, C_ITERATIONS, C_NEED_K1, C_EVENT, C_RING_FIRST,
- C_RING_COUNT, C_STARTED, C_DONE, C_SWITCHES, C_RETAKES) = range(14)
+ C_RING_COUNT, C_STARTED, C_DONE, C_SWITCHES, C_RETAKES, C_INPUT_WIDTH, C_STOP_WIDTH) = range(16)
 """Indices of ``Run.counts``."""
 
 RING_START_BYTES = 1 << 23
@@ -980,15 +980,23 @@ def new_run(P, t_out, modes, workspace_rows, inputs):  # type: ignore[no-untyped
     rows (:data:`platoonlab.model.WORKSPACE_ROWS`). The applied inputs α and the saturation
     flags are recorded at the samples if ``inputs`` (the nonlinear model; the linearised one
     has none), the standstill flags if a vehicle's mode is modelled: the others are empty
-    (samples, 0) arrays. The outputs are in Fortran order, each component's samples together
-    (as the result holds them: :mod:`platoonlab.simulation._samples`)."""
+    (samples, 0) arrays in the :class:`Integration`. The outputs are in Fortran order, each
+    component's samples together (as the result holds them:
+    :mod:`platoonlab.simulation._samples`), at least 2 × 2 (the rows and columns beyond those
+    recorded are never read), so that every run has the same numba types."""
     n = P.n
     dim = P.history.y0.size
     n_out = t_out.size
     n_inputs = n if inputs else 0
     n_stops = n if any(m != NO_STANDSTILL for m in modes) else 0
+    # at least 2 × 2: an array with a single row or column (or none) is C- as well as
+    # F-contiguous, which numba types as C: the loop would be compiled again for it
+    rows = max(n_out, 2)
+    widths = max(n_inputs, 2), max(n_stops, 2)
     cap = int(np.clip(RING_START_BYTES // (40 * dim), 8, 64))
-    counts = np.zeros(14, dtype=np.int64)
+    counts = np.zeros(16, dtype=np.int64)
+    counts[C_INPUT_WIDTH] = n_inputs
+    counts[C_STOP_WIDTH] = n_stops
     n_links = P.packets.link_sender.size
     scratch = Scratch(np.empty(dim), np.empty(dim), np.zeros((1, 5, dim)), np.empty(dim),
                       (np.empty((6, dim)), np.empty((6, dim)), np.empty((6, dim))),
@@ -1001,9 +1009,9 @@ def new_run(P, t_out, modes, workspace_rows, inputs):  # type: ignore[no-untyped
                np.array(modes, dtype=np.int64), np.zeros(n, dtype=np.int64),
                np.zeros((4 * n, 3)), np.zeros(P.packets.noise.shape),
                np.zeros(n, dtype=np.int64),
-               (np.empty((n_out, dim), order="F"), np.empty((n_out, n), order="F"),
-                np.empty((n_out, n_inputs), order="F"), np.empty((n_out, n_inputs), order="F"),
-                np.zeros((n_out, n_stops), dtype=np.int8, order="F")),
+               (np.empty((rows, dim), order="F"), np.empty((rows, n), order="F"),
+                np.empty((rows, widths[0]), order="F"), np.empty((rows, widths[0]), order="F"),
+                np.zeros((rows, widths[1]), dtype=np.int8, order="F")),
                scratch, np.zeros(3))
 
 
@@ -1106,6 +1114,8 @@ def integrate(parts, plan):  # type: ignore[no-untyped-def]
             check_interrupt()
     c = run.counts
     Y, U, ALPHA, SAT, STOP = run.outputs
+    ALPHA, SAT = ALPHA[:, :c[C_INPUT_WIDTH]], SAT[:, :c[C_INPUT_WIDTH]]
+    STOP = STOP[:, :c[C_STOP_WIDTH]]
     return Integration(Y, U, ALPHA, SAT, STOP, run.switches[:c[C_SWITCHES]], int(c[C_OUT]),
                        int(c[C_STATUS]), float(run.clock[0]), int(c[C_STEPS]),
                        int(c[C_REJECTED]), int(c[C_ITERATIONS]), int(c[C_RETAKES]))
