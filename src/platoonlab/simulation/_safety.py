@@ -178,9 +178,9 @@ def string_amplification(time: FloatArray, spacing_error: FloatArray) -> StringA
         l2 = peak
     else:
         peak = tuple(float(x) for x in np.abs(e).max(axis=0))
-        if t.size > 1:
-            l2 = tuple(float(math.sqrt(max(float(np.trapezoid(e[:, j] ** 2, t)), 0.0)))
-                       for j in range(nf))
+        if t.size > 1:  # every follower's column at once
+            l2 = tuple(float(x) for x in np.sqrt(np.maximum(np.trapezoid(e ** 2, t, axis=0),
+                                                            0.0)))
         else:
             l2 = tuple(0.0 for _ in range(nf))
     # errors at the integrator's round-off level are no signal: their ratios would be noise
