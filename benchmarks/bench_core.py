@@ -58,8 +58,13 @@ def _child_cpu(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
 
 
 def _env(src: Path, cache: str) -> dict[str, str]:
+    """A child's environment: ``src`` first on the path, numba's cache in ``cache``, no memory
+    limit, and Python's bytecode cache on as for a user (a shell with
+    ``PYTHONDONTWRITEBYTECODE`` set, as this project's sandbox has, would compile every
+    platoonlab module in every child: about 0.2 s each)."""
     env = dict(os.environ, PYTHONPATH=str(src), NUMBA_CACHE_DIR=cache)
     env.pop("PLATOONLAB_MAX_MEMORY", None)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     return env
 
 
