@@ -7,6 +7,8 @@ Only types are compared here (``numba.typeof``); nothing is compiled."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numba
 import numpy as np
 
@@ -14,6 +16,7 @@ import platoonlab
 from platoonlab.controllers import CLASSIC_CONTROLLERS
 from platoonlab.simulation import compile_problem
 from platoonlab.simulation._linear import linear_model
+from platoonlab.simulation._problem import Problem
 from platoonlab.simulation._simulate import output_times
 
 DELAYS = {
@@ -68,18 +71,19 @@ def _history(theta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.zeros(5))
 
 
-def _add_runs(add: object, problem: object, name: str, t_out: np.ndarray) -> None:
+def _add_runs(add: Callable[[str, object, str], None], problem: Problem, name: str,
+              t_out: np.ndarray) -> None:
     """The integrator's run state (``Run``) of both models, with and without standstill, also
     for a single sample: the loop is compiled once for all of them (its outputs are in Fortran
     order, and an array of one row or column would be typed C-contiguous)."""
     from platoonlab.model import WORKSPACE_ROWS, initial_modes
     from platoonlab.simulation._integrator import new_run
 
-    for model, inputs in ((problem.model, True), (linear_model(problem), False)):  # type: ignore[attr-defined]
+    for model, inputs in ((problem.model, True), (linear_model(problem), False)):
         for standstill in (False, True):
             modes = initial_modes(model, standstill)
             for times in (t_out, t_out[:1]):
-                add("Run", new_run(model, times, modes, WORKSPACE_ROWS, inputs),  # type: ignore[operator]
+                add("Run", new_run(model, times, modes, WORKSPACE_ROWS, inputs),
                     f"{name} ({type(model).__name__}, standstill {standstill}, "
                     f"{times.size} samples)")
 

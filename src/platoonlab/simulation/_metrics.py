@@ -42,7 +42,7 @@ def divergence_thresholds(problem: Problem) -> tuple[float, float]:
     y0 = problem.y0
     n = problem.n_vehicles
     # the position error as the kernel measures it (with the time-headway term)
-    _gap, _spacing, position_error = spacing_signals(problem, y0[None, :n], y0[None, n:2 * n])
+    position_error = spacing_of(problem).position_error(y0[None, :n], y0[None, n:2 * n])
     pos_err = np.abs(position_error[0])
     spd_err = np.abs(y0[n + 1:2 * n] - y0[n])
     return (max(1e3, 100.0 * float(pos_err.max(initial=0.0))),
@@ -116,16 +116,6 @@ def spacing_of(problem: Problem) -> Spacing:
     vehicles' lengths, slot offsets and the scenario's spacing policy."""
     return Spacing(np.array([p.length for p in problem.vehicles]), problem.offsets,
                    problem.scenario.spacing_policy)
-
-
-def spacing_signals(problem: Problem, pos: FloatArray, spd: FloatArray
-                    ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Gap, spacing error and position error of the followers (shape (time, follower), m) of
-    samples of the positions (m) and speeds (m/s), shape (time, vehicle)
-    (:mod:`platoonlab.simulation._spacing`)."""
-    spacing = spacing_of(problem)
-    gap = spacing.gap(pos)
-    return gap, spacing.spacing_error(gap, spd), spacing.position_error(pos, spd)
 
 
 def _check_flags(problem: Problem, saturated: BoolArray | None, n_samples: int

@@ -50,7 +50,7 @@ from platoonlab.simulation._metrics import (
     _window_peaks,
     divergence_thresholds,
     finalize,
-    spacing_signals,
+    spacing_of,
 )
 from platoonlab.simulation._problem import Problem
 from platoonlab.simulation._result import SimulationResult, SolverStats
@@ -159,7 +159,7 @@ def _grew_throughout(problem: Problem, run: KernelRun, t_cross: float) -> bool:
         return True
     n = problem.n_vehicles
     pos, spd = run.Y[after, :n], run.Y[after, n:2 * n]
-    _gap, _err, position_error = spacing_signals(problem, pos, spd)
+    position_error = spacing_of(problem).position_error(pos, spd)
     envelope = _envelope(position_error, spd[:, 1:] - spd[:, :1])
     _centres, peaks = _window_peaks(run.time[after], envelope)
     return bool(np.all(np.diff(peaks) > 0))
