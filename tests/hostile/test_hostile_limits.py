@@ -27,8 +27,8 @@ def _env() -> dict[str, str]:
 
 @pytest.mark.parametrize("seed", range(12))
 def test_unreachable_followers_agree_with_networkx(seed: int) -> None:
-    """The leader's reach (a compiled breadth-first search) is networkx's descendants of the
-    leader, on random sparse weighted digraphs."""
+    """The leader's reach (a depth-first search over the links) is networkx's descendants of
+    the leader, on random sparse weighted digraphs."""
     rng = np.random.default_rng(seed)
     n = int(rng.integers(2, 40))
     adjacency = (rng.random((n, n)) < 1.5 / n) * rng.uniform(0.5, 2.0, (n, n))
@@ -45,6 +45,32 @@ def test_unreachable_followers_agree_with_networkx(seed: int) -> None:
         assert f"follower(s) {', '.join(map(str, expected))} have" in str(info.value)
     else:
         assert from_matrix(adjacency, pinning).unreachable_followers() == []
+
+
+
+def test_unreachable_followers_of_a_long_chain() -> None:
+    """A predecessor chain of 20,000 followers cut after follower 12,345 (a search 12,345
+    links deep): exactly the followers behind the cut are unreachable, as networkx says."""
+    n, cut = 20_000, 12_345
+    rows = np.arange(1, n)
+    keep = rows != cut  # follower cut + 1 (0-based row cut) loses its predecessor
+    from scipy import sparse
+
+    adjacency = sparse.csr_array((np.ones(int(keep.sum())), (rows[keep], rows[keep] - 1)),
+                                 shape=(n, n))
+    pinning = np.zeros(n)
+    pinning[0] = 1.0
+    graph = nx.DiGraph([(0, 1), *((j + 1, i + 1) for i, j in
+                                  zip(rows[keep], rows[keep] - 1, strict=True))])
+    graph.add_nodes_from(range(n + 1))
+    expected = sorted(set(range(1, n + 1)) - nx.descendants(graph, 0))
+    assert expected == list(range(cut + 1, n + 1))
+    from platoonlab.topology import Topology
+
+    with pytest.raises(TopologyError) as info:
+        Topology(adjacency, pinning, "chain")
+    shown = ", ".join(str(i) for i in expected[:20])
+    assert f"follower(s) {shown} and {len(expected) - 20} more have" in str(info.value)
 
 
 MEASURE = """

@@ -221,7 +221,7 @@ def control_law(scenario: Scenario, offsets: FloatArray, nominal: Any, links: Li
     v0 = np.array([scenario.leader.speed, *scenario.followers.speeds])
     given = getattr(c, "lag", None)
     lag = (np.full(n, float(given)) if given is not None else
-           np.array([float(engine_time_constant(nominal, j, v0[j])) for j in range(n)]))
+           np.asarray(engine_time_constant(nominal, np.arange(n), v0), dtype=float))
     policy = scenario.spacing_policy
     fb = scenario.fallback
     fallback_gains = (np.zeros(0) if fb is None else

@@ -193,20 +193,33 @@ def throttle_for_jerk(nominal: VehicleParameters, speed: Any, accel: Any, jerk: 
 
 def stack(vehicles: Sequence[VehicleParameters]) -> VehicleArrays:
     """The parameters of ``vehicles`` as the per-vehicle arrays the model's functions and the
-    compiled kernel take."""
-    k = max(len(p.engine_time_constant.values) for p in vehicles)
-    mu_speeds = np.zeros((len(vehicles), k))
-    mu_values = np.zeros((len(vehicles), k))
-    mu_len = np.zeros(len(vehicles), dtype=np.int64)
-    for row, p in enumerate(vehicles):
+    compiled kernel take.
+
+    Each distinct parameter object is read once and its row repeated (a platoon of 10,000
+    followers usually shares one or a few)."""
+    first: dict[int, int] = {}
+    distinct: list[VehicleParameters] = []
+    for p in vehicles:
+        if first.setdefault(id(p), len(distinct)) == len(distinct):
+            distinct.append(p)
+    rows = np.array([first[id(p)] for p in vehicles], dtype=np.int64)
+    k = max(len(p.engine_time_constant.values) for p in distinct)
+    mu_speeds = np.zeros((len(distinct), k))
+    mu_values = np.zeros((len(distinct), k))
+    mu_len = np.zeros(len(distinct), dtype=np.int64)
+    for row, p in enumerate(distinct):
         m = len(p.engine_time_constant.values)
         mu_speeds[row, :m] = p.engine_time_constant.speeds
         mu_values[row, :m] = p.engine_time_constant.values
         mu_len[row] = m
+
+    def column(values: Sequence[float]) -> FloatArray:
+        return np.array(values, dtype=float)[rows]
+
     return VehicleArrays(
-        mass=np.array([p.mass for p in vehicles]),
-        aero=np.array([p.aero_coefficient for p in vehicles]),
-        mech=np.array([p.mechanical_drag for p in vehicles]),
-        sin_grade=np.array([math.sin(p.grade) for p in vehicles]),
-        wind=np.array([p.wind_speed for p in vehicles]),
-        mu_speeds=mu_speeds, mu_values=mu_values, mu_len=mu_len)
+        mass=column([p.mass for p in distinct]),
+        aero=column([p.aero_coefficient for p in distinct]),
+        mech=column([p.mechanical_drag for p in distinct]),
+        sin_grade=column([math.sin(p.grade) for p in distinct]),
+        wind=column([p.wind_speed for p in distinct]),
+        mu_speeds=mu_speeds[rows], mu_values=mu_values[rows], mu_len=mu_len[rows])
