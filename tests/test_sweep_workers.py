@@ -75,3 +75,25 @@ duration = [60.0, 30.0, 0.001, 45.0]
                                        "delay.value = 0.0) is not a valid scenario: "
                                        "solver.output_step: must be <= duration")
     assert not out.exists()
+
+
+def test_a_busy_dashboard_port_prints_nothing(tmp_path: Path) -> None:
+    """Another cluster's dashboard on dask's default port 8787 (a notebook's): the sweep's
+    LocalCluster serves its HTTP on a free local port instead, without dask's four-line
+    "Port 8787 is already in use" warning."""
+    import socket
+    import warnings
+
+    path = _write(tmp_path, SMALL.format(num=2, batch=2))
+    with socket.socket() as busy:
+        busy.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            busy.bind(("0.0.0.0", 8787))
+        except OSError:  # held already (another test's cluster): busy all the same
+            pass
+        else:
+            busy.listen()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            run_with_summary(path, tmp_path / "out", workers=1, progress=False)
+    assert not [w for w in caught if "already in use" in str(w.message)]

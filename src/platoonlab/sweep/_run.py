@@ -10,7 +10,7 @@ import signal
 import sys
 import time
 import warnings
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -124,6 +124,13 @@ def _worker_start(stack: contextlib.ExitStack) -> None:
     warnings.filterwarnings("ignore", message=".*fork.*", category=DeprecationWarning)
 
 
+SCHEDULER_HTTP = "127.0.0.1:0"
+"""Where the LocalCluster's scheduler serves HTTP (dask starts that server in any case): a free
+port of this machine only. dask's default when no dashboard is asked for is port 8787 on every
+interface, and when another cluster (a notebook's) holds 8787, dask printed a four-line
+warning into the sweep's output, before the one line of a Ctrl-C."""
+
+
 def _client(scheduler: str | None, workers: int | None,
             stack: contextlib.ExitStack) -> tuple[Any, Any]:
     from dask.distributed import Client, LocalCluster
@@ -145,7 +152,7 @@ def _client(scheduler: str | None, workers: int | None,
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.CRITICAL)
+                               dashboard_address=SCHEDULER_HTTP, silence_logs=logging.CRITICAL)
     finally:
         signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
@@ -290,18 +297,39 @@ Chunks = Iterator[list[Point]]
 """The tasks still to run, made one at a time: lists of at most ``batch_size`` points."""
 
 
-def _chunks(spec: SweepSpec, todo: Iterable[int]) -> Chunks:
-    """The points ``todo`` in tasks of ``spec.batch_size``; above
+TAIL_BATCHES = 2
+"""The last ``TAIL_BATCHES × batch_size`` points of a run go in tasks of a quarter of
+``batch_size`` (for a ``batch_size`` of at least :data:`TAIL_MIN_BATCH`): the last tasks then
+end close together, instead of one worker computing a whole batch while the others wait (on
+the 2-core machine a 100-point task of the seed's platoon at the large-delay end of a grid
+takes 0.9 s)."""
+
+TAIL_MIN_BATCH = 16
+"""Smallest ``batch_size`` whose last tasks are split (smaller batches are short already)."""
+
+
+def task_sizes(n_points: int, batch_size: int) -> Iterator[int]:
+    """The number of points of each task of a run of ``n_points``: ``batch_size`` each; for a
+    ``batch_size`` of at least :data:`TAIL_MIN_BATCH`, the last points (at least
+    :data:`TAIL_BATCHES` × ``batch_size``, less than one batch more) in tasks of
+    ``ceil(batch_size / 4)``. The same on every engine, so both write the same parts."""
+    tail_batches = TAIL_BATCHES if batch_size >= TAIL_MIN_BATCH else 0
+    small = -(-batch_size // 4) if tail_batches else batch_size
+    head = max(0, (n_points - tail_batches * batch_size) // batch_size) * batch_size
+    yield from (batch_size for _ in range(head // batch_size))
+    tail = n_points - head
+    yield from (small for _ in range(tail // small))
+    if tail % small:
+        yield tail % small
+
+
+def _chunks(spec: SweepSpec, todo: range | list[int]) -> Chunks:
+    """The points ``todo`` in tasks of :func:`task_sizes`; above
     :data:`~platoonlab.sweep._spec.CHECK_ALL_POINTS` points each task's points are checked
     (scenario and limits) just before it is handed out."""
-    batch: list[Point] = []
-    for point in spec.iter_points(todo):
-        batch.append(point)
-        if len(batch) == spec.batch_size:
-            yield _checked(spec, batch)
-            batch = []
-    if batch:
-        yield _checked(spec, batch)
+    points = spec.iter_points(todo)
+    for size in task_sizes(len(todo), spec.batch_size):
+        yield _checked(spec, [next(points) for _ in range(size)])
 
 
 def _checked(spec: SweepSpec, batch: list[Point]) -> list[Point]:
