@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import platoonlab
+from platoonlab.controllers import SpacingPolicy
 from platoonlab.scenarios import ActuatorSpec
 from platoonlab.simulation import (
     CIRCLES_MIDSIZE_SEDAN,
@@ -26,6 +27,7 @@ from platoonlab.simulation import (
 from platoonlab.simulation._metrics import _collisions, finalize
 from platoonlab.simulation._problem import compile_problem
 from platoonlab.simulation._safety import min_time_to_collision
+from platoonlab.simulation._spacing import Spacing
 from platoonlab.sweep import result_row
 from platoonlab.vehicles import VehicleParameters
 
@@ -281,10 +283,41 @@ def test_collision_events_hand_computed() -> None:
                     [2.0, -4.0],
                     [-2.0, 3.0],      # pair (0, 1) again: 2 → −2 between t = 3 and 4: t = 3.5
                     [-1.0, -0.5]])    # pair (1, 2) again: 3 → −0.5, t = 4 + 3/3.5, to the end
-    events = [(e.front, e.rear, e.time, e.min_gap) for e in _collisions(t, gap)]
+    spacing = Spacing(np.zeros(3), np.zeros(3), SpacingPolicy(standstill=5.0))
+
+    def positions(gaps: np.ndarray) -> np.ndarray:  # zero lengths: x_i = x_{i-1} - gap
+        return -np.hstack([np.zeros((gaps.shape[0], 1)), np.cumsum(gaps, axis=1)])
+
+    assert np.array_equal(spacing.gap(positions(gap)), gap)  # the gaps exactly
+    events = [(e.front, e.rear, e.time, e.min_gap)
+              for e in _collisions(t, spacing, positions(gap))]
     assert events == [(0, 1, 0.0, -3.0), (1, 2, 1.5, -4.0), (0, 1, 3.5, -2.0),
                       (1, 2, pytest.approx(4.0 + 3.0 / 3.5, rel=1e-15), -0.5)]
-    assert _collisions(t, np.abs(gap)) == ()
+    assert _collisions(t, spacing, positions(np.abs(gap))) == ()
+
+
+def test_collisions_and_envelope_by_blocks_equal_all_at_once(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The status checks form gaps and errors a block of followers at a time: with blocks of
+    3 followers of 10, the same collisions (pairs in every block) and the same envelope, bit
+    for bit, as with one block (random positions and speeds, seeded)."""
+    from platoonlab.simulation import _metrics
+
+    rng = np.random.default_rng(7)
+    t = np.linspace(0.0, 10.0, 101)
+    pos = np.asfortranarray(np.cumsum(rng.normal(0.0, 1.0, (101, 11)), axis=0)
+                            - np.arange(11) * 2.0)
+    spd = np.asfortranarray(rng.normal(20.0, 1.0, (101, 11)))
+    spacing = Spacing(np.full(11, 1.5), -np.arange(11) * 8.0,
+                      SpacingPolicy(standstill=2.0, own_headway=0.5, leader_headway=0.2))
+    whole = (_collisions(t, spacing, pos), _metrics._envelope(spacing, pos, spd))
+    monkeypatch.setattr(_metrics, "FOLLOWER_BLOCK", 3)
+    blocked = (_collisions(t, spacing, pos), _metrics._envelope(spacing, pos, spd))
+    assert whole[0] == blocked[0] and len({e.front for e in whole[0]}) > 3
+    assert np.array_equal(whole[1], blocked[1])
+    error = spacing.position_error(pos, spd)
+    expected = np.abs(error).max(axis=1) + np.abs(spd[:, 1:] - spd[:, :1]).max(axis=1)
+    assert np.array_equal(whole[1], expected)
 
 
 def test_to_dict_turns_infinite_ttc_into_none(problem) -> None:  # type: ignore[no-untyped-def]

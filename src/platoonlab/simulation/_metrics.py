@@ -49,27 +49,54 @@ def divergence_thresholds(problem: Problem) -> tuple[float, float]:
             max(500.0, 100.0 * float(spd_err.max(initial=0.0))))
 
 
-def _collisions(time: FloatArray, gap: FloatArray) -> tuple[CollisionEvent, ...]:
-    """Every overlap (a run of samples with gap < 0) of every pair, in order of time."""
-    negative = gap < 0
+FOLLOWER_BLOCK = 512
+"""Followers whose gaps or errors the status checks hold at a time: a run of 10,000
+followers and 1,001 samples is checked without its 80 MB of gaps (the result derives them on
+first access of ``gap``) and the 40 MB of position errors of its second half."""
+
+
+def _blocks(n_followers: int) -> list[tuple[int, int]]:
+    """(first, stop) of consecutive blocks of :data:`FOLLOWER_BLOCK` followers."""
+    return [(a, min(a + FOLLOWER_BLOCK, n_followers))
+            for a in range(0, n_followers, FOLLOWER_BLOCK)]
+
+
+def _collisions(time: FloatArray, spacing: Spacing, pos: FloatArray
+                ) -> tuple[CollisionEvent, ...]:
+    """Every overlap (a run of samples with gap < 0) of every pair, in order of time; the
+    gaps of the positions ``pos`` (time, vehicle) are formed a block of followers at a time."""
     events = []
-    for col in np.flatnonzero(negative.any(axis=0)):
-        g = gap[:, col]
-        edges = np.diff(negative[:, col].astype(np.int8), prepend=0, append=0)
-        starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-        for s, stop in zip(starts, stops, strict=True):
-            if s == 0:
-                t_hit = float(time[0])
-            else:
-                g0, g1 = g[s - 1], g[s]
-                t_hit = float(time[s - 1] + (time[s] - time[s - 1]) * g0 / (g0 - g1))
-            events.append(CollisionEvent(int(col), int(col) + 1, t_hit, float(g[s:stop].min())))
+    for first, stop in _blocks(pos.shape[1] - 1):
+        gap = spacing.gap(pos, first, stop)
+        negative = gap < 0
+        for col in np.flatnonzero(negative.any(axis=0)):
+            g = gap[:, col]
+            edges = np.diff(negative[:, col].astype(np.int8), prepend=0, append=0)
+            starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+            pair = first + int(col)
+            for s, end in zip(starts, stops, strict=True):
+                if s == 0:
+                    t_hit = float(time[0])
+                else:
+                    g0, g1 = g[s - 1], g[s]
+                    t_hit = float(time[s - 1] + (time[s] - time[s - 1]) * g0 / (g0 - g1))
+                events.append(CollisionEvent(pair, pair + 1, t_hit, float(g[s:end].min())))
     return tuple(sorted(events, key=lambda e: e.time))
 
 
-def _envelope(position_error: FloatArray, speed_error: FloatArray) -> FloatArray:
-    """max_i |position error| (m) + max_i |speed error| (m/s × 1 s): the size of the error."""
-    return row_max_abs(position_error) + row_max_abs(speed_error)
+def _envelope(spacing: Spacing, position: FloatArray, speed: FloatArray) -> FloatArray:
+    """max_i |position error| (m) + max_i |speed error| (m/s × 1 s): the size of the error,
+    from samples of the positions and speeds (time, vehicle), a block of followers at a
+    time (maxima are exact: the same as over all followers at once)."""
+    worst_position = np.zeros(position.shape[0])
+    worst_speed = np.zeros(position.shape[0])
+    for first, stop in _blocks(position.shape[1] - 1):
+        np.maximum(worst_position, row_max_abs(spacing.position_error(position, speed, first,
+                                                                      stop)),
+                   out=worst_position)
+        np.maximum(worst_speed, row_max_abs(speed[:, first + 1:stop + 1] - speed[:, :1]),
+                   out=worst_speed)
+    return worst_position + worst_speed
 
 
 def _window_peaks(time: FloatArray, envelope: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -99,8 +126,7 @@ def _divergence(time: FloatArray, spacing: Spacing, position: FloatArray, speed:
         return float("nan"), None
     half = time.size // 2
     t = time[half:]
-    position_error = spacing.position_error(position[half:], speed[half:])
-    envelope = _envelope(position_error, speed[half:, 1:] - speed[half:, :1])
+    envelope = _envelope(spacing, position[half:], speed[half:])
     centres, peaks = _window_peaks(t, envelope)
     growth = _growth_rate(centres, peaks)
     long_enough = time[-1] - time[0] >= GROWTH_MIN_DURATION
@@ -214,9 +240,7 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
                              m.vehicles, m.nominal, stopped)
     pos, spd = samples.states[:, :n], samples.states[:, n:2 * n]
     spacing = spacing_of(problem)
-    gap = spacing.gap(pos)
-
-    collisions = _collisions(time, gap)
+    collisions = _collisions(time, spacing, pos)
     growth, growing = _divergence(time, spacing, pos, spd)
     status = "ok"
     diverged_time: float | None = None
@@ -235,14 +259,13 @@ def finalize(problem: Problem, time: FloatArray, Y: FloatArray, U: FloatArray,
         status = "collision"
     if sc.stop_on_collision and collisions:
         cut = int(np.searchsorted(time, collisions[0].time, side="right")) + 1
-        time, pos, spd, gap, samples = time[:cut], pos[:cut], spd[:cut], gap[:cut], \
-            samples.rows(cut)
+        time, pos, spd, samples = time[:cut], pos[:cut], spd[:cut], samples.rows(cut)
         if flags is not None:
             flags = flags[:cut]
         stopped = samples.stopped
         collisions = collisions[:1]
     return SimulationResult(
-        scenario=sc, time=time, position=pos, speed=spd, command=samples.commands, gap=gap,
+        scenario=sc, time=time, position=pos, speed=spd, command=samples.commands,
         status=status,  # type: ignore[arg-type]
         collisions=collisions, diverged_time=diverged_time, divergence_reason=reason,
         stats=stats, samples=samples, spacing=spacing, growth_rate=growth,

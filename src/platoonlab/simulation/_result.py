@@ -137,6 +137,36 @@ class _Lazy(Generic[T]):
         return self.name in vars(instance)
 
 
+class _LazyField(_Lazy[T]):
+    """A :class:`_Lazy` value that is also an init field of its dataclass (a data
+    descriptor): given to the constructor (or to :func:`dataclasses.replace`), it is kept;
+    left out, it is derived on first access."""
+
+    @overload
+    def __get__(self, instance: None, owner: type | None = None) -> _LazyField[T]: ...
+
+    @overload
+    def __get__(self, instance: object, owner: type | None = None) -> T: ...
+
+    def __get__(self, instance: object | None, owner: type | None = None
+                ) -> T | _LazyField[T]:
+        if instance is None:
+            return self
+        if self.name in instance.__dict__:
+            return instance.__dict__[self.name]  # type: ignore[no-any-return]
+        return super().__get__(instance, owner)
+
+    def __set__(self, instance: object, value: T | _LazyField[T]) -> None:
+        if value is not self:  # the field's default (left out): derived on first access
+            instance.__dict__[self.name] = value
+
+
+def _gap(result: SimulationResult) -> FloatArray:
+    """x_{i−1} − x_i − L_{i−1}, m (shape (time, follower)), derived on first access unless
+    given."""
+    return result.spacing.gap(result.position)
+
+
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
     """The outcome of :func:`platoonlab.simulate`.
@@ -222,7 +252,6 @@ class SimulationResult:
     position: FloatArray
     speed: FloatArray
     command: FloatArray
-    gap: FloatArray
     status: Status
     collisions: tuple[CollisionEvent, ...]
     diverged_time: float | None
@@ -239,6 +268,7 @@ class SimulationResult:
     stopped: BoolArray | None = None
     standstill_events: tuple[StandstillEvent, ...] = ()
     fallback_events: tuple[FallbackEvent, ...] = ()
+    gap: _LazyField[FloatArray] = _LazyField(_gap)
 
     @_Lazy
     def acceleration(self) -> FloatArray:

@@ -48,10 +48,12 @@ class Spacing:
         """Whether the desired gap is a constant (no time headway: the seed's spacing)."""
         return not (self.policy.own_headway or self.policy.leader_headway)
 
-    def gap(self, pos: FloatArray) -> FloatArray:
-        """x_{i−1} − x_i − L_{i−1} of samples ``pos`` (time, vehicle) of the positions, m."""
-        gap = pos[:, :-1] - pos[:, 1:]
-        gap -= self.lengths[None, :-1]
+    def gap(self, pos: FloatArray, first: int = 0, stop: int | None = None) -> FloatArray:
+        """x_{i−1} − x_i − L_{i−1} of samples ``pos`` (time, vehicle) of the positions, m:
+        the followers ``first`` to ``stop`` (0-based column of the gap; default all)."""
+        stop = pos.shape[1] - 1 if stop is None else stop
+        gap = pos[:, first:stop] - pos[:, first + 1:stop + 1]
+        gap -= self.lengths[None, first:stop]
         return gap
 
     def spacing_error(self, gap: FloatArray, spd: FloatArray) -> FloatArray:
@@ -61,14 +63,18 @@ class Spacing:
             return gap - self.policy.standstill  # type: ignore[no-any-return]
         return gap - self.policy.desired_gap(spd[:, 1:], spd[:, :1])  # type: ignore[no-any-return]
 
-    def position_error(self, pos: FloatArray, spd: FloatArray) -> FloatArray:
+    def position_error(self, pos: FloatArray, spd: FloatArray, first: int = 0,
+                       stop: int | None = None) -> FloatArray:
         """x_i + s_i + i (h v_i + h_L v_L) − x_L, m, of samples of the positions (m) and speeds
-        (m/s), shape (time, vehicle)."""
-        error = pos[:, 1:] + self.offsets[None, 1:]
+        (m/s), shape (time, vehicle): the followers ``first`` to ``stop`` (0-based column of
+        the result; default all)."""
+        stop = pos.shape[1] - 1 if stop is None else stop
+        cols = slice(first + 1, stop + 1)
+        error = pos[:, cols] + self.offsets[None, cols]
         error -= pos[:, :1]
         if self.constant:
             return error
         policy = self.policy
-        headway = policy.own_headway * spd[:, 1:] + policy.leader_headway * spd[:, :1]
-        index = np.arange(1, pos.shape[1], dtype=float)
+        headway = policy.own_headway * spd[:, cols] + policy.leader_headway * spd[:, :1]
+        index = np.arange(first + 1, stop + 1, dtype=float)
         return error + index[None, :] * headway  # type: ignore[no-any-return]

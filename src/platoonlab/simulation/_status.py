@@ -159,8 +159,7 @@ def _grew_throughout(problem: Problem, run: KernelRun, t_cross: float) -> bool:
         return True
     n = problem.n_vehicles
     pos, spd = run.Y[after, :n], run.Y[after, n:2 * n]
-    position_error = spacing_of(problem).position_error(pos, spd)
-    envelope = _envelope(position_error, spd[:, 1:] - spd[:, :1])
+    envelope = _envelope(spacing_of(problem), pos, spd)
     _centres, peaks = _window_peaks(run.time[after], envelope)
     return bool(np.all(np.diff(peaks) > 0))
 
