@@ -132,3 +132,30 @@ def test_modal_matches_full_bisection():
     modal = theorem2_platoon(top, 1.0, 1.0, 1.5, method="modal")
     full = theorem2_platoon(top, 1.0, 1.0, 1.5, method="full")
     assert full.tau == pytest.approx(modal.tau, rel=2e-3)
+
+
+@pytest.mark.parametrize(("criterion", "beta"), [("theorem2", 1.5), ("wirtinger", 1.5),
+                                                 ("jensen", 4.0)])
+def test_modal_bound_is_the_smallest_mode_bound(criterion, beta):
+    """``modes_max_delay`` bisects one mode and checks the others at its bound: it must agree
+    with the minimum of the separate bisections (to their tolerance), whether the mode it
+    bisects first binds (Wirtinger, Jensen: λ = 5 of the complete graph) or not (Theorem 2
+    at β = 1.5: λ = 1), and the full LMI must hold just below it and fail just above."""
+    from platoonlab.stability._matrices import mode_matrices
+    from platoonlab.stability._modal import modes_max_delay
+
+    modes = [1.0, 5.0]  # complete(4): H = 5 I - 1 1ᵀ
+    separate = min(DelaySystem(*mode_matrices(lam, 1.0, 1.0, beta)).max_delay(criterion).tau
+                   for lam in modes)
+    tau = modes_max_delay(modes, 1.0, 1.0, beta, criterion)
+    assert tau == pytest.approx(separate, rel=2e-4)
+    full = DelaySystem(*platoon_matrices(T.complete(4).H, 1.0, 1.0, beta))
+    assert full.lmi(criterion, tau).status == "feasible"
+    assert full.lmi(criterion, 1.01 * tau).status != "feasible"
+
+
+def test_modal_bound_of_a_mode_unstable_without_delay_is_zero():
+    from platoonlab.stability._modal import modes_max_delay
+
+    # the third-order mode s^3 + λ(ka s^2 + kv s + kx) is Hurwitz iff λ ka kv > kx: not λ = 1
+    assert modes_max_delay([1.0, 5.0], 1.0, 0.5, 1.0, "wirtinger") == 0.0

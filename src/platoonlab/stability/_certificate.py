@@ -13,7 +13,8 @@ import numpy.typing as npt
 
 from platoonlab.stability._graph import from_topology
 from platoonlab.stability._margin import DelayMargin, factorised_delay_margin, mode_delay_margins
-from platoonlab.stability._matrices import mode_matrices, platoon_matrices
+from platoonlab.stability._matrices import platoon_matrices
+from platoonlab.stability._modal import modes_max_delay
 from platoonlab.stability._progress import Budget
 from platoonlab.stability._string import StringInstabilityWarning, string_stability
 from platoonlab.stability._system import DelaySystem
@@ -314,10 +315,8 @@ def criterion_bound(H: Any, kx: float, kv: float, ka: float, criterion: str, h: 
             return CriterionBound(criterion, None, h, "skipped", "modal",
                                   f"{modes.size} distinct modes: the modal LMI is run for at "
                                   f"most {MODAL_MAX_MODES}")
-        wrap = budget.wrap if budget is not None else None
-        taus = [DelaySystem(*mode_matrices(float(lam), kx, kv, ka))  # type: ignore[arg-type]
-                .max_delay(criterion, h=h, solver=solver, limit=wrap).tau for lam in modes]
-        tau = float(max(0.0, min(taus)))
+        tau = modes_max_delay(modes.tolist(), kx, kv, ka, criterion, h=h, solver=solver,
+                              limit=budget.wrap if budget is not None else None)
         note = budget.note if budget is not None else ""
         return CriterionBound(criterion, tau, h, "ok" if tau > 0 else "infeasible", "modal",
                               note)

@@ -53,6 +53,7 @@ __all__ = [
     "infeasible_margin",
     "lift_jensen_to_wirtinger",
     "lmi_feasibility",
+    "max_delay_of_test",
 ]
 
 CRITERIA: tuple[str, ...] = ("theorem2", "jensen", "wirtinger", "bessel-legendre")
@@ -581,6 +582,38 @@ def start_delay(systems: Sequence[tuple[FloatArray, FloatArray]]) -> float:
     return 0.5 / max(rho, 1e-9)
 
 
+def max_delay_of_test(test: Callable[[float], LmiResult], criterion: str, h: float,
+                      solver: str, order: int | None = None, rtol: float = 1e-4,
+                      limit: Callable[[Any], Any] | None = None, *,
+                      tau_start: float) -> MaxDelayResult:
+    """The bound of :meth:`DelaySystem.max_delay` from its criterion's ``test``
+    (:func:`criterion_test`; the caller checked that the system is stable without delay).
+
+    ``limit`` wraps every LMI test; the bracketing starts at ``tau_start`` (s). For the
+    time-varying Wirtinger criterion the bisection runs on the Jensen LMI, whose bound is
+    lifted and verified against the Wirtinger matrices (see :class:`LiftedWirtingerTest`).
+    """
+    wrap = limit or (lambda t: t)
+    if isinstance(test, LiftedWirtingerTest):
+        # the time-varying Wirtinger LMI is equivalent to Jensen's (docs/stability.md §3:
+        # the averages absorb the Wirtinger terms; the lift gives the converse), so its
+        # bound is the Jensen bound, whose certificate is lifted and verified in NumPy
+        # against the Wirtinger matrices (no Wirtinger SDP above it can succeed)
+        jensen = bisect_max_delay(wrap(test.jensen), "jensen", float(h), solver,
+                                  tau_start=tau_start, rtol=rtol)
+        if jensen.tau <= 0:
+            return replace(jensen, criterion=criterion)
+        check = test.lifted(jensen.tau)
+        if check.feasible:
+            return replace(jensen, criterion=criterion, last_feasible=check,
+                           note="; ".join(x for x in (
+                               "equivalent to the time-varying Jensen LMI: its bound, "
+                               "the certificate lifted and verified", jensen.note) if x))
+        tau_start = jensen.tau
+    return bisect_max_delay(wrap(test), criterion, float(h), solver, tau_start=tau_start,
+                            rtol=rtol, order=order)
+
+
 def bisect_max_delay(
     test: Callable[[float], LmiResult],
     criterion: str,
@@ -591,7 +624,6 @@ def bisect_max_delay(
     tau_min: float = 1e-9,
     tau_max: float = 1e4,
     order: int | None = None,
-    known_feasible: Sequence[float] = (),
 ) -> MaxDelayResult:
     """Largest ``tau`` with ``test(tau).feasible`` by bracketing then bisection.
 

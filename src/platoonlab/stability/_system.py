@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -15,12 +15,11 @@ from platoonlab.stability._crossing import crossings_kronecker, crossings_scan, 
 from platoonlab.stability._intervals import StabilityIntervals
 from platoonlab.stability._lmi import (
     DEFAULT_THRESHOLD,
-    LiftedWirtingerTest,
     LmiResult,
     MaxDelayResult,
-    bisect_max_delay,
     check_solver,
     criterion_test,
+    max_delay_of_test,
     not_hurwitz,
     start_delay,
 )
@@ -192,23 +191,5 @@ class DelaySystem:
         test = criterion_test(self.A0, self.A1, criterion, h, order, name, threshold)
         if not self.delay_free_stable:
             return not_hurwitz(criterion, h, name, order, "A0 + A1 is not Hurwitz")
-        wrap = limit or (lambda t: t)
-        tau_start = start_delay([(self.A0, self.A1)])
-        if isinstance(test, LiftedWirtingerTest):
-            # the time-varying Wirtinger LMI is equivalent to Jensen's (docs/stability.md §3:
-            # the averages absorb the Wirtinger terms; the lift gives the converse), so its
-            # bound is the Jensen bound, whose certificate is lifted and verified in NumPy
-            # against the Wirtinger matrices (no Wirtinger SDP above it can succeed)
-            jensen = bisect_max_delay(wrap(test.jensen), "jensen", float(h), name,
-                                      tau_start=tau_start, rtol=rtol)
-            if jensen.tau <= 0:
-                return replace(jensen, criterion=criterion)
-            check = test.lifted(jensen.tau)
-            if check.feasible:
-                return replace(jensen, criterion=criterion, last_feasible=check,
-                               note="; ".join(x for x in (
-                                   "equivalent to the time-varying Jensen LMI: its bound, "
-                                   "the certificate lifted and verified", jensen.note) if x))
-            tau_start = jensen.tau
-        return bisect_max_delay(wrap(test), criterion, float(h), name, tau_start=tau_start,
-                                rtol=rtol, order=order)
+        return max_delay_of_test(test, criterion, h, name, order, rtol, limit,
+                                 tau_start=start_delay([(self.A0, self.A1)]))
