@@ -4,14 +4,17 @@ digest of everything they depend on."""
 
 from __future__ import annotations
 
+import signal
+import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 import platoonlab
 from platoonlab import sweep
-from platoonlab.sweep import _maps
+from platoonlab.stability import _beta_curves
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +31,7 @@ def test_curves_are_read_back_without_solving(base: platoonlab.Scenario, tmp_pat
     def no_solve(*_args: object, **_kw: object) -> float:
         raise AssertionError("an LMI was solved again")
 
-    monkeypatch.setattr(_maps, "modal_max_delay", no_solve)
+    monkeypatch.setattr(_beta_curves, "modal_max_delay", no_solve)
     again = sweep.margin_curve(base, [2.0, 1.5], criteria=("wirtinger",), n_lmi=1, cache=cache)
     np.testing.assert_array_equal(again.to_numpy(), first.to_numpy())
     # other inputs (a β more, another topology) are not read from it
@@ -46,3 +49,44 @@ def test_a_foreign_cache_file_is_recomputed(base: platoonlab.Scenario, tmp_path:
     df = sweep.margin_curve(base, [1.5], criteria=(), cache=cache)
     assert df["exact_margin"].iloc[0] == pytest.approx(0.198969, abs=1e-6)
     assert "platoonlab margin curve" in cache.read_text()
+
+
+def test_curves_computed_in_a_child_are_those_computed_here(base: platoonlab.Scenario,
+                                                             tmp_path: Path) -> None:
+    """``start_margin_curve`` runs the same computation in a child process (beside the
+    sweep's points); its curves must be exactly those of the process itself, and written to
+    the cache as such."""
+    job = sweep.start_margin_curve(base, [1.5, 2.0, 3.0], criteria=("wirtinger",), n_lmi=2)
+    assert job is not None
+    with job:
+        cache = tmp_path / "margin_curve.json"
+        got = sweep.margin_curve(base, [3.0, 1.5, 2.0], criteria=("wirtinger",), n_lmi=2,
+                                 cache=cache, job=job)
+    here = sweep.margin_curve(base, [1.5, 2.0, 3.0], criteria=("wirtinger",), n_lmi=2)
+    pd.testing.assert_frame_equal(got, here)
+    assert np.isnan(got["wirtinger"]).sum() == 1
+    # with the curves cached, nothing is started
+    assert sweep.start_margin_curve(base, [1.5, 2.0, 3.0], criteria=("wirtinger",), n_lmi=2,
+                                    cache=cache) is None
+
+
+def test_a_job_for_other_inputs_or_a_failed_child_is_not_used(
+        base: platoonlab.Scenario, monkeypatch: pytest.MonkeyPatch) -> None:
+    other = sweep.start_margin_curve(base, [1.5, 2.0], criteria=(), n_lmi=0)
+    assert other is not None
+    with other:
+        df = sweep.margin_curve(base, [1.5], criteria=(), job=other)
+    assert df["beta"].tolist() == [1.5]
+    monkeypatch.setattr(sys, "executable", "/bin/false")  # a child that exits 1 at once
+    failed = sweep.start_margin_curve(base, [1.5], criteria=(), n_lmi=0)
+    assert failed is not None
+    with failed:
+        df = sweep.margin_curve(base, [1.5], criteria=(), job=failed)
+    assert df["exact_margin"].iloc[0] == pytest.approx(0.198969, abs=1e-6)
+
+
+def test_closing_a_job_stops_its_child(base: platoonlab.Scenario) -> None:
+    job = sweep.start_margin_curve(base, np.linspace(1.5, 6.0, 40), n_lmi=40)
+    assert job is not None
+    job.close()  # long before its 80 bisections end: it is killed, not waited for
+    assert job._proc.returncode == -signal.SIGKILL

@@ -20,7 +20,7 @@ import math
 import shutil
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import platoonlab
@@ -378,53 +378,95 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from platoonlab import sweep
 
     spec = sweep.load_sweep(args.sweep)
-    with output_lock(resolve_out(args.out), "sweep", args.out):  # the figures too
+    out = Path(args.out)
+    axes = _map_axes(spec)
+    with output_lock(resolve_out(args.out), "sweep", args.out), \
+            _margin_curve_job(spec, axes, out) as job:  # the figures too
         results, summary = sweep.run_with_summary(spec, args.out, scheduler=args.scheduler,
                                                   workers=args.workers, resume=args.resume,
                                                   progress=not args.no_progress)
         print("\n".join(summary.lines()))
         with _figure_style(args):
-            paths = _sweep_figures(spec, results, Path(args.out), args.plot_format,
-                                   args.titles)
+            paths = _sweep_figures(spec, results, out, args.plot_format, args.titles, job)
         for path in paths:
             print(f"figure: {path}")
     return EXIT_OK
 
 
+def _map_axes(spec: object) -> tuple[str, str] | None:
+    """The first two numeric grid keys of ``spec`` with more than one value (the axes of the
+    sweep's figures), or None."""
+    from platoonlab import sweep
+
+    assert isinstance(spec, sweep.SweepSpec)
+    numeric = [k for k, values in spec.grid
+               if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+               and len(values) > 1]
+    return (numeric[0], numeric[1]) if len(numeric) >= 2 else None
+
+
+def _with_margin_curve(spec: object, axes: tuple[str, str] | None) -> bool:
+    """Whether the stability map carries the margin curves (a β × τ map, every state
+    delayed)."""
+    from platoonlab import sweep
+
+    assert isinstance(spec, sweep.SweepSpec)
+    return axes == ("controller.beta", "delay.value") and spec.base.delay.states == "all"
+
+
+@contextlib.contextmanager
+def _margin_curve_job(spec: object, axes: tuple[str, str] | None, out: Path
+                      ) -> Iterator[object]:
+    """The margin curves of the map computing in a child process while the points run (None
+    if the map has none, or they are cached); the child is stopped on leaving."""
+    from platoonlab import sweep
+
+    assert isinstance(spec, sweep.SweepSpec)
+    if not _with_margin_curve(spec, axes):
+        yield None
+        return
+    job = sweep.start_margin_curve(spec.base, dict(spec.grid)["controller.beta"],
+                                   cache=out / "margin_curve.json")
+    if job is None:
+        yield None
+        return
+    with job:
+        yield job
+
+
 def _sweep_figures(spec: object, results: object, out: Path, plot_format: str = "png",
-                   titles: bool = False) -> list[Path]:
+                   titles: bool = False, job: object = None) -> list[Path]:
     """The stability map (and a heatmap) over the first two numeric grid keys (titled with
-    ``titles``)."""
+    ``titles``); the margin curves from ``job`` if given (:func:`_margin_curve_job`)."""
     import pandas as pd
 
     from platoonlab import plotting, sweep
 
     assert isinstance(spec, sweep.SweepSpec) and isinstance(results, pd.DataFrame)
-    numeric = [k for k, values in spec.grid
-               if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
-               and len(values) > 1]
-    if len(numeric) < 2 or results.empty:
+    assert job is None or isinstance(job, sweep.MarginCurveJob)
+    axes = _map_axes(spec)
+    if axes is None or results.empty:
         return []
-    x, y = numeric[0], numeric[1]
+    x, y = axes
     for stem in SWEEP_FIGURES:  # a rerun in another --plot-format leaves no stale figure
         for fmt in PLOT_FORMATS:
             if fmt != plot_format:
                 (out / f"{stem}.{fmt}").unlink(missing_ok=True)
-    curves = None
-    if (x, y) == ("controller.beta", "delay.value") and spec.base.delay.states == "all":
-        curves = sweep.margin_curve(spec.base, results[x].unique(),
-                                    cache=out / "margin_curve.json")
-        curves.to_csv(out / "margin_curve.csv", index=False)
     name = spec.base.name
+    ax = plotting.plot_heatmap(results, x, y, "final_max_abs_spacing_error", log=True,
+                               title=f"{name}: final max |spacing error|" if titles else None)
+    heatmap = plotting.save_figure(ax.figure, out / "heatmap_final_spacing_error.png",
+                                   plot_format=plot_format)  # while the curves compute
+    curves = None
+    if _with_margin_curve(spec, axes):
+        curves = sweep.margin_curve(spec.base, results[x].unique(),
+                                    cache=out / "margin_curve.json", job=job)
+        curves.to_csv(out / "margin_curve.csv", index=False)
     ax = plotting.plot_stability_map(
         results, x, y, curves=curves,
         title=f"{name}: simulated stability map" if titles else None)
-    paths = [plotting.save_figure(ax.figure, out / "stability_map.png", plot_format=plot_format)]
-    ax = plotting.plot_heatmap(results, x, y, "final_max_abs_spacing_error", log=True,
-                               title=f"{name}: final max |spacing error|" if titles else None)
-    paths.append(plotting.save_figure(ax.figure, out / "heatmap_final_spacing_error.png",
-                                      plot_format=plot_format))
-    return paths
+    return [plotting.save_figure(ax.figure, out / "stability_map.png", plot_format=plot_format),
+            heatmap]
 
 
 SWEEP_FIGURES = ("stability_map", "heatmap_final_spacing_error")

@@ -1081,7 +1081,7 @@ def compile_loop(args: tuple[Any, ...]) -> None:
     Python, where a Ctrl-C acts at once (inside :func:`deferred_interrupts` a SIGINT would be
     held for the whole compile). The loop's argument types are the same for every model, so
     this happens once per process."""
-    if advance.signatures:
+    if advance.overloads:  # (not .signatures: that list is rebuilt, its types hashed, per call)
         return
     with compile_notice("the integrator loop", LOOP_COMPILE_SECONDS):
         advance.compile(tuple(advance.typeof_pyval(a) for a in args))

@@ -4,30 +4,72 @@ from __future__ import annotations
 
 import hashlib
 import json
+import subprocess
+import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from platoonlab.scenarios import Scenario
-from platoonlab.stability import factorised_delay_margin, modal_max_delay
 
 CACHE_FORMAT = "platoonlab margin curve 1"
 """``format`` of the cache file :func:`margin_curve` writes (and reads back only if equal)."""
 
 
-def _cache_key(H: np.ndarray, gains: tuple[float, float], beta: np.ndarray,
-               criteria: Sequence[str], n_lmi: int) -> str:
-    """Digest of everything the curves depend on (a different sweep never reads them)."""
-    from platoonlab import __version__
+@dataclass(frozen=True, eq=False)
+class _CurveInputs:
+    """What the curves depend on: the pinned Laplacian ``H``, the position (1/s²) and speed
+    (1/s) gains, the sorted distinct β values (1), the LMI criteria and ``n_lmi``."""
 
-    h = hashlib.sha256()
-    h.update(np.ascontiguousarray(H, dtype=float).tobytes())
-    h.update(np.asarray(gains, dtype=float).tobytes())
-    h.update(np.ascontiguousarray(beta, dtype=float).tobytes())
-    h.update(json.dumps([list(criteria), int(n_lmi), __version__]).encode())
-    return h.hexdigest()
+    H: np.ndarray
+    gains: tuple[float, float]
+    beta: np.ndarray
+    criteria: tuple[str, ...]
+    n_lmi: int
+
+    @classmethod
+    def of(cls, base: Scenario, betas: Sequence[float], criteria: Sequence[str],
+           n_lmi: int) -> _CurveInputs:
+        c = base.consensus_controller
+        return cls(np.asarray(base.build_topology().H, dtype=float),
+                   (float(c.position_gain), float(c.speed_gain)),
+                   np.asarray(sorted({float(b) for b in betas})), tuple(criteria), int(n_lmi))
+
+    @property
+    def key(self) -> str:
+        """Digest of everything the curves depend on (a different sweep never reads them)."""
+        from platoonlab import __version__
+
+        h = hashlib.sha256()
+        h.update(np.ascontiguousarray(self.H, dtype=float).tobytes())
+        h.update(np.asarray(self.gains, dtype=float).tobytes())
+        h.update(np.ascontiguousarray(self.beta, dtype=float).tobytes())
+        h.update(json.dumps([list(self.criteria), self.n_lmi, __version__]).encode())
+        return h.hexdigest()
+
+    def to_json(self) -> str:
+        """The input of :mod:`platoonlab.stability._beta_curves` run as a child."""
+        return json.dumps({"H": self.H.tolist(), "gains": list(self.gains),
+                           "beta": self.beta.tolist(), "criteria": list(self.criteria),
+                           "n_lmi": self.n_lmi})
+
+    def compute(self) -> pd.DataFrame:
+        """The curves, in this process."""
+        from platoonlab.stability._beta_curves import beta_curves
+
+        return pd.DataFrame(beta_curves(self.H, *self.gains, self.beta.tolist(), self.criteria,
+                                        self.n_lmi))
+
+
+def _frame(columns: object) -> pd.DataFrame | None:
+    """The curves of a JSON mapping ``column -> values`` (``null``: NaN), else None."""
+    if not isinstance(columns, dict) or "beta" not in columns:
+        return None
+    return pd.DataFrame({k: [np.nan if v is None else float(v) for v in col]
+                         for k, col in columns.items()})
 
 
 def _read_cache(path: Path, key: str) -> pd.DataFrame | None:
@@ -36,19 +78,89 @@ def _read_cache(path: Path, key: str) -> pd.DataFrame | None:
 
     try:
         data = json.loads(read_input_text(path))
+        if not isinstance(data, dict) or data.get("format") != CACHE_FORMAT \
+                or data.get("key") != key:
+            return None
+        return _frame(data.get("columns"))
     except Exception:  # a missing, unreadable or foreign file: recompute
         return None
-    if not isinstance(data, dict) or data.get("format") != CACHE_FORMAT \
-            or data.get("key") != key or not isinstance(data.get("columns"), dict):
+
+
+def _write_cache(path: Path, key: str, df: pd.DataFrame) -> None:
+    from platoonlab._io import write_json
+
+    write_json(path, {"format": CACHE_FORMAT, "key": key,
+                      "columns": {k: [None if not np.isfinite(v) else float(v) for v in df[k]]
+                                  for k in df.columns}})
+
+
+class MarginCurveJob:
+    """:func:`margin_curve`'s computation in a child Python process (``python -m
+    platoonlab.stability._beta_curves``), so that its LMI solves run beside a sweep's points.
+
+    The child reads the inputs on stdin and writes the curves on stdout; it writes no file.
+    :func:`margin_curve` waits for it; :meth:`close` (also on leaving a ``with`` block) stops
+    it if it is still running. Made by :func:`start_margin_curve`.
+    """
+
+    def __init__(self, inputs: _CurveInputs) -> None:
+        self.key = inputs.key
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "platoonlab.stability._beta_curves"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+        assert self._proc.stdin is not None
+        try:
+            self._proc.stdin.write(inputs.to_json().encode())
+            self._proc.stdin.close()
+        except OSError:  # the child died at once: curves() finds no output
+            pass
+
+    def curves(self, key: str) -> pd.DataFrame | None:
+        """The child's curves if it computed them for ``key`` (else None), waiting for it."""
+        if key != self.key:
+            return None
+        try:
+            out, _ = self._proc.communicate()
+            return _frame(json.loads(out)) if self._proc.returncode == 0 else None
+        except ValueError:  # no or malformed output
+            return None
+
+    def close(self) -> None:
+        """Stop the child if it still runs."""
+        if self._proc.poll() is None:
+            self._proc.kill()
+        self._proc.wait()
+        if self._proc.stdout is not None:
+            self._proc.stdout.close()
+
+    def __enter__(self) -> MarginCurveJob:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+
+def start_margin_curve(base: Scenario, betas: Sequence[float],
+                       criteria: Sequence[str] = ("theorem2", "wirtinger"),
+                       n_lmi: int = 12, cache: str | Path | None = None
+                       ) -> MarginCurveJob | None:
+    """Start :func:`margin_curve`'s computation in a child process; pass the job to
+    :func:`margin_curve` to use its curves.
+
+    Returns ``None`` (nothing to start) if ``cache`` already holds these curves or no Python
+    executable is known. The arguments are those of :func:`margin_curve`.
+    """
+    inputs = _CurveInputs.of(base, betas, criteria, n_lmi)
+    if not sys.executable or (cache is not None
+                              and _read_cache(Path(cache), inputs.key) is not None):
         return None
-    df = pd.DataFrame({k: [np.nan if v is None else float(v) for v in col]
-                       for k, col in data["columns"].items()})
-    return df
+    return MarginCurveJob(inputs)
 
 
 def margin_curve(base: Scenario, betas: Sequence[float],
                  criteria: Sequence[str] = ("theorem2", "wirtinger"),
-                 n_lmi: int = 12, cache: str | Path | None = None) -> pd.DataFrame:
+                 n_lmi: int = 12, cache: str | Path | None = None,
+                 job: MarginCurveJob | None = None) -> pd.DataFrame:
     """Exact constant-delay margin and LMI bounds (s) of ``base``'s platoon over β.
 
     Parameters
@@ -66,33 +178,24 @@ def margin_curve(base: Scenario, betas: Sequence[float],
         these inputs (a digest of H, the gains, the β values, the criteria, ``n_lmi`` and the
         package version) they are read from it instead of solving the LMIs again (``sweep
         --resume`` with nothing left to run); otherwise they are computed and written there.
+    job : MarginCurveJob, optional
+        The same curves started earlier in a child process (:func:`start_margin_curve`):
+        waited for and used if they were started for these inputs; otherwise (other inputs,
+        or the child failed) they are computed here.
 
     Returns
     -------
     pandas.DataFrame
         Columns ``beta``, ``exact_margin`` and one per criterion (NaN where not computed).
     """
-    H = base.build_topology().H
-    c = base.consensus_controller
-    beta = np.asarray(sorted({float(b) for b in betas}))
-    key = _cache_key(H, (c.position_gain, c.speed_gain), beta, criteria, n_lmi)
+    inputs = _CurveInputs.of(base, betas, criteria, n_lmi)
+    key = inputs.key
+    df = _read_cache(Path(cache), key) if cache is not None else None
+    if df is not None:
+        return df
+    df = job.curves(key) if job is not None else None
+    if df is None:
+        df = inputs.compute()
     if cache is not None:
-        cached = _read_cache(Path(cache), key)
-        if cached is not None:
-            return cached
-    df = pd.DataFrame({"beta": beta})
-    df["exact_margin"] = [factorised_delay_margin(H, c.position_gain, c.speed_gain, b).tau
-                          for b in beta]
-    symmetric = bool(np.allclose(H, H.T))
-    pick = set(np.unique(np.linspace(0, beta.size - 1, min(n_lmi, beta.size)).round()
-                         .astype(int)).tolist())
-    for crit in criteria:
-        df[crit] = [modal_max_delay(H, c.position_gain, c.speed_gain, b, crit)
-                    if (symmetric and k in pick) else np.nan for k, b in enumerate(beta)]
-    if cache is not None:
-        from platoonlab._io import write_json
-
-        write_json(Path(cache), {"format": CACHE_FORMAT, "key": key,
-                                 "columns": {k: [None if not np.isfinite(v) else float(v)
-                                                 for v in df[k]] for k in df.columns}})
+        _write_cache(Path(cache), key, df)
     return df
