@@ -6,6 +6,7 @@ import math
 import warnings
 
 import cvxpy as cp
+import numpy as np
 import pytest
 
 import platoonlab.topology as T
@@ -134,22 +135,28 @@ def test_modal_matches_full_bisection():
     assert full.tau == pytest.approx(modal.tau, rel=2e-3)
 
 
-@pytest.mark.parametrize(("criterion", "beta"), [("theorem2", 1.5), ("wirtinger", 1.5),
-                                                 ("jensen", 4.0)])
-def test_modal_bound_is_the_smallest_mode_bound(criterion, beta):
+@pytest.mark.parametrize(("top", "criterion", "beta"),
+                         [(T.complete(4), "theorem2", 1.5), (T.complete(4), "wirtinger", 1.5),
+                          (T.complete(4), "jensen", 4.0),
+                          pytest.param(T.bidirectional_leader(6), "theorem2", 1.5,
+                                       marks=pytest.mark.slow),
+                          pytest.param(T.bidirectional_leader(6), "wirtinger", 3.0,
+                                       marks=pytest.mark.slow)])
+def test_modal_bound_is_the_smallest_mode_bound(top, criterion, beta):
     """``modes_max_delay`` bisects one mode and checks the others at its bound: it must agree
     with the minimum of the separate bisections (to their tolerance), whether the mode it
-    bisects first binds (Wirtinger, Jensen: λ = 5 of the complete graph) or not (Theorem 2
-    at β = 1.5: λ = 1), and the full LMI must hold just below it and fail just above."""
+    bisects first binds (Wirtinger, Jensen: the largest λ) or not (Theorem 2 at β = 1.5:
+    the smallest λ, of 2 and of 6 distinct modes), and the full LMI must hold at it and fail
+    just above."""
     from platoonlab.stability._matrices import mode_matrices
     from platoonlab.stability._modal import modes_max_delay
 
-    modes = [1.0, 5.0]  # complete(4): H = 5 I - 1 1ᵀ
+    modes = np.unique(np.round(np.linalg.eigvalsh(top.H), 9)).tolist()
     separate = min(DelaySystem(*mode_matrices(lam, 1.0, 1.0, beta)).max_delay(criterion).tau
                    for lam in modes)
     tau = modes_max_delay(modes, 1.0, 1.0, beta, criterion)
     assert tau == pytest.approx(separate, rel=2e-4)
-    full = DelaySystem(*platoon_matrices(T.complete(4).H, 1.0, 1.0, beta))
+    full = DelaySystem(*platoon_matrices(top.H, 1.0, 1.0, beta))
     assert full.lmi(criterion, tau).status == "feasible"
     assert full.lmi(criterion, 1.01 * tau).status != "feasible"
 

@@ -17,10 +17,11 @@ def modes_max_delay(modes: Sequence[float], kx: float, kv: float, ka: float, cri
     """Largest delay (s) ``criterion`` certifies for every mode ``λ`` of ``modes`` at once.
 
     The bound is the smallest of the modes' bounds (``0.0`` if a mode is not certified at
-    all, or not stable without delay). Rather than bisecting every mode, the modes are taken
-    from the largest ``λ`` (usually the one the delay limits first) and each later mode is
-    first tested at the bound found so far: one SDP where it is certified there, a bisection
-    of its own only where it is not. The bound returned is thus a delay at which every mode
+    all, or not stable without delay). Rather than bisecting every mode, the mode of the largest
+    ``λ`` is bisected (the one the Jensen, Wirtinger and Bessel-Legendre bounds of consensus
+    are limited by), then each other mode, the smallest ``λ`` first (the one Theorem 2's
+    bound often is limited by), is tested at the bound found so far: one SDP where it is
+    certified there, a bisection of its own only where it is not. The bound returned is thus a delay at which every mode
     was verified certified, or (where a later mode's bisection lowered it) the smallest of the
     bisected bounds, as the minimum over modes has it; either way it agrees with the minimum
     of the separate bisections to their relative tolerance.
@@ -48,8 +49,10 @@ def modes_max_delay(modes: Sequence[float], kx: float, kv: float, ka: float, cri
     )
     from platoonlab.stability._system import DelaySystem
 
-    systems = [DelaySystem(*mode_matrices(float(lam), kx, kv, ka))  # type: ignore[arg-type]
-               for lam in sorted((float(m) for m in modes), reverse=True)]
+    ordered = sorted((float(m) for m in modes), reverse=True)
+    ordered = ordered[:1] + ordered[-1:] + ordered[1:-1] if len(ordered) > 2 else ordered
+    systems = [DelaySystem(*mode_matrices(lam, kx, kv, ka))  # type: ignore[arg-type]
+               for lam in ordered]
     if not systems or not all(s.delay_free_stable for s in systems):
         return 0.0
     wrap = limit or (lambda test: test)
