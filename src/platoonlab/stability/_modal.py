@@ -17,14 +17,15 @@ def modes_max_delay(modes: Sequence[float], kx: float, kv: float, ka: float, cri
     """Largest delay (s) ``criterion`` certifies for every mode ``λ`` of ``modes`` at once.
 
     The bound is the smallest of the modes' bounds (``0.0`` if a mode is not certified at
-    all, or not stable without delay). Rather than bisecting every mode, the mode of the largest
-    ``λ`` is bisected (the one the Jensen, Wirtinger and Bessel-Legendre bounds of consensus
-    are limited by), then each other mode, the smallest ``λ`` first (the one Theorem 2's
-    bound often is limited by), is tested at the bound found so far: one SDP where it is
-    certified there, a bisection of its own only where it is not. The bound returned is thus a delay at which every mode
-    was verified certified, or (where a later mode's bisection lowered it) the smallest of the
-    bisected bounds, as the minimum over modes has it; either way it agrees with the minimum
-    of the separate bisections to their relative tolerance.
+    all, or not stable without delay). Rather than bisecting every mode, one mode is bisected:
+    the largest ``λ`` (the one the Jensen, Wirtinger and Bessel-Legendre bounds of consensus
+    were limited by in every case measured), or for Theorem 2 the smallest (its bound grows
+    with ``λ``: 0.00756 s at ``λ = 1`` to 0.0679 s at ``λ = 4.73``, β = 1.5). Then each other
+    mode, the other extreme first, is tested at the bound found so far: one SDP where it is
+    certified there, a bisection of its own only where it is not. The bound returned is thus
+    a delay at which every mode was verified certified, or (where a later mode's bisection
+    lowered it) the smallest of the bisected bounds, as the minimum over modes has it; either
+    way it agrees with the minimum of the separate bisections to their relative tolerance.
 
     Parameters
     ----------
@@ -49,7 +50,8 @@ def modes_max_delay(modes: Sequence[float], kx: float, kv: float, ka: float, cri
     )
     from platoonlab.stability._system import DelaySystem
 
-    ordered = sorted((float(m) for m in modes), reverse=True)
+    # the mode the bound is usually limited by first (the order changes the cost only)
+    ordered = sorted((float(m) for m in modes), reverse=criterion != "theorem2")
     ordered = ordered[:1] + ordered[-1:] + ordered[1:-1] if len(ordered) > 2 else ordered
     systems = [DelaySystem(*mode_matrices(lam, kx, kv, ka))  # type: ignore[arg-type]
                for lam in ordered]
