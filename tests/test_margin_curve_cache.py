@@ -14,7 +14,7 @@ import pytest
 
 import platoonlab
 from platoonlab import sweep
-from platoonlab.stability import _beta_curves
+from platoonlab.stability import BetaCurvesJob, _modal
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +31,7 @@ def test_curves_are_read_back_without_solving(base: platoonlab.Scenario, tmp_pat
     def no_solve(*_args: object, **_kw: object) -> float:
         raise AssertionError("an LMI was solved again")
 
-    monkeypatch.setattr(_beta_curves, "modal_max_delay", no_solve)
+    monkeypatch.setattr(_modal, "modal_max_delay", no_solve)
     again = sweep.margin_curve(base, [2.0, 1.5], criteria=("wirtinger",), n_lmi=1, cache=cache)
     np.testing.assert_array_equal(again.to_numpy(), first.to_numpy())
     # other inputs (a β more, another topology) are not read from it
@@ -51,23 +51,30 @@ def test_a_foreign_cache_file_is_recomputed(base: platoonlab.Scenario, tmp_path:
     assert "platoonlab margin curve" in cache.read_text()
 
 
-def test_curves_computed_in_a_child_are_those_computed_here(base: platoonlab.Scenario,
-                                                             tmp_path: Path) -> None:
+def test_curves_computed_in_a_child_are_those_computed_here(
+        base: platoonlab.Scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """``start_margin_curve`` runs the same computation in a child process (beside the
     sweep's points); its curves must be exactly those of the process itself, and written to
     the cache as such."""
     job = sweep.start_margin_curve(base, [1.5, 2.0, 3.0], criteria=("wirtinger",), n_lmi=2)
     assert job is not None
-    with job:
+
+    def no_solve(*_args: object, **_kw: object) -> float:
+        raise AssertionError("the curves were computed in this process")
+
+    with job, monkeypatch.context() as patch:
+        patch.setattr(_modal, "modal_max_delay", no_solve)
         cache = tmp_path / "margin_curve.json"
         got = sweep.margin_curve(base, [3.0, 1.5, 2.0], criteria=("wirtinger",), n_lmi=2,
                                  cache=cache, job=job)
     here = sweep.margin_curve(base, [1.5, 2.0, 3.0], criteria=("wirtinger",), n_lmi=2)
     pd.testing.assert_frame_equal(got, here)
     assert np.isnan(got["wirtinger"]).sum() == 1
-    # with the curves cached, nothing is started
+    # with the curves cached, nothing is started, and a job given is stopped
+    idle = BetaCurvesJob()
     assert sweep.start_margin_curve(base, [1.5, 2.0, 3.0], criteria=("wirtinger",), n_lmi=2,
-                                    cache=cache) is None
+                                    cache=cache, job=idle) is None
+    assert idle._proc is not None and idle._proc.returncode is not None
 
 
 def test_a_job_for_other_inputs_or_a_failed_child_is_not_used(
@@ -83,10 +90,18 @@ def test_a_job_for_other_inputs_or_a_failed_child_is_not_used(
     with failed:
         df = sweep.margin_curve(base, [1.5], criteria=(), job=failed)
     assert df["exact_margin"].iloc[0] == pytest.approx(0.198969, abs=1e-6)
+    monkeypatch.setattr(sys, "executable", "")  # no interpreter to start: computed here
+    with BetaCurvesJob() as none:
+        none.send({}, "key")
+        assert none.columns("key") is None
 
 
-def test_closing_a_job_stops_its_child(base: platoonlab.Scenario) -> None:
+def test_an_idle_job_leaves_when_closed_and_a_busy_one_is_killed(
+        base: platoonlab.Scenario) -> None:
+    idle = BetaCurvesJob()  # loading its modules, then waiting for inputs: it exits
+    idle.close()
+    assert idle._proc is not None and idle._proc.returncode in (0, -signal.SIGKILL)
     job = sweep.start_margin_curve(base, np.linspace(1.5, 6.0, 40), n_lmi=40)
     assert job is not None
     job.close()  # long before its 80 bisections end: it is killed, not waited for
-    assert job._proc.returncode == -signal.SIGKILL
+    assert job._proc is not None and job._proc.returncode == -signal.SIGKILL

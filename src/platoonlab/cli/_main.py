@@ -20,7 +20,7 @@ import math
 import shutil
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import platoonlab
@@ -375,21 +375,30 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from platoonlab import sweep
+    from platoonlab import stability
 
-    spec = sweep.load_sweep(args.sweep)
-    out = Path(args.out)
-    axes = _map_axes(spec)
-    with output_lock(resolve_out(args.out), "sweep", args.out), \
-            _margin_curve_job(spec, axes, out) as job:  # the figures too
-        results, summary = sweep.run_with_summary(spec, args.out, scheduler=args.scheduler,
-                                                  workers=args.workers, resume=args.resume,
-                                                  progress=not args.no_progress)
-        print("\n".join(summary.lines()))
-        with _figure_style(args):
-            paths = _sweep_figures(spec, results, out, args.plot_format, args.titles, job)
-        for path in paths:
-            print(f"figure: {path}")
+    # the child that may draw the map's margin curves loads its LMI modules meanwhile
+    with stability.BetaCurvesJob() as idle:
+        from platoonlab import sweep
+
+        spec = sweep.load_sweep(args.sweep)
+        out = Path(args.out)
+        axes = _map_axes(spec)
+        with output_lock(resolve_out(args.out), "sweep", args.out):  # the figures too
+            job = None
+            if _with_margin_curve(spec, axes):
+                job = sweep.start_margin_curve(spec.base, dict(spec.grid)["controller.beta"],
+                                               cache=out / "margin_curve.json", job=idle)
+            else:
+                idle.close()
+            results, summary = sweep.run_with_summary(
+                spec, args.out, scheduler=args.scheduler, workers=args.workers,
+                resume=args.resume, progress=not args.no_progress)
+            print("\n".join(summary.lines()))
+            with _figure_style(args):
+                paths = _sweep_figures(spec, results, out, args.plot_format, args.titles, job)
+            for path in paths:
+                print(f"figure: {path}")
     return EXIT_OK
 
 
@@ -414,36 +423,16 @@ def _with_margin_curve(spec: object, axes: tuple[str, str] | None) -> bool:
     return axes == ("controller.beta", "delay.value") and spec.base.delay.states == "all"
 
 
-@contextlib.contextmanager
-def _margin_curve_job(spec: object, axes: tuple[str, str] | None, out: Path
-                      ) -> Iterator[object]:
-    """The margin curves of the map computing in a child process while the points run (None
-    if the map has none, or they are cached); the child is stopped on leaving."""
-    from platoonlab import sweep
-
-    assert isinstance(spec, sweep.SweepSpec)
-    if not _with_margin_curve(spec, axes):
-        yield None
-        return
-    job = sweep.start_margin_curve(spec.base, dict(spec.grid)["controller.beta"],
-                                   cache=out / "margin_curve.json")
-    if job is None:
-        yield None
-        return
-    with job:
-        yield job
-
-
 def _sweep_figures(spec: object, results: object, out: Path, plot_format: str = "png",
                    titles: bool = False, job: object = None) -> list[Path]:
     """The stability map (and a heatmap) over the first two numeric grid keys (titled with
-    ``titles``); the margin curves from ``job`` if given (:func:`_margin_curve_job`)."""
+    ``titles``); the margin curves from ``job`` if given (:func:`sweep.start_margin_curve`)."""
     import pandas as pd
 
-    from platoonlab import plotting, sweep
+    from platoonlab import plotting, stability, sweep
 
     assert isinstance(spec, sweep.SweepSpec) and isinstance(results, pd.DataFrame)
-    assert job is None or isinstance(job, sweep.MarginCurveJob)
+    assert job is None or isinstance(job, stability.BetaCurvesJob)
     axes = _map_axes(spec)
     if axes is None or results.empty:
         return []

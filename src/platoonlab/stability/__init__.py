@@ -17,6 +17,7 @@ from platoonlab._lazy import lazy_exports
 
 if TYPE_CHECKING:
     from platoonlab.stability._abscissa import SpectralAbscissa, spectral_abscissa
+    from platoonlab.stability._beta_curves import BetaCurvesJob, beta_curves
     from platoonlab.stability._certificate import (
         Coverage,
         PlatoonCertificate,
@@ -135,6 +136,8 @@ _LAZY = {
     "mode_matrices": "platoonlab.stability._matrices",
     "platoon_matrices": "platoonlab.stability._matrices",
     "modal_max_delay": "platoonlab.stability._modal",
+    "BetaCurvesJob": "platoonlab.stability._beta_curves",
+    "beta_curves": "platoonlab.stability._beta_curves",
     "SampledOffset": "platoonlab.stability._offset",
     "mean_age": "platoonlab.stability._offset",
     "sampled_offset": "platoonlab.stability._offset",
@@ -182,6 +185,7 @@ and scipy.stats, about 1–2 s: a run that asks only for the rightmost root does
 
 __all__ = [
     "CRITERIA",
+    "BetaCurvesJob",
     "CharacteristicRoots",
     "ClassicCertificate",
     "ClassicLoop",
@@ -213,6 +217,7 @@ __all__ = [
     "SwitchingMode",
     "Theorem1Result",
     "Theorem2Result",
+    "beta_curves",
     "burst_probability",
     "certify",
     "certify_classic",

@@ -1,21 +1,21 @@
 """Delay margins over the acceleration gain β: the curves a β–τ stability map is drawn with.
 
-Run as ``python -m platoonlab.stability._beta_curves`` it is the child process of
-:class:`platoonlab.sweep.MarginCurveJob`: the inputs as JSON on stdin, the columns as JSON on
-stdout, no file written.
+:class:`BetaCurvesJob` computes them in a child Python process (``python -m
+platoonlab.stability._beta_curves``): started at once, it loads the LMI modules (cvxpy: about
+1.5 s of CPU) while its caller prepares, then reads its inputs as JSON on stdin and writes the
+columns as JSON on stdout. It writes no file.
 """
 
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-
-from platoonlab.stability._margin import factorised_delay_margin
-from platoonlab.stability._modal import modal_max_delay
 
 
 def lmi_picks(n_beta: int, n_lmi: int) -> set[int]:
@@ -47,6 +47,9 @@ def beta_curves(H: npt.ArrayLike, kx: float, kv: float, beta: Sequence[float],
     dict
         ``beta``, ``exact_margin`` and one column per criterion, as lists.
     """
+    from platoonlab.stability._margin import factorised_delay_margin
+    from platoonlab.stability._modal import modal_max_delay
+
     Hm = np.asarray(H, dtype=float)
     b = [float(x) for x in beta]
     cols: dict[str, list[float]] = {
@@ -59,11 +62,84 @@ def beta_curves(H: npt.ArrayLike, kx: float, kv: float, beta: Sequence[float],
     return cols
 
 
+class BetaCurvesJob:
+    """:func:`beta_curves` in a child process, started at once; given its inputs by
+    :meth:`send`, its columns read back by :meth:`columns`.
+
+    :meth:`close` (also on leaving a ``with`` block) stops the child if it still runs, as
+    when it was never sent anything.
+    """
+
+    def __init__(self) -> None:
+        self.key: str | None = None
+        self._proc: subprocess.Popen[bytes] | None = None
+        if sys.executable:  # else (an embedding interpreter) no child: columns() gives None
+            try:
+                self._proc = subprocess.Popen(
+                    [sys.executable, "-m", "platoonlab.stability._beta_curves"],
+                    stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+            except OSError:
+                self._proc = None
+
+    def send(self, inputs: Mapping[str, Any], key: str) -> None:
+        """Give the child the arguments of :func:`beta_curves` (``H``, ``gains`` as
+        ``[kx, kv]``, ``beta``, ``criteria``, ``n_lmi``); ``key`` names what they are."""
+        assert self.key is None, "a job computes one set of curves"
+        self.key = key
+        if self._proc is None or self._proc.stdin is None:
+            return
+        try:
+            self._proc.stdin.write(json.dumps(dict(inputs)).encode())
+            self._proc.stdin.close()
+        except OSError:  # the child died: columns() finds no output
+            pass
+
+    def columns(self, key: str) -> dict[str, list[Any]] | None:
+        """The child's columns (``None`` for NaN) if it was sent the inputs ``key`` and
+        computed them, waiting for it; else None."""
+        if key != self.key or self._proc is None or self._proc.stdout is None:
+            return None
+        out = self._proc.stdout.read()  # to the end: the child has exited
+        if self._proc.wait() != 0:
+            return None
+        try:
+            data = json.loads(out)
+        except ValueError:  # no or malformed output
+            return None
+        return data if isinstance(data, dict) else None
+
+    def close(self) -> None:
+        """Stop the child if it still runs."""
+        if self._proc is None:
+            return
+        if self._proc.stdin is not None and not self._proc.stdin.closed:
+            try:
+                self._proc.stdin.close()  # an idle child reads the end of its input and exits
+            except OSError:
+                pass
+        if self._proc.poll() is None:
+            self._proc.kill()
+        self._proc.wait()
+        if self._proc.stdout is not None:
+            self._proc.stdout.close()
+
+    def __enter__(self) -> BetaCurvesJob:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+
 def _child() -> int:
-    """Read ``{"H", "gains", "beta", "criteria", "n_lmi"}`` on stdin, write the columns on
-    stdout (non-finite values as ``null``)."""
+    """The child of :class:`BetaCurvesJob`: the LMI modules loaded first, then the inputs
+    read on stdin (none: exit), the columns written on stdout (non-finite values ``null``)."""
     try:
-        d = json.loads(sys.stdin.read())
+        import platoonlab.stability._lmi  # noqa: F401  (cvxpy, while the parent prepares)
+
+        text = sys.stdin.read()
+        if not text.strip():
+            return 0
+        d = json.loads(text)
         cols = beta_curves(d["H"], float(d["gains"][0]), float(d["gains"][1]), d["beta"],
                            d["criteria"], int(d["n_lmi"]))
         sys.stdout.write(json.dumps({k: [v if np.isfinite(v) else None for v in col]

@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import hashlib
 import json
-import subprocess
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from platoonlab.scenarios import Scenario
+
+if TYPE_CHECKING:
+    from platoonlab.stability._beta_curves import BetaCurvesJob
 
 CACHE_FORMAT = "platoonlab margin curve 1"
 """``format`` of the cache file :func:`margin_curve` writes (and reads back only if equal)."""
@@ -50,11 +52,11 @@ class _CurveInputs:
         h.update(json.dumps([list(self.criteria), self.n_lmi, __version__]).encode())
         return h.hexdigest()
 
-    def to_json(self) -> str:
-        """The input of :mod:`platoonlab.stability._beta_curves` run as a child."""
-        return json.dumps({"H": self.H.tolist(), "gains": list(self.gains),
-                           "beta": self.beta.tolist(), "criteria": list(self.criteria),
-                           "n_lmi": self.n_lmi})
+    def arguments(self) -> dict[str, object]:
+        """The arguments of :func:`~platoonlab.stability.beta_curves` as plain data (what a
+        :class:`~platoonlab.stability.BetaCurvesJob` is sent)."""
+        return {"H": self.H.tolist(), "gains": list(self.gains), "beta": self.beta.tolist(),
+                "criteria": list(self.criteria), "n_lmi": self.n_lmi}
 
     def compute(self) -> pd.DataFrame:
         """The curves, in this process."""
@@ -94,73 +96,42 @@ def _write_cache(path: Path, key: str, df: pd.DataFrame) -> None:
                                   for k in df.columns}})
 
 
-class MarginCurveJob:
-    """:func:`margin_curve`'s computation in a child Python process (``python -m
-    platoonlab.stability._beta_curves``), so that its LMI solves run beside a sweep's points.
-
-    The child reads the inputs on stdin and writes the curves on stdout; it writes no file.
-    :func:`margin_curve` waits for it; :meth:`close` (also on leaving a ``with`` block) stops
-    it if it is still running. Made by :func:`start_margin_curve`.
-    """
-
-    def __init__(self, inputs: _CurveInputs) -> None:
-        self.key = inputs.key
-        self._proc = subprocess.Popen(
-            [sys.executable, "-m", "platoonlab.stability._beta_curves"],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
-        assert self._proc.stdin is not None
-        try:
-            self._proc.stdin.write(inputs.to_json().encode())
-            self._proc.stdin.close()
-        except OSError:  # the child died at once: curves() finds no output
-            pass
-
-    def curves(self, key: str) -> pd.DataFrame | None:
-        """The child's curves if it computed them for ``key`` (else None), waiting for it."""
-        if key != self.key:
-            return None
-        try:
-            out, _ = self._proc.communicate()
-            return _frame(json.loads(out)) if self._proc.returncode == 0 else None
-        except ValueError:  # no or malformed output
-            return None
-
-    def close(self) -> None:
-        """Stop the child if it still runs."""
-        if self._proc.poll() is None:
-            self._proc.kill()
-        self._proc.wait()
-        if self._proc.stdout is not None:
-            self._proc.stdout.close()
-
-    def __enter__(self) -> MarginCurveJob:
-        return self
-
-    def __exit__(self, *_exc: object) -> None:
-        self.close()
-
-
 def start_margin_curve(base: Scenario, betas: Sequence[float],
                        criteria: Sequence[str] = ("theorem2", "wirtinger"),
-                       n_lmi: int = 12, cache: str | Path | None = None
-                       ) -> MarginCurveJob | None:
-    """Start :func:`margin_curve`'s computation in a child process; pass the job to
-    :func:`margin_curve` to use its curves.
+                       n_lmi: int = 12, cache: str | Path | None = None,
+                       job: BetaCurvesJob | None = None) -> BetaCurvesJob | None:
+    """Start :func:`margin_curve`'s computation in a child process, to run beside a sweep's
+    points; pass the job to :func:`margin_curve` to use its curves.
 
-    Returns ``None`` (nothing to start) if ``cache`` already holds these curves or no Python
-    executable is known. The arguments are those of :func:`margin_curve`.
+    Parameters
+    ----------
+    base, betas, criteria, n_lmi, cache
+        As for :func:`margin_curve`.
+    job : BetaCurvesJob, optional
+        A child started earlier (it loads the LMI modules meanwhile), given these inputs;
+        otherwise one is started.
+
+    Returns
+    -------
+    BetaCurvesJob or None
+        None (and ``job`` closed) if ``cache`` already holds these curves: nothing to compute.
     """
+    from platoonlab.stability._beta_curves import BetaCurvesJob
+
     inputs = _CurveInputs.of(base, betas, criteria, n_lmi)
-    if not sys.executable or (cache is not None
-                              and _read_cache(Path(cache), inputs.key) is not None):
+    if cache is not None and _read_cache(Path(cache), inputs.key) is not None:
+        if job is not None:
+            job.close()
         return None
-    return MarginCurveJob(inputs)
+    job = job if job is not None else BetaCurvesJob()
+    job.send(inputs.arguments(), inputs.key)
+    return job
 
 
 def margin_curve(base: Scenario, betas: Sequence[float],
                  criteria: Sequence[str] = ("theorem2", "wirtinger"),
                  n_lmi: int = 12, cache: str | Path | None = None,
-                 job: MarginCurveJob | None = None) -> pd.DataFrame:
+                 job: BetaCurvesJob | None = None) -> pd.DataFrame:
     """Exact constant-delay margin and LMI bounds (s) of ``base``'s platoon over β.
 
     Parameters
@@ -178,10 +149,10 @@ def margin_curve(base: Scenario, betas: Sequence[float],
         these inputs (a digest of H, the gains, the β values, the criteria, ``n_lmi`` and the
         package version) they are read from it instead of solving the LMIs again (``sweep
         --resume`` with nothing left to run); otherwise they are computed and written there.
-    job : MarginCurveJob, optional
+    job : BetaCurvesJob, optional
         The same curves started earlier in a child process (:func:`start_margin_curve`):
-        waited for and used if they were started for these inputs; otherwise (other inputs,
-        or the child failed) they are computed here.
+        waited for and used if it was given these inputs; otherwise (other inputs, or the
+        child failed) they are computed here.
 
     Returns
     -------
@@ -193,7 +164,7 @@ def margin_curve(base: Scenario, betas: Sequence[float],
     df = _read_cache(Path(cache), key) if cache is not None else None
     if df is not None:
         return df
-    df = job.curves(key) if job is not None else None
+    df = _frame(job.columns(key)) if job is not None else None
     if df is None:
         df = inputs.compute()
     if cache is not None:
