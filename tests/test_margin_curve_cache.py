@@ -105,3 +105,43 @@ def test_an_idle_job_leaves_when_closed_and_a_busy_one_is_killed(
     assert job is not None
     job.close()  # long before its 80 bisections end: it is killed, not waited for
     assert job._proc is not None and job._proc.returncode == -signal.SIGKILL
+
+
+def _map_sweep(tmp_path: Path, extra: str) -> Path:
+    path = tmp_path / "sweep.toml"
+    path.write_text('base = "paper-constant"\n[grid]\n"controller.beta" = [1.5, 3.0]\n'
+                    f'"delay.value" = [0.0, 0.05]\n{extra}[options]\noutput_step = 0.1\n')
+    return path
+
+
+def test_the_curves_describe_the_points_not_the_base(tmp_path: Path) -> None:
+    """A ``[grid]`` key of one value changes every point's platoon: the map's curves must be
+    those of the points' predecessor-leader graph (exact margin 0.464785 s at β = 1.5, the
+    value of docs/stability.md §10), not the base's complete graph (0.198969 s); its H is not
+    symmetric, so no LMI bound."""
+    from platoonlab.cli import main
+
+    path = _map_sweep(tmp_path, '"topology.kind" = ["predecessor-leader"]\n')
+    out = tmp_path / "out"
+    assert main(["-q", "sweep", str(path), "--out", str(out), "--no-progress"]) == 0
+    curves = pd.read_csv(out / "margin_curve.csv")
+    platoon = platoonlab.load_scenario("paper-constant").replace(
+        **{"topology.kind": "predecessor-leader"})
+    from platoonlab.stability import factorised_delay_margin
+
+    expected = [factorised_delay_margin(platoon.build_topology().H, 1.0, 1.0, b).tau
+                for b in (1.5, 3.0)]
+    np.testing.assert_allclose(curves["exact_margin"], expected, rtol=1e-12)
+    assert curves["exact_margin"].iloc[0] == pytest.approx(0.464785, abs=1e-6)
+    assert curves["theorem2"].isna().all() and curves["wirtinger"].isna().all()
+
+
+def test_a_map_of_different_platoons_has_no_curves(tmp_path: Path) -> None:
+    path = _map_sweep(tmp_path, '"topology.kind" = ["complete", "predecessor-leader"]\n')
+    spec = sweep.load_sweep(path)
+    assert sweep.curve_scenario(spec) is None
+    from platoonlab.cli import main
+
+    out = tmp_path / "out"
+    assert main(["-q", "sweep", str(path), "--out", str(out), "--no-progress"]) == 0
+    assert (out / "stability_map.png").is_file() and not (out / "margin_curve.csv").exists()

@@ -383,11 +383,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
         spec = sweep.load_sweep(args.sweep)
         out = Path(args.out)
-        axes = _map_axes(spec)
+        platoon = _curve_platoon(spec)
         with output_lock(resolve_out(args.out), "sweep", args.out):  # the figures too
             job = None
-            if _with_margin_curve(spec, axes):
-                job = sweep.start_margin_curve(spec.base, dict(spec.grid)["controller.beta"],
+            if platoon is not None:
+                job = sweep.start_margin_curve(platoon, dict(spec.grid)["controller.beta"],
                                                cache=out / "margin_curve.json", job=idle)
             else:
                 idle.close()
@@ -414,13 +414,20 @@ def _map_axes(spec: object) -> tuple[str, str] | None:
     return (numeric[0], numeric[1]) if len(numeric) >= 2 else None
 
 
-def _with_margin_curve(spec: object, axes: tuple[str, str] | None) -> bool:
-    """Whether the stability map carries the margin curves (a β × τ map, every state
-    delayed)."""
+def _curve_platoon(spec: object) -> platoonlab.Scenario | None:
+    """The platoon whose margin curves the stability map carries (a β × τ map of points that
+    share one platoon, every state delayed: :func:`sweep.curve_scenario`), or None."""
     from platoonlab import sweep
 
     assert isinstance(spec, sweep.SweepSpec)
-    return axes == ("controller.beta", "delay.value") and spec.base.delay.states == "all"
+    if _map_axes(spec) != ("controller.beta", "delay.value"):
+        return None
+    platoon = sweep.curve_scenario(spec)
+    if platoon is None:
+        log.info("%s: the map's points are of different platoons (topology, gains or delayed "
+                 "states): no margin curves drawn", spec.source)
+        return None
+    return platoon if platoon.delay.states == "all" else None
 
 
 def _sweep_figures(spec: object, results: object, out: Path, plot_format: str = "png",
@@ -447,8 +454,9 @@ def _sweep_figures(spec: object, results: object, out: Path, plot_format: str = 
     heatmap = plotting.save_figure(ax.figure, out / "heatmap_final_spacing_error.png",
                                    plot_format=plot_format)  # while the curves compute
     curves = None
-    if _with_margin_curve(spec, axes):
-        curves = sweep.margin_curve(spec.base, results[x].unique(),
+    platoon = _curve_platoon(spec)
+    if platoon is not None:
+        curves = sweep.margin_curve(platoon, results[x].unique(),
                                     cache=out / "margin_curve.json", job=job)
         curves.to_csv(out / "margin_curve.csv", index=False)
     ax = plotting.plot_stability_map(

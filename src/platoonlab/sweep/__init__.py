@@ -2,7 +2,7 @@
 resumable, with progress."""
 
 from platoonlab.sweep._grid import load_grid
-from platoonlab.sweep._maps import margin_curve, start_margin_curve
+from platoonlab.sweep._maps import curve_scenario, margin_curve, start_margin_curve
 from platoonlab.sweep._run import (
     IN_PROCESS_MAX_COST,
     SweepSummary,
@@ -16,6 +16,6 @@ from platoonlab.sweep._spec import Point, SweepSpec, load_sweep
 from platoonlab.sweep._worker import result_row, simulate_points
 
 __all__ = ["IN_PROCESS_MAX_COST", "Point", "SweepSpec", "SweepSummary",
-           "choose_engine", "load_grid", "load_sweep", "margin_curve", "read_parts",
+           "choose_engine", "curve_scenario", "load_grid", "load_sweep", "margin_curve", "read_parts",
            "result_row", "run", "run_with_summary", "simulate_points", "start_margin_curve",
            "sweep_cost"]

@@ -16,6 +16,7 @@ from platoonlab.scenarios import Scenario
 
 if TYPE_CHECKING:
     from platoonlab.stability._beta_curves import BetaCurvesJob
+    from platoonlab.sweep._spec import SweepSpec
 
 CACHE_FORMAT = "platoonlab margin curve 1"
 """``format`` of the cache file :func:`margin_curve` writes (and reads back only if equal)."""
@@ -94,6 +95,29 @@ def _write_cache(path: Path, key: str, df: pd.DataFrame) -> None:
     write_json(path, {"format": CACHE_FORMAT, "key": key,
                       "columns": {k: [None if not np.isfinite(v) else float(v) for v in df[k]]
                                   for k in df.columns}})
+
+
+def curve_scenario(spec: SweepSpec) -> Scenario | None:
+    """The platoon the margin curves of ``spec``'s β–τ map describe, or None.
+
+    The curves depend on the pinned Laplacian H, the position and speed gains and which
+    states are delayed. These are read from the sweep's points, not from its base scenario
+    (a ``[grid]`` key such as ``topology.kind`` changes them for every point): the scenario
+    of the first point, if every point of the sweep's cover
+    (:func:`~platoonlab.sweep._spec.cover`: every value of every key, the extreme draws) has
+    the same; None if they differ (the map mixes platoons: no curve describes it).
+    """
+    from platoonlab.sweep._spec import cover
+
+    def platoon(sc: Scenario) -> tuple[object, ...]:
+        H = np.asarray(sc.build_topology().H, dtype=float)
+        c = sc.consensus_controller
+        return (H.shape, H.tobytes(), float(c.position_gain), float(c.speed_gain),
+                sc.delay.states)
+
+    scenarios = [spec.scenario(spec.point(i)) for i in cover(spec)]
+    first = platoon(scenarios[0])
+    return scenarios[0] if all(platoon(sc) == first for sc in scenarios[1:]) else None
 
 
 def start_margin_curve(base: Scenario, betas: Sequence[float],
