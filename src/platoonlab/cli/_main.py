@@ -396,7 +396,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 resume=args.resume, progress=not args.no_progress)
             print("\n".join(summary.lines()))
             with _figure_style(args):
-                paths = _sweep_figures(spec, results, out, args.plot_format, args.titles, job)
+                paths = _sweep_figures(spec, results, out, args.plot_format, args.titles,
+                                       platoon, job)
             for path in paths:
                 print(f"figure: {path}")
     return EXIT_OK
@@ -431,9 +432,11 @@ def _curve_platoon(spec: object) -> platoonlab.Scenario | None:
 
 
 def _sweep_figures(spec: object, results: object, out: Path, plot_format: str = "png",
-                   titles: bool = False, job: object = None) -> list[Path]:
+                   titles: bool = False, platoon: platoonlab.Scenario | None = None,
+                   job: object = None) -> list[Path]:
     """The stability map (and a heatmap) over the first two numeric grid keys (titled with
-    ``titles``); the margin curves from ``job`` if given (:func:`sweep.start_margin_curve`)."""
+    ``titles``); on the map the margin curves of ``platoon`` (:func:`_curve_platoon`), from
+    ``job`` if given (:func:`sweep.start_margin_curve`)."""
     import pandas as pd
 
     from platoonlab import plotting, stability, sweep
@@ -454,7 +457,6 @@ def _sweep_figures(spec: object, results: object, out: Path, plot_format: str = 
     heatmap = plotting.save_figure(ax.figure, out / "heatmap_final_spacing_error.png",
                                    plot_format=plot_format)  # while the curves compute
     curves = None
-    platoon = _curve_platoon(spec)
     if platoon is not None:
         curves = sweep.margin_curve(platoon, results[x].unique(),
                                     cache=out / "margin_curve.json", job=job)
