@@ -110,10 +110,8 @@ def curve_scenario(spec: SweepSpec) -> Scenario | None:
     from platoonlab.sweep._spec import cover
 
     def platoon(sc: Scenario) -> tuple[object, ...]:
-        H = np.asarray(sc.build_topology().H, dtype=float)
-        c = sc.consensus_controller
-        return (H.shape, H.tobytes(), float(c.position_gain), float(c.speed_gain),
-                sc.delay.states)
+        inputs = _CurveInputs.of(sc, (), (), 0)
+        return inputs.H.shape, inputs.H.tobytes(), inputs.gains, sc.delay.states
 
     scenarios = [spec.scenario(spec.point(i)) for i in cover(spec)]
     first = platoon(scenarios[0])
