@@ -133,6 +133,8 @@ class BetaCurvesJob:
 def _child() -> int:
     """The child of :class:`BetaCurvesJob`: the LMI modules loaded first, then the inputs
     read on stdin (none: exit), the columns written on stdout (non-finite values ``null``)."""
+    from platoonlab._io import json_safe
+
     try:
         import platoonlab.stability._lmi  # noqa: F401  (cvxpy, while the parent prepares)
 
@@ -142,8 +144,7 @@ def _child() -> int:
         d = json.loads(text)
         cols = beta_curves(d["H"], float(d["gains"][0]), float(d["gains"][1]), d["beta"],
                            d["criteria"], int(d["n_lmi"]))
-        sys.stdout.write(json.dumps({k: [v if np.isfinite(v) else None for v in col]
-                                     for k, col in cols.items()}))
+        sys.stdout.write(json.dumps(json_safe(cols), allow_nan=False))
     except KeyboardInterrupt:  # the terminal's Ctrl-C reaches the child too: leave quietly
         return 130
     return 0

@@ -92,9 +92,8 @@ def _read_cache(path: Path, key: str) -> pd.DataFrame | None:
 def _write_cache(path: Path, key: str, df: pd.DataFrame) -> None:
     from platoonlab._io import write_json
 
-    write_json(path, {"format": CACHE_FORMAT, "key": key,
-                      "columns": {k: [None if not np.isfinite(v) else float(v) for v in df[k]]
-                                  for k in df.columns}})
+    write_json(path, {"format": CACHE_FORMAT, "key": key,  # NaN written as null
+                      "columns": {k: df[k].astype(float).tolist() for k in df.columns}})
 
 
 def curve_scenario(spec: SweepSpec) -> Scenario | None:
