@@ -19,6 +19,7 @@ from __future__ import annotations
 import ast
 import functools
 import hashlib
+import importlib.util
 import sys
 import warnings
 from collections.abc import Iterator
@@ -177,6 +178,44 @@ def compile_notice(what: str, seconds: float) -> Iterator[None]:
         warnings.simplefilter("ignore", NumbaIRAssumptionWarning)
         with event.install_listener("numba:compile", listener):
             yield
+
+
+def _scipy_present() -> None:
+    """numba's BLAS probe without the import: raise ImportError if SciPy is not installed."""
+    if importlib.util.find_spec("scipy") is None:
+        raise ImportError("scipy 0.16+ is required for linear algebra")
+
+
+@functools.cache
+def defer_blas_probe() -> None:
+    """Let numba set up its compiler without importing ``scipy.linalg``; call before the
+    first compiled part is loaded.
+
+    The first load of compiled code in a process imports ``numba.np.arraymath``, which
+    probes at import time whether a BLAS is available by importing
+    ``scipy.linalg.cython_blas``: about 0.22 s of CPU (``scipy.linalg`` and its submodules),
+    plus the spin of the OpenBLAS threads SciPy's own BLAS starts, in every process that
+    simulates, although no compiled part of platoonlab calls BLAS. Here that probe, during
+    that one import only, asks whether SciPy is installed (the answer it records,
+    ``_HAVE_BLAS``, is what the probe would give). numba's real probe is put back at once:
+    a function compiled later that calls ``np.dot`` or ``np.linalg`` imports
+    ``scipy.linalg.cython_blas`` and checks it as before. Nothing is done if
+    ``numba.np.arraymath`` is already imported, or if numba's probe is not where numba 0.68
+    keeps it.
+    """
+    if "numba.np.arraymath" in sys.modules:
+        return
+    from numba.np import linalg
+    probe = getattr(linalg, "ensure_blas", None)
+    if probe is None:
+        return
+    linalg.ensure_blas = _scipy_present
+    try:
+        from numba.np import arraymath
+    finally:
+        linalg.ensure_blas = probe
+    if getattr(arraymath, "ensure_blas", None) is _scipy_present:
+        arraymath.ensure_blas = probe
 
 
 def install() -> None:
