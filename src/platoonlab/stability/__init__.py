@@ -180,8 +180,9 @@ _LAZY = {
     "Theorem2Result": "platoonlab.stability._theorem2",
     "theorem2_platoon": "platoonlab.stability._theorem2",
 }
-"""Public name → the module it is imported from on first use (the LMI criteria load cvxpy
-and scipy.stats, about 1–2 s: a run that asks only for the rightmost root does not)."""
+"""Public name → the module it is imported from on first use (the LMI criteria load cvxpy,
+about 0.6–0.8 s, :mod:`platoonlab.stability._cvxpy`: a run that asks only for the rightmost
+root does not)."""
 
 __all__ = [
     "CRITERIA",

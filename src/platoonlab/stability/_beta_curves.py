@@ -2,7 +2,7 @@
 
 :class:`BetaCurvesJob` computes them in a child Python process (``python -m
 platoonlab.stability._beta_curves``): started at once, it loads the LMI modules (cvxpy: about
-1.5 s of CPU) while its caller prepares, then reads its inputs as JSON on stdin and writes the
+0.6–0.8 s, :mod:`platoonlab.stability._cvxpy`) while its caller prepares, then reads its inputs as JSON on stdin and writes the
 columns as JSON on stdout. It writes no file.
 """
 

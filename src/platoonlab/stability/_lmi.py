@@ -33,11 +33,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
-import cvxpy as cp
 import numpy as np
 import numpy.typing as npt
 
 from platoonlab.errors import PlatoonlabInputError
+from platoonlab.stability._cvxpy import cvxpy as cp
 
 FloatArray = npt.NDArray[np.float64]
 Status = Literal["feasible", "infeasible", "inconclusive"]

@@ -74,8 +74,7 @@ def _link_blocks(A1: FloatArray, m: int) -> list[tuple[int, int, list[int]]]:
 def small_gain_program(A0: FloatArray, A1: FloatArray, m: int) -> Any:
     """The per-link scaled small-gain LMI of ``ẋ = A0 x + Σ_links A1_ij x_j(t − τ_ij)``
     (module docstring); parameter ``tau2`` = τ̄²."""
-    import cvxpy as cp
-
+    from platoonlab.stability._cvxpy import cvxpy as cp
     from platoonlab.stability._lmi import LmiProgram
 
     N = A0.shape[0]

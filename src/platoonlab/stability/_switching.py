@@ -31,7 +31,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
 import numpy.typing as npt
 import scipy.linalg as sla
@@ -43,6 +42,7 @@ from platoonlab.stability._certificate import (
     PlatoonCertificate,
     certify_platoon,
 )
+from platoonlab.stability._cvxpy import cvxpy as cp
 from platoonlab.stability._margin import factorised_delay_margin
 from platoonlab.stability._matrices import platoon_matrices
 from platoonlab.stability._modal import modal_max_delay

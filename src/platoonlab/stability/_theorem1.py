@@ -10,12 +10,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import cvxpy as cp
 import numpy as np
 import numpy.typing as npt
 import scipy.linalg as sla
 
 from platoonlab.errors import PlatoonlabInputError
+from platoonlab.stability._cvxpy import cvxpy as cp
 from platoonlab.stability._lmi import check_solver
 
 FloatArray = npt.NDArray[np.float64]

@@ -21,11 +21,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
 import numpy.typing as npt
 
 from platoonlab.errors import PlatoonlabInputError
+from platoonlab.stability._cvxpy import cvxpy as cp
 from platoonlab.stability._lmi import (
     DEFAULT_THRESHOLD,
     LmiProgram,
