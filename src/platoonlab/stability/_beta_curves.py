@@ -151,4 +151,10 @@ def _child() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(_child())
+    code = _child()
+    # the caller waits for this process to end: its shutdown's collections skipped, as the
+    # command line's (platoonlab.cli.run): about 0.3 s
+    import gc
+
+    gc.freeze()
+    sys.exit(code)
