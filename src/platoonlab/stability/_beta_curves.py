@@ -2,8 +2,8 @@
 
 :class:`BetaCurvesJob` computes them in a child Python process (``python -m
 platoonlab.stability._beta_curves``): started at once, it loads the LMI modules (cvxpy: about
-0.6–0.8 s, :mod:`platoonlab.stability._cvxpy`) while its caller prepares, then reads its inputs as JSON on stdin and writes the
-columns as JSON on stdout. It writes no file.
+0.6–0.8 s, :mod:`platoonlab.stability._cvxpy`) while its caller prepares, then reads its
+inputs as JSON on stdin and writes the columns as JSON on stdout. It writes no file.
 """
 
 from __future__ import annotations
