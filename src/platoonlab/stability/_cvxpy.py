@@ -5,7 +5,8 @@ here.
 ``cvxpy.atoms.quantum_rel_entr``, for the numeric value of an atom of quantum information
 theory. ``scipy.stats`` (its distributions) is the largest part of cvxpy's import: measured on
 the project's machine, ``import cvxpy`` took 1.1–1.8 s wall with it and 0.6–0.8 s without, in
-every process that solves an LMI (``certify``, a sweep's margin curves, ``margin``). So while
+every process that solves an LMI (``certify``, ``compare``, ``design``, ``reproduce``, a
+sweep's margin curves). So while
 cvxpy is imported, ``scipy.stats`` is a stand-in whose ``entropy`` imports the real function
 on its first call; the stand-in is removed as soon as cvxpy is loaded, and a later
 ``import scipy.stats`` loads SciPy's module as usual.
