@@ -1,5 +1,7 @@
-"""What a process pays before its first compiled step: numba's BLAS probe is deferred
-(``platoonlab._jit_cache.defer_blas_probe``), and BLAS still works for code that calls it."""
+"""What a process pays before its first step: numba's BLAS probe is deferred
+(``platoonlab._jit_cache.defer_blas_probe``) and BLAS still works for code that calls it;
+cvxpy is imported without ``scipy.stats`` (``platoonlab.stability._cvxpy``), which is SciPy's
+own module afterwards."""
 
 from __future__ import annotations
 
@@ -49,9 +51,10 @@ print(json.dumps({"before": before, "after": "scipy.linalg" in sys.modules,
 """
 
 
-def _child(code: str) -> dict[str, object]:
+def _child(code: str, *argv: str) -> dict[str, object]:
+    """The JSON mapping a fresh interpreter running ``code`` (with ``argv``) prints last."""
     env = dict(os.environ, PYTHONPATH=str(SRC))
-    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+    proc = subprocess.run([sys.executable, "-c", code, *argv], env=env, capture_output=True,
                           text=True, timeout=600, check=True)
     result: dict[str, object] = json.loads(proc.stdout.strip().splitlines()[-1])
     return result
@@ -116,8 +119,5 @@ def test_a_module_asking_more_of_scipy_stats_is_imported_as_usual(tmp_path: Path
     """A module that asks the stand-in for anything but ``entropy`` is discarded and imported
     again the usual way, with SciPy's real ``scipy.stats``."""
     (tmp_path / "asks_for_norm.py").write_text("from scipy.stats import norm\n")
-    env = dict(os.environ, PYTHONPATH=str(SRC))
-    proc = subprocess.run([sys.executable, "-c", FALLBACK, str(tmp_path)], env=env,
-                          capture_output=True, text=True, timeout=600, check=True)
-    got = json.loads(proc.stdout.strip().splitlines()[-1])
+    got = _child(FALLBACK, str(tmp_path))
     assert got == {"cdf": 0.5, "same": True, "real": True}
