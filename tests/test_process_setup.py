@@ -83,9 +83,9 @@ LMI_PROCESS = """
 import json, sys
 from platoonlab.stability import DelaySystem
 import numpy as np
-system = DelaySystem(np.array([[0.0, 1.0], [-1.0, -1.0]]), np.array([[0.0, 0.0], [-0.5, 0.0]]))
+system = DelaySystem(np.array([[-2.0, 0.0], [0.0, -0.9]]), np.array([[-1.0, 0.0], [-1.0, -1.0]]))
 stats_during = "scipy.stats" in sys.modules
-bound = system.max_delay("jensen")
+bound = system.max_delay("jensen", solver="SCS")  # through cvxpy (Clarabel: on conic data)
 import scipy.stats
 entropy = sys.modules["cvxpy.atoms.quantum_rel_entr"].entropy
 print(json.dumps({"stats_during": stats_during, "tau": bound.tau, "status": bound.status,
@@ -106,11 +106,14 @@ print(json.dumps({"cdf": float(mod.norm.cdf(0.0)), "same": mod.norm is scipy.sta
 
 def test_lmi_modules_load_cvxpy_without_scipy_stats() -> None:
     """cvxpy is imported with ``scipy.stats`` stood in for (about 0.5 s of its 1.1–1.8 s);
-    an LMI is solved, and afterwards ``scipy.stats`` is SciPy's own module and cvxpy's
+    an LMI is solved through cvxpy, and afterwards ``scipy.stats`` is SciPy's own module and cvxpy's
     ``entropy`` gives ln 2 for two equal probabilities."""
     got = _child(LMI_PROCESS)
     assert got["stats_during"] is False and got["real"] is True
-    assert got["status"] == "ok" and float(got["tau"]) > 0.0  # type: ignore[arg-type]
+    # the Jensen bound of Seuret & Gouaisbaut's example, 4.472 s (Automatica 49 (2013),
+    # Table 1), to SCS's accuracy
+    assert got["status"] == "ok"
+    assert abs(float(got["tau"]) - 4.472) < 2e-2  # type: ignore[arg-type]
     assert got["norm"] == 0.5
     assert abs(float(got["entropy"]) - 0.6931471805599453) < 1e-15  # type: ignore[arg-type]
 

@@ -85,15 +85,20 @@ def test_unknown_and_missing_solver(classic):
             sysd.max_delay("jensen", solver="MOSEK")
 
 
-def test_solver_exception_is_inconclusive(classic, monkeypatch):
+@pytest.mark.parametrize("solver", ["CLARABEL", "SCS"])
+def test_solver_exception_is_inconclusive(classic, monkeypatch, solver):
+    """A solver that raises, through cvxpy (SCS) or on the conic data (Clarabel)."""
+    from platoonlab.stability._conic import ConicLmi
+
     def boom(self, *args, **kwargs):
         raise cp.error.SolverError("simulated failure")
 
     monkeypatch.setattr(cp.Problem, "solve", boom)
-    r = DelaySystem(*classic).lmi("wirtinger", 1.0)
+    monkeypatch.setattr(ConicLmi, "solve", boom)
+    r = DelaySystem(*classic).lmi("wirtinger", 1.0, solver=solver)
     assert r.status == "inconclusive"
     assert "simulated failure" in r.solver_status
-    m = DelaySystem(*classic).max_delay("jensen")
+    m = DelaySystem(*classic).max_delay("jensen", solver=solver)
     assert m.tau == 0.0 and m.status == "inconclusive"
 
 

@@ -26,6 +26,7 @@ count as not certified and are reported (``n_inconclusive``, ``note``). The numb
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 import warnings
@@ -175,13 +176,19 @@ class MaxDelayResult:
     note: str = ""
 
 
+@functools.cache
+def _installed_solvers() -> tuple[str, ...]:
+    """cvxpy's installed solvers (it tries to import every solver it knows on each call)."""
+    return tuple(cp.installed_solvers())
+
+
 def check_solver(solver: str) -> str:
     """Upper-case solver name; raise if it is not installed."""
     name = str(solver).upper()
-    if name not in cp.installed_solvers():
+    if name not in _installed_solvers():
         raise PlatoonlabInputError(
             f"stability: LMI solver {solver!r} is not installed "
-            f"(installed: {', '.join(cp.installed_solvers())})"
+            f"(installed: {', '.join(_installed_solvers())})"
         )
     return name
 
@@ -202,6 +209,9 @@ class LmiProgram:
     _problem: cp.Problem | None = None
     _vars: dict[str, cp.Variable] = field(default_factory=dict)
     _t: cp.Variable | None = None
+    _conic: Any = None
+    """The :class:`~platoonlab.stability._conic.ConicLmi` Clarabel solves (False: none)."""
+    _solution: dict[str, FloatArray] = field(default_factory=dict)
 
     def _n_sym(self) -> int:
         return sum(1 for _shape, sym in self.shapes.values() if sym)
@@ -228,36 +238,53 @@ class LmiProgram:
         self._t = t
         self._problem = cp.Problem(cp.Maximize(t), cons)
 
-    def solve(self, solver: str, tau: float, h: float, numeric: dict[str, float],
-              threshold: float = DEFAULT_THRESHOLD) -> LmiResult:
-        """Solve with the current parameter values; ``numeric`` are their float values."""
+    def _conic_twin(self) -> Any:
+        """The program's conic data for Clarabel (:mod:`platoonlab.stability._conic`), or None
+        where its matrices are not affine in its parameters."""
+        if self._conic is None:
+            from platoonlab.stability._conic import ConicLmi
+
+            self._conic = ConicLmi.of(self.builder, self.shapes, tuple(self.params)) or False
+        return self._conic or None
+
+    def _solve_cvxpy(self, solver: str) -> tuple[str, float | None, dict[str, FloatArray]]:
+        """cvxpy's solve with the current parameter values: (status, ``t``, variables)."""
         if self._problem is None:
             self._build()
         assert self._problem is not None and self._t is not None
+        with warnings.catch_warnings():
+            # cvxpy warns on "optimal_inaccurate"; that status is kept in the result and a
+            # feasible verdict needs the NumPy eigenvalue check anyway
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate",
+                                    category=UserWarning)
+            self._problem.solve(solver=solver)
+        tval = self._t.value
+        return (str(self._problem.status), None if tval is None else float(tval),
+                {name: np.asarray(v.value, dtype=float) for name, v in self._vars.items()
+                 if v.value is not None})
+
+    def solve(self, solver: str, tau: float, h: float, numeric: dict[str, float],
+              threshold: float = DEFAULT_THRESHOLD) -> LmiResult:
+        """Solve with the parameter values ``numeric`` (and the cvxpy Parameters set to them):
+        Clarabel on the program's conic data where it has them, otherwise through cvxpy."""
+        conic = self._conic_twin() if solver == "CLARABEL" else None
         t0 = time.perf_counter()
         try:
-            with warnings.catch_warnings():
-                # cvxpy warns on "optimal_inaccurate"; that status is kept in the result and a
-                # feasible verdict needs the NumPy eigenvalue check below anyway
-                warnings.filterwarnings("ignore", message="Solution may be inaccurate",
-                                        category=UserWarning)
-                self._problem.solve(solver=solver)
-            sstatus = str(self._problem.status)
+            sstatus, tval, solution = (conic.solve(numeric) if conic is not None
+                                       else self._solve_cvxpy(solver))
         except Exception as exc:  # any solver failure becomes "inconclusive"
             return LmiResult("inconclusive", math.nan, math.nan, math.nan, solver,
                              f"error: {type(exc).__name__}: {exc}"[:300], tau, h,
                              self.criterion, threshold, time.perf_counter() - t0,
                              "solver raised an exception")
         elapsed = time.perf_counter() - t0
-        tval = self._t.value
+        self._solution = solution
         if sstatus not in ("optimal", "optimal_inaccurate") or tval is None:
             return LmiResult("inconclusive", math.nan, math.nan, math.nan, solver, sstatus,
                              tau, h, self.criterion, threshold, elapsed,
                              "solver returned no solution")
         tnum = float(tval)
-        vals: dict[str, Any] = {name: np.asarray(v.value, dtype=float)
-                                for name, v in self._vars.items()}
-        vals.update(numeric)
+        vals: dict[str, Any] = {**solution, **numeric}
         negs, poss = self.builder(vals, np.block)
         max_eig, min_eig, definite = _definite_margins(negs, poss)
         below = infeasible_margin(solver, threshold)
@@ -281,8 +308,7 @@ class LmiProgram:
 
     def solution(self) -> dict[str, FloatArray]:
         """The variables of the last solve (NumPy arrays; empty before any solve)."""
-        return {name: np.asarray(v.value, dtype=float) for name, v in self._vars.items()
-                if v.value is not None}
+        return dict(self._solution)
 
 
 # --------------------------------------------------------------------------- criteria
