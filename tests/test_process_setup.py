@@ -1,6 +1,7 @@
 """What a process pays before its first step: numba's BLAS probe is deferred
 (``platoonlab._jit_cache.defer_blas_probe``) and BLAS still works for code that calls it;
-cvxpy is imported without ``scipy.stats`` (``platoonlab.stability._cvxpy``), which is SciPy's
+numba's ``cffi.FFI`` is made on its first use (``defer_cffi_setup``) and cffi functions still
+compile; cvxpy is imported without ``scipy.stats`` (``platoonlab.stability._cvxpy``), which is SciPy's
 own module afterwards."""
 
 from __future__ import annotations
@@ -22,7 +23,29 @@ sc = platoonlab.load_scenario("paper-constant").replace(duration=2.0)
 r = platoonlab.simulate(sc)
 from numba.np import arraymath
 print(json.dumps({"status": r.status, "scipy_linalg": "scipy.linalg" in sys.modules,
-                  "have_blas": arraymath._HAVE_BLAS}))
+                  "have_blas": arraymath._HAVE_BLAS, "pycparser": "pycparser" in sys.modules}))
+"""
+
+CFFI_AFTER = """
+import ctypes.util, json, math, sys
+import cffi
+from platoonlab._jit_cache import defer_cffi_setup
+defer_cffi_setup()
+from numba import njit
+from numba.core.typing import cffi_utils
+lazy = "_real" not in vars(cffi_utils.ffi)
+ffi = cffi.FFI()
+ffi.cdef("double sin(double);")
+libm = ffi.dlopen(ctypes.util.find_library("m"))
+c_sin = libm.sin
+
+@njit
+def twice_sin(x):
+    return 2.0 * c_sin(x)
+
+print(json.dumps({"lazy_before": lazy, "class_restored": cffi.FFI.__module__ == "cffi.api",
+                  "supported": cffi_utils.SUPPORTED,
+                  "error": abs(twice_sin(0.7) - 2.0 * math.sin(0.7))}))
 """
 
 BLAS_AFTER = """
@@ -66,7 +89,17 @@ def test_a_simulation_does_not_import_scipy_linalg() -> None:
     answer the probe would have given (SciPy is installed here)."""
     platoonlab.simulate(platoonlab.load_scenario("paper-constant").replace(duration=2.0))
     got = _child(SIMULATE)  # the parts load from the cache the line above wrote
-    assert got == {"status": "ok", "scipy_linalg": False, "have_blas": True}
+    assert got == {"status": "ok", "scipy_linalg": False, "have_blas": True,
+                   "pycparser": False}
+
+
+def test_cffi_functions_compile_after_the_deferral() -> None:
+    """numba's ``cffi.FFI`` is made when numba first uses it: a function compiled afterwards
+    that calls libm's ``sin`` through cffi gives ``math.sin``'s value."""
+    got = _child(CFFI_AFTER)
+    assert got["lazy_before"] is True and got["class_restored"] is True
+    assert got["supported"] is True
+    assert float(got["error"]) < 1e-15  # type: ignore[arg-type]
 
 
 def test_blas_works_for_code_compiled_after_the_deferral() -> None:

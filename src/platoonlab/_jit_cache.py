@@ -218,6 +218,47 @@ def defer_blas_probe() -> None:
         arraymath.ensure_blas = probe
 
 
+class _LazyFFI:
+    """A ``cffi.FFI()`` made on its first use (attribute access), standing in for it."""
+
+    def __init__(self, make: Any) -> None:
+        self.__dict__["_make"] = make
+
+    def __getattr__(self, name: str) -> Any:
+        real = self.__dict__.get("_real")
+        if real is None:
+            real = self.__dict__["_real"] = self.__dict__["_make"]()
+        return getattr(real, name)
+
+
+@functools.cache
+def defer_cffi_setup() -> None:
+    """Let numba set up its typing without making a ``cffi.FFI``; call before the first
+    compiled part is loaded.
+
+    numba's typing context imports ``numba.core.typing.cffi_utils`` when it first loads
+    compiled code, and that module makes a ``cffi.FFI()`` at import time (the instance numba
+    asks whether a Python object is a cffi function), which imports cffi's C parser and
+    ``pycparser``: 0.06–0.12 s of CPU in every process that simulates, although no part of
+    platoonlab hands numba a cffi object. Here, during that one import, ``cffi.FFI`` makes a
+    :class:`_LazyFFI`, which makes the real instance the first time numba uses it; then
+    ``cffi.FFI`` is cffi's class again. Nothing is done if the module is already imported
+    or cffi is not installed (numba then supports no cffi either).
+    """
+    if "numba.core.typing.cffi_utils" in sys.modules:
+        return
+    try:
+        import cffi
+    except ImportError:
+        return
+    real = cffi.FFI
+    cffi.FFI = lambda: _LazyFFI(real)  # type: ignore[assignment,misc]
+    try:
+        import numba.core.typing.cffi_utils  # noqa: F401
+    finally:
+        cffi.FFI = real  # type: ignore[misc]
+
+
 def install() -> None:
     """Put the dependency-stamped locators first in numba's list of cache locators."""
     impl = caching.CacheImpl

@@ -36,7 +36,7 @@ from platoonlab._abi import (
     vector_view,
     vehicle_arguments,
 )
-from platoonlab._jit_cache import compile_notice, defer_blas_probe
+from platoonlab._jit_cache import compile_notice, defer_blas_probe, defer_cffi_setup
 from platoonlab.model import (
     WORKSPACE_ROWS,
     LinearPlatoon,
@@ -222,6 +222,7 @@ def prepare_run(P: Any, t_out: npt.NDArray[np.float64], modes: Any,
     from platoonlab.simulation._integrator import new_run
 
     defer_blas_probe()  # before the process's first load of compiled code
+    defer_cffi_setup()
     run = new_run(P, t_out, modes, WORKSPACE_ROWS, not isinstance(P, LinearPlatoon))
     workspace, signals = run.scratch.workspace, run.scratch.signals
     dim = int(run.y.size)
