@@ -126,6 +126,15 @@ print(json.dumps({"stats_during": stats_during, "tau": bound.tau, "status": boun
                   "real": hasattr(scipy.stats, "qmc")}))
 """
 
+MODAL = """
+import json, sys
+from platoonlab.stability import modal_max_delay
+from platoonlab.topology import complete
+H = complete(4).H
+bounds = [modal_max_delay(H, 1.0, 1.0, 1.5, criterion) for criterion in ("theorem2", "wirtinger")]
+print(json.dumps({"bounds": bounds, "cvxpy": "cvxpy" in sys.modules}))
+"""
+
 FALLBACK = """
 import json, sys
 sys.path.insert(0, sys.argv[1])
@@ -149,6 +158,18 @@ def test_lmi_modules_load_cvxpy_without_scipy_stats() -> None:
     assert abs(float(got["tau"]) - 4.472) < 2e-2  # type: ignore[arg-type]
     assert got["norm"] == 0.5
     assert abs(float(got["entropy"]) - 0.6931471805599453) < 1e-15  # type: ignore[arg-type]
+
+
+def test_modal_bounds_are_solved_without_cvxpy() -> None:
+    """The 3-state programs of the modal decomposition go to Clarabel as numbers
+    (``stability/_conic.py``): a process that computes the seed platoon's Theorem 2 and
+    Wirtinger bounds never imports cvxpy. The bounds are those of the margin curves at
+    β = 1.5 (``docs/sweeps.md``: 0.007556 s and 0.19863 s, below the exact 0.198969 s)."""
+    got = _child(MODAL)
+    assert got["cvxpy"] is False
+    theorem2, wirtinger = got["bounds"]  # type: ignore[misc]
+    assert abs(theorem2 - 0.0075557) < 1e-6 and abs(wirtinger - 0.1986329) < 1e-6
+    assert wirtinger < 0.198969
 
 
 def test_a_module_asking_more_of_scipy_stats_is_imported_as_usual(tmp_path: Path) -> None:

@@ -44,9 +44,7 @@ PROGRAMS = list(_programs())
 
 def _reference(prog: LmiProgram, values: dict[str, float]):
     """cvxpy's solve of ``prog`` with Clarabel at ``values``."""
-    for name, value in values.items():
-        prog.params[name].value = value
-    return prog._solve_cvxpy("CLARABEL")
+    return prog._solve_cvxpy("CLARABEL", values)
 
 
 @pytest.mark.parametrize(("name", "prog", "values"), PROGRAMS, ids=[p[0] for p in PROGRAMS])

@@ -4,7 +4,6 @@ time-varying Wirtinger bound is never below the Jensen bound."""
 
 from __future__ import annotations
 
-import cvxpy as cp
 import numpy as np
 import pytest
 
@@ -20,12 +19,10 @@ from platoonlab.topology import build
 
 def _scalar_program() -> LmiProgram:
     """t* = min(-c, 1) exactly: one variable X normalised to 1, LMIs c·X + t <= 0, X - t >= 0."""
-    c = cp.Parameter(name="c")
-
     def builder(v: dict, bmat: object) -> tuple[list, list]:
         return [v["c"] * v["X"]], [v["X"]]
 
-    return LmiProgram(builder, {"X": ((1, 1), True)}, {"c": c}, "scalar")
+    return LmiProgram(builder, {"X": ((1, 1), True)}, {"c": False}, "scalar")
 
 
 @pytest.mark.parametrize(("c", "status"), [
@@ -34,9 +31,12 @@ def _scalar_program() -> LmiProgram:
     (1e-12, "inconclusive"),  # t* = -1e-12: on the boundary
     (1e-3, "infeasible"),     # t* = -1e-3 < -100 × 1e-8
 ])
-def test_verdict_bands_on_an_lmi_with_known_optimum(c: float, status: str) -> None:
+@pytest.mark.parametrize("way", ["conic data", "cvxpy"])
+def test_verdict_bands_on_an_lmi_with_known_optimum(c: float, status: str, way: str,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    if way == "cvxpy":
+        monkeypatch.setattr(LmiProgram, "_conic_twin", lambda self: None)
     prog = _scalar_program()
-    prog.params["c"].value = c
     r = prog.solve("CLARABEL", 0.0, 0.0, {"c": c})
     assert r.margin == pytest.approx(min(-c, 1.0), abs=1e-7)  # the solver: ~1e-8 accurate
     assert r.status == status, r.message
@@ -66,8 +66,6 @@ def test_jensen_certificate_lifts_to_wirtinger(seed: int) -> None:
     jensen = DelaySystem(A0, A1).max_delay("jensen", h=h, rtol=1e-2)
     assert jensen.status == "ok" and jensen.tau > 0
     jprog, jvalues = make_program(A0, A1, "jensen", h, None)
-    for name, value in jvalues(jensen.tau).items():
-        jprog.params[name].value = value
     assert jprog.solve("CLARABEL", jensen.tau, h, jvalues(jensen.tau)).feasible
     wprog, wvalues = make_program(A0, A1, "wirtinger", h, None)
     negs, poss = wprog.builder({**lift_jensen_to_wirtinger(jprog.solution()),

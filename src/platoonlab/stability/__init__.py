@@ -180,9 +180,10 @@ _LAZY = {
     "Theorem2Result": "platoonlab.stability._theorem2",
     "theorem2_platoon": "platoonlab.stability._theorem2",
 }
-"""Public name → the module it is imported from on first use (the LMI criteria load cvxpy,
-about 0.6–0.8 s, :mod:`platoonlab.stability._cvxpy`: a run that asks only for the rightmost
-root does not)."""
+"""Public name → the module it is imported from on first use (a run that asks only for the
+rightmost root loads no LMI module; cvxpy, about 0.6–0.8 s, :mod:`platoonlab.stability._cvxpy`,
+is loaded by the first LMI program that goes through it: not the modal programs Clarabel
+solves on their conic data, :mod:`platoonlab.stability._conic`)."""
 
 __all__ = [
     "CRITERIA",

@@ -99,7 +99,7 @@ def _margin_stable(H: FloatArray, kx: float, kv: float, ka: float, tau: float, s
     if states == "all":
         dm = factorised_delay_margin(H, kx, kv, ka)
     else:
-        from platoonlab.stability._system import DelaySystem  # its LMI module loads cvxpy
+        from platoonlab.stability._system import DelaySystem
 
         dm = DelaySystem(*platoon_matrices(H, kx, kv, ka, states="received")).exact_margin(
             verify=False)

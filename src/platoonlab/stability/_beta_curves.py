@@ -1,9 +1,10 @@
 """Delay margins over the acceleration gain β: the curves a β–τ stability map is drawn with.
 
 :class:`BetaCurvesJob` computes them in a child Python process (``python -m
-platoonlab.stability._beta_curves``): started at once, it loads the LMI modules (cvxpy: about
-0.6–0.8 s, :mod:`platoonlab.stability._cvxpy`) while its caller prepares, then reads its
-inputs as JSON on stdin and writes the columns as JSON on stdout. It writes no file.
+platoonlab.stability._beta_curves``): started at once, it loads the LMI modules and Clarabel
+while its caller prepares (not cvxpy: the 3-state programs of the modal decomposition are
+given to Clarabel as numbers, :mod:`platoonlab.stability._conic`), then reads its inputs as
+JSON on stdin and writes the columns as JSON on stdout. It writes no file.
 """
 
 from __future__ import annotations
@@ -136,7 +137,11 @@ def _child() -> int:
     from platoonlab._io import json_safe
 
     try:
-        import platoonlab.stability._lmi  # noqa: F401  (cvxpy, while the parent prepares)
+        import clarabel  # noqa: F401  (the LMI modules and the solver, while the parent
+        import scipy.sparse  # noqa: F401  prepares: the modal programs need no cvxpy)
+
+        import platoonlab.stability._lmi
+        import platoonlab.stability._margin  # noqa: F401
 
         text = sys.stdin.read()
         if not text.strip():

@@ -27,6 +27,7 @@ count as not certified and are reported (``n_inconclusive``, ``note``). The numb
 from __future__ import annotations
 
 import functools
+import importlib.util
 import math
 import time
 import warnings
@@ -38,7 +39,6 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab.errors import PlatoonlabInputError
-from platoonlab.stability._cvxpy import cvxpy as cp
 
 FloatArray = npt.NDArray[np.float64]
 Status = Literal["feasible", "infeasible", "inconclusive"]
@@ -176,15 +176,26 @@ class MaxDelayResult:
     note: str = ""
 
 
+def _cvxpy() -> Any:
+    """cvxpy (:mod:`platoonlab.stability._cvxpy`), imported by the first program it solves."""
+    from platoonlab.stability._cvxpy import cvxpy
+
+    return cvxpy
+
+
 @functools.cache
 def _installed_solvers() -> tuple[str, ...]:
     """cvxpy's installed solvers (it tries to import every solver it knows on each call)."""
-    return tuple(cp.installed_solvers())
+    return tuple(_cvxpy().installed_solvers())
 
 
 def check_solver(solver: str) -> str:
-    """Upper-case solver name; raise if it is not installed."""
+    """Upper-case solver name; raise if it is not installed. CLARABEL, whose programs of the
+    modal decomposition are solved without cvxpy (:mod:`platoonlab.stability._conic`), is
+    looked for without importing cvxpy."""
     name = str(solver).upper()
+    if name == "CLARABEL" and importlib.util.find_spec("clarabel") is not None:
+        return name
     if name not in _installed_solvers():
         raise PlatoonlabInputError(
             f"stability: LMI solver {solver!r} is not installed "
@@ -195,20 +206,25 @@ def check_solver(solver: str) -> str:
 
 @dataclass
 class LmiProgram:
-    """A margin-maximisation program for one criterion, reusable through cvxpy Parameters.
+    """A margin-maximisation program for one criterion, solved again for every value of its
+    parameters.
 
     ``builder(values, bmat)`` returns ``(negatives, positives)``: lists of matrices that must be
     negative / positive definite; it works with cvxpy expressions (``values`` holding cvxpy
-    Variables and Parameters) and with NumPy arrays (the independent re-check).
+    Variables and Parameters) and with NumPy arrays (the independent re-check, and the conic
+    data of :mod:`platoonlab.stability._conic`). ``params`` names the parameters, each with
+    whether it is non-negative (the sign cvxpy's Parameter is given, for its DPP analysis).
     """
 
     builder: Callable[[dict[str, Any], Callable[..., Any]], tuple[list[Any], list[Any]]]
     shapes: dict[str, tuple[tuple[int, int], bool]]  # name -> (shape, symmetric)
-    params: dict[str, cp.Parameter] = field(default_factory=dict)
+    params: dict[str, bool] = field(default_factory=dict)  # name -> non-negative
     criterion: str = ""
-    _problem: cp.Problem | None = None
-    _vars: dict[str, cp.Variable] = field(default_factory=dict)
-    _t: cp.Variable | None = None
+    _problem: Any = None
+    """cvxpy's Problem, built by the first solve through cvxpy."""
+    _vars: dict[str, Any] = field(default_factory=dict)
+    _parameters: dict[str, Any] = field(default_factory=dict)
+    _t: Any = None
     _conic: Any = None
     """The :class:`~platoonlab.stability._conic.ConicLmi` Clarabel solves (False: none)."""
     _solution: dict[str, FloatArray] = field(default_factory=dict)
@@ -217,12 +233,15 @@ class LmiProgram:
         return sum(1 for _shape, sym in self.shapes.values() if sym)
 
     def _build(self) -> None:
+        cp = _cvxpy()
         self._vars = {
             name: cp.Variable(shape, symmetric=sym) if sym else cp.Variable(shape)
             for name, (shape, sym) in self.shapes.items()
         }
+        self._parameters = {name: cp.Parameter(nonneg=nonneg, name=name)
+                            for name, nonneg in self.params.items()}
         t = cp.Variable()
-        values: dict[str, Any] = {**self._vars, **self.params}
+        values: dict[str, Any] = {**self._vars, **self._parameters}
         negs, poss = self.builder(values, cp.bmat)
         cons = []
         for M in negs:
@@ -247,11 +266,14 @@ class LmiProgram:
             self._conic = ConicLmi.of(self.builder, self.shapes, tuple(self.params)) or False
         return self._conic or None
 
-    def _solve_cvxpy(self, solver: str) -> tuple[str, float | None, dict[str, FloatArray]]:
-        """cvxpy's solve with the current parameter values: (status, ``t``, variables)."""
+    def _solve_cvxpy(self, solver: str, numeric: dict[str, float]
+                     ) -> tuple[str, float | None, dict[str, FloatArray]]:
+        """cvxpy's solve at the parameter values ``numeric``: (status, ``t``, variables)."""
         if self._problem is None:
             self._build()
         assert self._problem is not None and self._t is not None
+        for name, parameter in self._parameters.items():
+            parameter.value = numeric[name]
         with warnings.catch_warnings():
             # cvxpy warns on "optimal_inaccurate"; that status is kept in the result and a
             # feasible verdict needs the NumPy eigenvalue check anyway
@@ -265,13 +287,13 @@ class LmiProgram:
 
     def solve(self, solver: str, tau: float, h: float, numeric: dict[str, float],
               threshold: float = DEFAULT_THRESHOLD) -> LmiResult:
-        """Solve with the parameter values ``numeric`` (and the cvxpy Parameters set to them):
-        Clarabel on the program's conic data where it has them, otherwise through cvxpy."""
+        """Solve at the parameter values ``numeric``: Clarabel on the program's conic data
+        where it has them, otherwise through cvxpy."""
         conic = self._conic_twin() if solver == "CLARABEL" else None
         t0 = time.perf_counter()
         try:
             sstatus, tval, solution = (conic.solve(numeric) if conic is not None
-                                       else self._solve_cvxpy(solver))
+                                       else self._solve_cvxpy(solver, numeric))
         except Exception as exc:  # any solver failure becomes "inconclusive"
             return LmiResult("inconclusive", math.nan, math.nan, math.nan, solver,
                              f"error: {type(exc).__name__}: {exc}"[:300], tau, h,
@@ -347,9 +369,6 @@ def theorem2_program(A0: FloatArray, A1: FloatArray) -> LmiProgram:
     n = A0.shape[0]
     C1 = np.asarray(A1, dtype=float)
     Ac = np.asarray(A0 + A1, dtype=float)
-    tau = cp.Parameter(nonneg=True, name="tau")
-    omh = cp.Parameter(name="omh")
-
     def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
         G, R, E, ta, om = v["G"], v["R"], v["E"], v["tau"], v["omh"]
         L11 = Ac.T @ G + G @ Ac + E + ta * (Ac.T @ R @ Ac) - om * E
@@ -359,7 +378,7 @@ def theorem2_program(A0: FloatArray, A1: FloatArray) -> LmiProgram:
         return [theorem2_lambda(L11, L12, L22, L14, G, R, ta, bmat)], [G, R, E]
 
     shapes = {k: ((n, n), True) for k in ("G", "R", "E")}
-    return LmiProgram(builder, shapes, {"tau": tau, "omh": omh}, "theorem2")
+    return LmiProgram(builder, shapes, {"tau": True, "omh": False}, "theorem2")
 
 
 def bessel_legendre_program(A0: FloatArray, A1: FloatArray, order: int) -> LmiProgram:
@@ -388,8 +407,6 @@ def bessel_legendre_program(A0: FloatArray, A1: FloatArray, order: int) -> LmiPr
             row = row - (2 * i + 1) * (1 - (-1) ** (k + i)) * e[2 + i]
         Oh.append(row)
     Fm = np.vstack([es, *Oh[:N]])
-    tau = cp.Parameter(nonneg=True, name="tau")
-    tau2 = cp.Parameter(nonneg=True, name="tau2")
 
     def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
         P, S, R, ta, ta2 = v["P"], v["S"], v["R"], v["tau"], v["tau2"]
@@ -404,7 +421,7 @@ def bessel_legendre_program(A0: FloatArray, A1: FloatArray, order: int) -> LmiPr
 
     shapes = {"P": (((N + 1) * n, (N + 1) * n), True), "S": ((n, n), True),
               "R": ((n, n), True)}
-    return LmiProgram(builder, shapes, {"tau": tau, "tau2": tau2},
+    return LmiProgram(builder, shapes, {"tau": True, "tau2": True},
                       "bessel-legendre" if N >= 2 else ("jensen", "wirtinger")[N])
 
 
@@ -419,8 +436,6 @@ def _reciprocally_convex_program(A0: FloatArray, A1: FloatArray, wirtinger: bool
         V = np.vstack([e[0] - e[1], e[0] + e[1] - 2 * e[3], e[1] - e[2], e[1] + e[2] - 2 * e[4]])
     else:
         V = np.vstack([e[0] - e[1], e[1] - e[2]])
-    tau2 = cp.Parameter(nonneg=True, name="tau2")
-    omh = cp.Parameter(name="omh")
     Z = np.zeros((n, n))
 
     def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
@@ -435,7 +450,7 @@ def _reciprocally_convex_program(A0: FloatArray, A1: FloatArray, wirtinger: bool
     nx = 2 * n if wirtinger else n
     shapes = {"P": ((n, n), True), "Q": ((n, n), True), "S": ((n, n), True),
               "R": ((n, n), True), "X": ((nx, nx), False)}
-    return LmiProgram(builder, shapes, {"tau2": tau2, "omh": omh},
+    return LmiProgram(builder, shapes, {"tau2": True, "omh": False},
                       "wirtinger" if wirtinger else "jensen")
 
 
@@ -490,9 +505,7 @@ def make_program(A0: FloatArray, A1: FloatArray, criterion: str, h: float,
 
 def lmi_feasibility(prog: LmiProgram, values: dict[str, float], solver: str, tau: float,
                     h: float, threshold: float = DEFAULT_THRESHOLD) -> LmiResult:
-    """Set the parameters to ``values`` and run the strict-feasibility test."""
-    for name, val in values.items():
-        prog.params[name].value = val
+    """The strict-feasibility test of ``prog`` at the parameter values ``values``."""
     return prog.solve(solver, tau, h, values, threshold)
 
 

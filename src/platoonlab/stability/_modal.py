@@ -42,7 +42,7 @@ def modes_max_delay(modes: Sequence[float], kx: float, kv: float, ka: float, cri
     limit : callable, optional
         Wraps every LMI test (a time budget, :meth:`Budget.wrap`).
     """
-    from platoonlab.stability._lmi import (  # the LMI module loads cvxpy
+    from platoonlab.stability._lmi import (
         check_solver,
         criterion_test,
         max_delay_of_test,

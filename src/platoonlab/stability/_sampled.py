@@ -74,7 +74,6 @@ def _link_blocks(A1: FloatArray, m: int) -> list[tuple[int, int, list[int]]]:
 def small_gain_program(A0: FloatArray, A1: FloatArray, m: int) -> Any:
     """The per-link scaled small-gain LMI of ``ẋ = A0 x + Σ_links A1_ij x_j(t − τ_ij)``
     (module docstring); parameter ``tau2`` = τ̄²."""
-    from platoonlab.stability._cvxpy import cvxpy as cp
     from platoonlab.stability._lmi import LmiProgram
 
     N = A0.shape[0]
@@ -94,7 +93,6 @@ def small_gain_program(A0: FloatArray, A1: FloatArray, m: int) -> Any:
     E = np.vstack(E_rows)
     sizes = [len(cols) for _i, _j, cols in links]
     G = np.hstack([E @ Abar, -(E @ B)])  # z = E ẋ = G [x; w]
-    tau2 = cp.Parameter(nonneg=True, name="tau2")
     Z = B.shape[1]
 
     def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
@@ -113,7 +111,7 @@ def small_gain_program(A0: FloatArray, A1: FloatArray, m: int) -> Any:
     for k, d in enumerate(sizes):
         shapes[f"X{k}"] = ((d, d), True)
     del Z
-    return LmiProgram(builder, shapes, {"tau2": tau2}, "per-link small gain")
+    return LmiProgram(builder, shapes, {"tau2": True}, "per-link small gain")
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,6 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab.errors import PlatoonlabInputError
-from platoonlab.stability._cvxpy import cvxpy as cp
 from platoonlab.stability._lmi import (
     DEFAULT_THRESHOLD,
     LmiProgram,
@@ -98,9 +97,7 @@ def theorem2_mode_program(kx: float, kv: float, ka: float) -> LmiProgram:
     """
     C0 = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
     B = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [-kx, -kv, -ka]])
-    params = {"lam": cp.Parameter(name="lam"), "tau": cp.Parameter(nonneg=True, name="tau"),
-              "tl": cp.Parameter(name="tl"), "tl2": cp.Parameter(nonneg=True, name="tl2"),
-              "omh": cp.Parameter(name="omh")}
+    params = {"lam": False, "tau": True, "tl": False, "tl2": True, "omh": False}  # non-negative
 
     def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
         G, R, E = v["G"], v["R"], v["E"]
