@@ -259,7 +259,7 @@ class LmiProgram:
 
     def _conic_twin(self) -> Any:
         """The program's conic data for Clarabel (:mod:`platoonlab.stability._conic`), or None
-        where its matrices are not affine in its parameters."""
+        (a program too large for them, or whose matrices are not affine in its parameters)."""
         if self._conic is None:
             from platoonlab.stability._conic import ConicLmi
 
@@ -369,6 +369,7 @@ def theorem2_program(A0: FloatArray, A1: FloatArray) -> LmiProgram:
     n = A0.shape[0]
     C1 = np.asarray(A1, dtype=float)
     Ac = np.asarray(A0 + A1, dtype=float)
+
     def builder(v: dict[str, Any], bmat: Callable[..., Any]) -> tuple[list[Any], list[Any]]:
         G, R, E, ta, om = v["G"], v["R"], v["E"], v["tau"], v["omh"]
         L11 = Ac.T @ G + G @ Ac + E + ta * (Ac.T @ R @ Ac) - om * E
