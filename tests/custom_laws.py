@@ -47,3 +47,21 @@ def reads_missing(p, t, x, v, a, gap, v_ahead, pred, leader):
 
 def returns_text(p, t, x, v, a, gap, v_ahead, pred, leader):
     return "fast"
+
+
+def raises_after_one_second(p, t, x, v, a, gap, v_ahead, pred, leader):
+    """Fine at t = 0 (the check at loading), an exception from t = 1 s on."""
+    if t > 1.0:
+        raise RuntimeError("boom")
+    return p.kp * (gap - p.r - p.h * v)
+
+
+def exits_when_called(p, t, x, v, a, gap, v_ahead, pred, leader):
+    """Ends the process (a law must not: it is reported as an error at loading)."""
+    import sys
+    sys.exit(0)
+
+
+def speed_only(p, t, x, v, a, gap, v_ahead, pred, leader):
+    """No position feedback: every set of gaps is an equilibrium (s = 0 a root at any delay)."""
+    return p.kd * (v_ahead - v)

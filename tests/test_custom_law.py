@@ -178,6 +178,61 @@ def test_a_law_returning_nan_exits_2_and_writes_nothing(tmp_path: Path, capsys) 
     assert "returned NaN" in capsys.readouterr().err and not out.exists()
 
 
+@pytest.mark.parametrize("method", ["dopri5", "reference"])
+def test_a_law_raising_during_the_run_is_an_input_error(tmp_path: Path, method: str) -> None:
+    """Compiled code cannot hand an exception on (numba printed it and went on with an
+    undefined output, the run ending "ok"): it is recorded and reported as NaN is."""
+    path = _custom(tmp_path, "raises_after_one_second")
+    with pytest.raises(ScenarioError, match=r"raises_after_one_second raised an exception for "
+                                            r"follower 1 at t = 1"):
+        platoonlab.simulate(path, method=method)
+
+
+def test_a_sweep_whose_law_raises_leaves_no_output(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    path = _custom(tmp_path, "raises_after_one_second")
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(f'base = "{path.name}"\n[grid]\n"controller.parameters.kp" = [0.2, 0.3]\n')
+    out, mine = tmp_path / "out", tmp_path / "mine"
+    mine.mkdir()
+    for target in (out, mine):
+        assert main(["-q", "sweep", str(sweep), "--out", str(target), "--no-progress"]) == 2
+        assert "raised an exception" in capsys.readouterr().err
+    assert not out.exists()
+    assert mine.is_dir() and not any(mine.iterdir())  # the user's directory is kept, empty
+
+
+def test_a_law_ending_the_process_is_refused_at_loading(tmp_path: Path) -> None:
+    path = _custom(tmp_path, "exits_when_called", "kp = 0.2")
+    with pytest.raises(ScenarioError, match=r"exits_when_called raised SystemExit: 0"):
+        platoonlab.load_scenario(path)
+
+
+def test_a_law_without_position_feedback_is_certified_not_stable(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """u = kd (v_{i-1} − v_i) leaves every set of gaps an equilibrium: s = 0 is a root at every
+    delay, so no delay is asymptotically stable and no spacing-error ratio is defined (the
+    linear algebra of both used to fail with a singular matrix)."""
+    path = _custom(tmp_path, "speed_only", "kd = 1.0")
+    path.write_text(path.read_text().replace('states = "received"', 'states = "all"'))
+    result = certify(path)
+    assert result.delay_free_stable is False
+    assert np.isnan(result.string.peak) and "no constant-speed equilibrium" in result.string.note
+    capsys.readouterr()
+    assert main(["-q", "certify", str(path), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["stability_intervals"] == [] and data["string_stable"] is None
+    assert platoonlab.simulate(path).status == "ok"
+
+
+def test_a_root_at_zero_for_every_delay_gives_no_stable_interval() -> None:
+    """ẋ = −x + x(t − τ): s + 1 − e^{−sτ} vanishes at s = 0 for every τ (marginal, never
+    asymptotically stable); the argument principle alone, counting Re s > 0 only, called it
+    stable."""
+    from platoonlab.stability._intervals import system_intervals
+
+    got = system_intervals(np.array([[-1.0]]), np.array([[1.0]]), 2.0)
+    assert got.intervals == () and "s = 0" in got.note
+
+
 # --- certificates ---------------------------------------------------------------------------
 PD = {"kp": 0.4, "kd": 1.2, "h": 0.8, "r": 2.0}
 LAG = 0.2

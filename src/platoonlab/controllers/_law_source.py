@@ -352,7 +352,9 @@ def check_law(ref: LawReference, parameters: Mapping[str, float],
         given = ", ".join(parameters) or "none"
         raise LawSourceError(f"{ref.display} reads p.{exc.args[0]}, which is not given "
                              f"(given: {given})", "parameters") from None
-    except Exception as exc:  # the user's code may raise anything
+    except BaseException as exc:  # the user's code may raise anything, sys.exit() too
+        if isinstance(exc, KeyboardInterrupt):
+            raise
         raise LawSourceError(f"{ref.display} raised {_error_line(exc, filename)} when run "
                              "at the platoon's equilibrium") from None
     if isinstance(value, bool) or not isinstance(value, numbers.Real):

@@ -21,7 +21,9 @@ as Python (the reference integrator) and compiled, as a part of their own
 the digest of its source: an edited law is compiled again (seconds), nothing else is.
 
 A law returning NaN is recorded in workspace row 1 (follower i's column: 1 + the first time
-it did, s), which :func:`platoonlab.simulation._simulate` reports as an input error.
+it did, s), a law raising an exception as −(1 + that time) with a NaN output (compiled code
+cannot hand the exception on: numba would print it and go on with an undefined value), which
+:func:`platoonlab.simulation._simulate` reports as an input error.
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ from numba.extending import overload, register_jitable
 from platoonlab.model._classic import classic_command, received_signal
 
 NAN_ROW = 1
-"""Workspace row where a custom law's NaN outputs are recorded (1 + time, s; 0: none)."""
+"""Workspace row where a custom law's NaN outputs are recorded (1 + time, s; −(1 + time): it
+raised an exception; 0: neither)."""
 _PLACEHOLDER = ("none",)
 _REGISTERED: set[int] = set()
 
@@ -121,10 +124,15 @@ def custom_law(function: Callable[..., Any], output_jerk: bool, from_predecessor
                     else (0.0, 0.0, 0.0))
             lead = (_received(links, i, 0, received, parts.sampled) if from_leader
                     else (0.0, 0.0, 0.0))
-            value = law_function(p, t, ws[2, i], ws[3, i], ws[4, i], gap, y[n + i - 1], pred,
-                                 lead)
+            try:
+                value = law_function(p, t, ws[2, i], ws[3, i], ws[4, i], gap, y[n + i - 1],
+                                     pred, lead)
+                mark = 1.0 + t
+            except Exception:  # compiled code cannot hand it on: recorded, the run stops
+                value = np.nan
+                mark = -(1.0 + t)
             if value != value and ws[NAN_ROW, i] == 0.0 and stamp >= 0:
-                ws[NAN_ROW, i] = 1.0 + t
+                ws[NAN_ROW, i] = mark
             sig[0, i] = value if output_jerk else classic_command(value, ws[0, i], law.lag[i])
 
     custom_commands.__name__ = custom_commands.__qualname__ = (

@@ -73,17 +73,21 @@ def law_compile_error(scenario: Any, exc: Exception, record: Any) -> ScenarioErr
 
 
 def check_no_nan(scenario: Any, workspace: Any, t_stop: float) -> None:
-    """Raise a :class:`ScenarioError` if the custom law returned NaN during the run (the law
-    records it in ``workspace`` row :data:`~platoonlab.model._custom.NAN_ROW`)."""
+    """Raise a :class:`ScenarioError` if the custom law returned NaN or raised an exception
+    during the run (the law records it in ``workspace`` row
+    :data:`~platoonlab.model._custom.NAN_ROW`)."""
     from platoonlab.model._custom import NAN_ROW
 
     n = scenario.n_followers + 1
     marks = np.asarray(workspace[NAN_ROW, 1:n])
-    hit = np.flatnonzero(marks > 0.0)
+    hit = np.flatnonzero(marks != 0.0)
     if hit.size == 0:
         return
-    first = int(hit[np.argmin(marks[hit])])
+    first = int(hit[np.argmin(np.abs(marks[hit]))])
     ref = scenario.controller.law
+    raised = marks[first] < 0.0
     raise ScenarioError(scenario.source, "controller.law",
-                        f"{ref.display} returned NaN for follower {first + 1} at "
-                        f"t = {marks[first] - 1.0:.6g} s (the run stopped at {t_stop:.6g} s)")
+                        f"{ref.display} {'raised an exception' if raised else 'returned NaN'} "
+                        f"for follower {first + 1} at t = {abs(marks[first]) - 1.0:.6g} s "
+                        f"(the run stopped at {t_stop:.6g} s"
+                        f"{'; call the law in Python there to see the exception' if raised else ''})")

@@ -138,6 +138,20 @@ def _unbounded_rows(loop: ClassicLoop, tau: float, limit: npt.NDArray[np.bool_])
     return [int(k) for k in np.flatnonzero(grows)]
 
 
+NO_EQUILIBRIUM = ("no constant-speed equilibrium of the gaps in the linear loop (A_0 + A_1 "
+                  "is singular: the law does not regulate the spacing, e.g. it has no "
+                  "position feedback): no spacing-error ratio")
+
+
+def has_equilibrium(loop: ClassicLoop, tau: float) -> bool:
+    """Whether the linear loop at the delay ``tau`` (s) has a unique constant-speed
+    equilibrium, A_0 + A_1(τ) of full rank (the spacing errors are then defined relative to
+    it; a law without position feedback leaves every gap an equilibrium)."""
+    A1, _B1 = loop.delayed(tau)
+    M = loop.A0 + A1
+    return bool(np.linalg.matrix_rank(M) == M.shape[0])
+
+
 def string_peak(loop: ClassicLoop, tau: float) -> StringPeak:
     """String-stability peak at the constant delay ``tau`` (s), see the module docstring.
 
@@ -149,6 +163,8 @@ def string_peak(loop: ClassicLoop, tau: float) -> StringPeak:
     """
     if loop.n < 2:
         return StringPeak(math.nan, math.nan, None, "one follower: no spacing-error ratio")
+    if not has_equilibrium(loop, tau):
+        return StringPeak(math.nan, math.nan, None, NO_EQUILIBRIUM)
     limit = _vanishing(loop, tau)
     notes = []
     if np.any(limit):

@@ -38,6 +38,9 @@ __all__ = ["StabilityIntervals", "intersect", "mode_intervals", "system_interval
 
 MAX_SEGMENTS = 400
 """Crossing delays considered at most (beyond, the search stops at the last one)."""
+ZERO_ROOT = ("s = 0 is a characteristic root at every delay (A0 + A1 is singular: e.g. a law "
+             "without position feedback leaves every gap an equilibrium): no constant delay is "
+             "asymptotically stable")
 MAX_GENERAL_MODES = 2000
 """Modes of H counted one by one at most (the others lose stability once, for good)."""
 
@@ -111,6 +114,8 @@ def system_intervals(A0: FloatArray, A1: FloatArray, bound: float) -> StabilityI
     )
 
     n = A0.shape[0]
+    if np.linalg.matrix_rank(A0 + A1) < n:
+        return StabilityIntervals((), float(bound), (), ZERO_ROOT)
     cands = crossings_kronecker(A0, A1) if n <= 20 else crossings_scan(A0, A1)
     bases: list[tuple[float, float]] = []
     for omega, tau in cands:

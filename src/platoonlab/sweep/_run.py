@@ -417,6 +417,7 @@ def _run_tasks(spec: SweepSpec, out: Path, todo: range | list[int], done: int, r
     from tqdm import tqdm
 
     interrupted = False
+    existed = out.exists()
     try:
         prepare(spec, out, resumed)
         if not spec.checked_upfront:  # said once the run starts: no note before a refusal
@@ -429,12 +430,33 @@ def _run_tasks(spec: SweepSpec, out: Path, todo: range | list[int], done: int, r
             if client is not None:
                 return _run_on_dask(spec, out, chunks, bar, client)
             return _run_in_process(spec, out, chunks, bar)
-    except BaseException:
+    except BaseException as exc:
         interrupted = True
+        if isinstance(exc, PlatoonlabInputError) and not resumed:
+            _undo_start(out, existed)
         raise
     finally:
         if client is not None:
             _close(client, cluster, interrupted)
+
+
+def _undo_start(out: Path, existed: bool) -> None:
+    """Remove what a new sweep's start wrote (its manifest, its empty ``parts/`` and scratch
+    directory, and ``out`` itself if the start created it) when its first point is refused
+    (a custom law that raises or returns NaN at run time) before any part was written; with a
+    part written, nothing is removed (the parts are the user's results)."""
+    parts = out / PARTS
+    if parts.is_dir() and any(parts.iterdir()):
+        return
+    with contextlib.suppress(OSError):
+        if parts.is_dir():
+            parts.rmdir()
+        (out / MANIFEST).unlink(missing_ok=True)
+        scratch = out / SCRATCH
+        if scratch.is_dir() and not any(scratch.iterdir()):
+            scratch.rmdir()
+        if not existed:
+            out.rmdir()
 
 
 def _run_locked(spec: SweepSpec, out: Path, scheduler: str | None, workers: int | None,
