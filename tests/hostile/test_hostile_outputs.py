@@ -17,6 +17,7 @@ from hostile_cli import assert_refused, run_cli
 import platoonlab
 from platoonlab._outdir import RUN_MARKER
 from platoonlab.reproduce._cache import StepCache, run_key
+from platoonlab.reproduce._records import ClaimRow
 from platoonlab.simulation import SimulationResult
 
 SWEEP = """base = "paper-constant"
@@ -221,14 +222,14 @@ def test_the_reproduce_cache_restores_finished_parts_and_never_mixes_keys(
     state = {"rep": rep, "runs": {}, "certs": []}
     for k in range(2):
         assert not cache.restore(k, state)
-        rep.rows.append(f"row {k}")
+        rep.rows.append(ClaimRow("§5", f"row {k}", "-", "-", None, kind="info"))
         (out / f"fig{k}.png").write_text(str(k))
         cache.store(k, state)
     (out / "fig1.png").unlink()  # part 1's figure is gone: part 1 is computed again
 
     fresh = {"rep": type("Rep", (), {})(), "runs": {}, "certs": []}
     again = StepCache(out / ".cache", out, key)
-    assert again.restore(0, fresh) and fresh["rep"].rows == ["row 0"]
+    assert again.restore(0, fresh) and [r.claim for r in fresh["rep"].rows] == ["row 0"]
     assert not again.restore(1, fresh)
     other = StepCache(out / ".cache", out, run_key(False, "png", sc, sc))
     assert not other.restore(0, fresh) and sorted(p.name for p in out.iterdir()) == [".cache"]

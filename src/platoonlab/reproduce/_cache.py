@@ -8,8 +8,20 @@ files are all still there and computes the rest. The key (:func:`run_key`) is a 
 platoonlab version, the options and the content of the seed scenarios: a run with another
 key empties the output directory first, so two runs are never mixed.
 
-The pickles are written by this program into the user's own output directory and read back
-only from there.
+A part that cannot be used is computed again (an INFO note on this module's logger
+says why): a file that is missing, truncated or not a pickle, an exception of any kind while
+loading it, or a loaded object that is not the part's mapping of the expected types (a
+tampered ``pickle.dump(42, f)`` included). The state is changed only by a part that passed
+every check.
+
+Security: the parts are pickles because they hold whole simulation results and
+certificates, and unpickling a file runs whatever code the file names. A part is therefore
+unpickled only if it is a regular file owned by the user running ``reproduce`` and writable
+by no one else, as :meth:`StepCache.store` writes it (mode 0600): a file planted by another
+user (in a shared directory) is refused unread. This is no protection against a file planted
+by the same user (or root); such a user can run code anyway. A digest stored beside a part
+would not help (whoever plants the file can write the digest), so there is none: never point
+``reproduce`` at a cache directory whose files you did not write.
 """
 
 from __future__ import annotations
@@ -17,16 +29,37 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import os
 import pickle
 import shutil
+import stat
 from pathlib import Path
 from typing import Any
 
 from platoonlab._io import atomic_path
 from platoonlab._version import __version__
+from platoonlab.errors import shorten
+from platoonlab.reproduce._certificates import SeedCertificates
+from platoonlab.reproduce._records import (
+    BeyondFeature,
+    Bullets,
+    ClaimRow,
+    Discrepancy,
+    FigureEntry,
+    Paragraph,
+    Table,
+)
 from platoonlab.scenarios import Scenario
+from platoonlab.simulation import SimulationResult
 
 _KEY_FILE = "key"
+PART_MODE = 0o600
+"""Permissions of a cached part: read and written by its owner only."""
+_BLOCK = (Paragraph, Bullets, Table)
+REPORT_FIELDS: dict[str, type | tuple[type, ...]] = {
+    "rows": ClaimRow, "discrepancies": Discrepancy, "figures": FigureEntry,
+    "baselines": _BLOCK, "margins": _BLOCK, "beyond": BeyondFeature}
+"""The report's lists a part keeps, with the type of their items."""
 
 log = logging.getLogger(__name__)
 
@@ -80,16 +113,12 @@ class StepCache:
 
     def restore(self, k: int, state: dict[str, Any]) -> bool:
         """Load part ``k`` into ``state`` (in place) if it finished earlier; ``False`` if not
-        (or if a part before it was not restored, or one of its files is gone)."""
+        (or if a part before it was not restored, one of its files is gone, or its file is
+        not a part this program wrote: see the module's notes)."""
         if not self.valid:
             return False
-        try:
-            with open(self._path(k), "rb") as fh:
-                saved = pickle.load(fh)
-        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError):
-            self.valid = False
-            return False
-        if not set(saved["files"]) <= set(self._files()):
+        saved = self._load(k)
+        if saved is None or not set(saved["files"]) <= set(self._files()):
             self.valid = False
             return False
         rep = state["rep"]
@@ -100,11 +129,29 @@ class StepCache:
         state["certs"][:] = saved["certs"]
         return True
 
+    def _load(self, k: int) -> dict[str, Any] | None:
+        """Part ``k`` as it was stored, or None (with a note) if it cannot be used."""
+        path = self._path(k)
+        if not path.exists():
+            return None
+        try:
+            problem = _unsafe_file(path)
+            if problem is None:
+                with open(path, "rb") as fh:
+                    saved = pickle.load(fh)
+                problem = _malformed(saved)
+        except Exception as exc:  # whatever a bad file raises, it is a cache miss
+            problem = f"cannot be loaded ({type(exc).__name__}: {shorten(str(exc))})"
+        if problem is not None:
+            log.info("reproduce: cached part %d (%s) %s; computing it again", k, path, problem)
+            return None
+        return dict(saved)
+
     def store(self, k: int, state: dict[str, Any]) -> None:
-        """Keep part ``k`` (written atomically: a kill leaves no half part)."""
+        """Keep part ``k`` (written atomically: a kill leaves no half part; mode
+        :data:`PART_MODE`)."""
         rep = state["rep"]
-        saved = {"rep": {name: getattr(rep, name) for name in
-                         ("rows", "discrepancies", "figures", "baselines", "margins", "beyond")},
+        saved = {"rep": {name: getattr(rep, name) for name in REPORT_FIELDS},
                  "runs": dict(state["runs"]), "certs": list(state["certs"]),
                  "files": self._files()}
         self.valid = False  # parts after this one are computed anew
@@ -116,3 +163,40 @@ class StepCache:
             return
         with atomic_path(self._path(k)) as tmp:
             tmp.write_bytes(data)
+            tmp.chmod(PART_MODE)
+
+
+def _unsafe_file(path: Path) -> str | None:
+    """Why ``path`` must not be unpickled (not a regular file owned by this user and
+    writable by no one else), or None."""
+    info = path.lstat()
+    if not stat.S_ISREG(info.st_mode):
+        return "is not a regular file"
+    getuid = getattr(os, "getuid", None)
+    if getuid is not None and info.st_uid != getuid():
+        return f"is owned by another user (uid {info.st_uid}): not read"
+    if info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return "is writable by other users: not read"
+    return None
+
+
+def _all(items: Any, kind: type | tuple[type, ...]) -> bool:
+    return isinstance(items, list) and all(isinstance(item, kind) for item in items)
+
+
+def _malformed(saved: Any) -> str | None:
+    """What is wrong with a loaded part (not the mapping :meth:`StepCache.store` writes, of
+    the expected types), or None."""
+    if not isinstance(saved, dict) or set(saved) != {"rep", "runs", "certs", "files"}:
+        return f"is not a part (it holds an object of type {type(saved).__name__})"
+    rep, runs = saved["rep"], saved["runs"]
+    if not isinstance(rep, dict) or set(rep) != set(REPORT_FIELDS) or not all(
+            _all(rep[name], kind) for name, kind in REPORT_FIELDS.items()):
+        return "holds a malformed report"
+    if not isinstance(runs, dict) or not all(
+            isinstance(key, str) and isinstance(run, SimulationResult)
+            for key, run in runs.items()):
+        return "holds malformed runs"
+    if not _all(saved["certs"], SeedCertificates) or not _all(saved["files"], str):
+        return "holds malformed certificates or file names"
+    return None

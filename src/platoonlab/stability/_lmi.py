@@ -38,13 +38,14 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab.errors import PlatoonlabInputError
+from platoonlab.errors import ArgumentError, PlatoonlabInputError, show_value
 
 FloatArray = npt.NDArray[np.float64]
 Status = Literal["feasible", "infeasible", "inconclusive"]
 
 __all__ = [
     "CRITERIA",
+    "SDP_SOLVERS",
     "LiftedWirtingerTest",
     "LmiResult",
     "MaxDelayResult",
@@ -52,15 +53,19 @@ __all__ = [
     "check_solver",
     "criterion_test",
     "infeasible_margin",
+    "installed_sdp_solvers",
     "lift_jensen_to_wirtinger",
     "lmi_feasibility",
     "max_delay_of_test",
+    "solver_refusal",
 ]
 
 CRITERIA: tuple[str, ...] = ("theorem2", "jensen", "wirtinger", "bessel-legendre")
 DEFAULT_THRESHOLD = 1e-9
 VERIFY_MARGIN = 1e-10
 """Relative margin of the NumPy definiteness check of a feasible point (of ``||M||₂``)."""
+SDP_SOLVERS: tuple[str, ...] = ("CLARABEL", "SCS", "MOSEK")
+"""The solvers of semidefinite programs the LMI criteria may be given (``--solver``)."""
 SOLVER_ACCURACY = {"CLARABEL": 1e-8, "MOSEK": 1e-8, "SCS": 1e-4}
 """Default feasibility/gap tolerances of the SDP solvers (dimensionless, as ``t`` is)."""
 
@@ -189,19 +194,71 @@ def _installed_solvers() -> tuple[str, ...]:
     return tuple(_cvxpy().installed_solvers())
 
 
-def check_solver(solver: str) -> str:
-    """Upper-case solver name; raise if it is not installed. CLARABEL, whose programs of the
-    modal decomposition are solved without cvxpy (:mod:`platoonlab.stability._conic`), is
-    looked for without importing cvxpy."""
-    name = str(solver).upper()
+def _sdp_solver_installed(name: str) -> bool:
+    """Whether the SDP solver ``name`` (upper case) can be used. CLARABEL, whose programs of
+    the modal decomposition are solved without cvxpy (:mod:`platoonlab.stability._conic`), is
+    looked for without importing cvxpy; the others are cvxpy's."""
     if name == "CLARABEL" and importlib.util.find_spec("clarabel") is not None:
-        return name
-    if name not in _installed_solvers():
-        raise PlatoonlabInputError(
-            f"stability: LMI solver {solver!r} is not installed "
-            f"(installed: {', '.join(_installed_solvers())})"
-        )
-    return name
+        return True
+    return importlib.util.find_spec("cvxpy") is not None and name in _installed_solvers()
+
+
+def installed_sdp_solvers() -> tuple[str, ...]:
+    """The names of :data:`SDP_SOLVERS` installed here (imports cvxpy)."""
+    return tuple(name for name in SDP_SOLVERS if _sdp_solver_installed(name))
+
+
+def _cvxpy_solver_names() -> tuple[str, ...]:
+    """Every solver cvxpy knows, installed or not (none without cvxpy)."""
+    if importlib.util.find_spec("cvxpy") is None:
+        return ()
+    return tuple(_cvxpy().settings.SOLVERS)
+
+
+def solver_refusal(solver: Any) -> str | None:
+    """Why ``solver`` cannot solve the LMIs (its value and the SDP solvers installed), or
+    ``None`` if it is an installed SDP solver of :data:`SDP_SOLVERS` (any case: ``"scs"``).
+
+    A solver of cvxpy's that solves no semidefinite program (OSQP, HIGHS, SCIPY, ...) is
+    refused even when installed: cvxpy would fail on every LMI, and each would be reported as
+    not certified rather than as the wrong solver.
+    """
+    name = str(solver).upper()
+    if name in SDP_SOLVERS and _sdp_solver_installed(name):
+        return None
+    if name in SDP_SOLVERS:
+        what = "is not installed"
+    elif name in _cvxpy_solver_names():
+        what = f"is not an SDP solver of the LMIs ({', '.join(SDP_SOLVERS)})"
+    else:
+        what = "is not installed (no solver has that name)"
+    installed = ", ".join(installed_sdp_solvers()) or "none"
+    return f"{show_value(solver)} {what}; SDP solvers installed: {installed}"
+
+
+def check_solver(solver: Any, function: str = "stability", argument: str = "solver") -> str:
+    """The upper-case name of the SDP solver ``solver``.
+
+    Parameters
+    ----------
+    solver : str
+        One of :data:`SDP_SOLVERS`, in any case.
+    function, argument : str
+        The function called and its argument, named by the error.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ArgumentError
+        ``solver`` is not an installed SDP solver (:func:`solver_refusal`).
+    """
+    reason = solver_refusal(solver)
+    if reason is not None:
+        raise ArgumentError(function, argument, reason)
+    return str(solver).upper()
 
 
 @dataclass

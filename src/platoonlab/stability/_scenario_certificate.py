@@ -38,6 +38,7 @@ from platoonlab.stability._certificate import (
 )
 from platoonlab.stability._extras import ScenarioExtras, feature_table, saturation_check
 from platoonlab.stability._interchange import remember_scenario
+from platoonlab.stability._lmi import check_solver
 from platoonlab.stability._loop_certificate import (
     component_criterion,
     loop_intervals,
@@ -183,7 +184,9 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
         :func:`platoonlab.simulate` does; anything else raises
         :class:`~platoonlab.errors.ArgumentError`.
     solver : {"CLARABEL", "SCS", "MOSEK"}
-        SDP solver for the LMIs.
+        SDP solver for the LMIs, any case; another name (OSQP, HIGHS: cvxpy's solvers of no
+        semidefinite program) or one not installed raises
+        :class:`~platoonlab.errors.ArgumentError`.
     r : float
         Razumikhin factor of Theorem 1 (the seed uses 2).
     switching : bool
@@ -217,6 +220,7 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
         (a custom law's :class:`~platoonlab.stability.CustomCertificate`).
     """
     scenario = require_scenario(scenario, "certify_scenario")
+    solver = check_solver(solver, "certify_scenario")
     chosen = _stages(stages)
     budget = Budget(time_limit)
     if scenario.controller.kind == "custom":
@@ -351,10 +355,13 @@ def certify(scenario: Any, solver: str = "CLARABEL", **options: Any) -> Any:
     Raises
     ------
     ArgumentError
-        ``scenario`` is not a scenario, or ``options`` (the consensus law's LMI criteria)
-        are given for a classic controller, whose certificate has none: they would be ignored.
+        ``scenario`` is not a scenario, ``solver`` is not an installed SDP solver (CLARABEL,
+        SCS, MOSEK: :func:`~platoonlab.stability._lmi.check_solver`), or ``options`` (the
+        consensus law's LMI criteria) are given for a classic controller, whose certificate
+        has none: they would be ignored.
     """
     scenario = require_scenario(scenario, "certify")
+    solver = check_solver(solver, "certify")
     if scenario.controller.kind != "consensus":
         criteria = sorted(k for k in ("criteria", "criterion") if options.get(k) is not None)
         if criteria:  # the consensus law's LMI criteria: they would be ignored

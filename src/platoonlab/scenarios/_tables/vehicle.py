@@ -16,11 +16,16 @@ from platoonlab.vehicles import EngineTimeConstant, VehicleParameters
 if TYPE_CHECKING:
     from platoonlab.scenarios._scenario import Scenario
 
+MAX_WIND_SPEED = 120.0
+"""Largest ``wind_speed`` magnitude accepted, m/s: above the strongest surface gust ever
+measured (113 m/s). A wind of 1e300 m/s would overflow the drag term (w²) to infinity."""
+
 _BOUNDS: dict[str, dict[str, Any]] = {
     "mass": {"positive": True}, "frontal_area": {"minimum": 0.0},
     "drag_coefficient": {"minimum": 0.0}, "air_density": {"minimum": 0.0},
     "mechanical_drag": {"minimum": 0.0}, "length": {"positive": True},
-    "grade": {"minimum": -0.5, "maximum": 0.5}, "wind_speed": {},
+    "grade": {"minimum": -0.5, "maximum": 0.5},
+    "wind_speed": {"minimum": -MAX_WIND_SPEED, "maximum": MAX_WIND_SPEED},
 }
 """The numeric keys of a vehicle table and their bounds."""
 
