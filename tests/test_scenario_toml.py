@@ -37,7 +37,7 @@ def test_non_default_tables_round_trip(tmp_path: Path) -> None:
         "topology.schedule": [{"time": 5.0, "kind": "predecessor"}],
         "topology.failures": {"rate": 0.1, "seed": 3},
         "vehicle.engine_time_constant": {"speeds": [0.0, 30.0], "values": [0.1, 0.2]},
-        "actuator.max_acceleration": 2.5, "name": 'tricky "name"\nwith a newline',
+        "actuator.max_acceleration": 2.5, "name": 'tricky "name" with a \\ backslash',
     })
     path = tmp_path / "s.toml"
     path.write_text(sc.to_toml(), "utf-8")

@@ -117,16 +117,18 @@ def test_spectral_abscissa_matches_the_full_system() -> None:
 
 
 def test_max_steps_has_its_own_status(monkeypatch: pytest.MonkeyPatch) -> None:
-    # the same condition as max_step = 1e-7 over a 10 s run (5e6 steps needed), reached
-    # sooner: the step cap lowered to 2000 so that the test is fast
+    # a run needing more steps than the cap (10 s at max_step = 1e-5: 1e6 steps; a run
+    # needing more than the real cap is refused up front), with the cap lowered to 2000 so
+    # that the test is fast
     monkeypatch.setattr(_simulate, "MAX_STEPS", 2000)
     sc = platoonlab.load_scenario("paper-constant").replace(
-        **{"solver.max_step": 1e-7, "duration": 10.0})
+        **{"solver.max_step": 1e-5, "duration": 10.0})
     r = platoonlab.simulate(sc)
     assert r.status == "max_steps"
     assert "maximum number of steps" in r.divergence_reason
     assert r.stats.n_steps + r.stats.n_rejected == 2000
-    assert r.diverged_time == pytest.approx(2000 * 1e-7, rel=1e-6)
+    # no step is longer than max_step; after the first few (from the initial step), each is
+    assert 0.99 * 2000 * 1e-5 < r.diverged_time <= 2000 * 1e-5
 
 
 def test_overflow_of_a_stable_loop_is_not_called_diverged(monkeypatch: pytest.MonkeyPatch

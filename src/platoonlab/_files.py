@@ -23,6 +23,29 @@ MAX_INPUT_BYTES = 64 * 1024 * 1024
 """Largest input file read (scenario, sweep, leader-profile CSV, manifest), bytes (64 MiB)."""
 
 
+EMPTY_PATH = "is an empty path (no file name given)"
+"""Why an empty file name is refused: ``Path("")`` would be the current directory."""
+
+
+def require_file_name(name: str, what: str) -> None:
+    """Refuse an empty file name before it becomes ``Path("")`` (the current directory).
+
+    Parameters
+    ----------
+    name : str
+        The file name as given.
+    what : str
+        What it names, for the message (``"scenario"``, ``"sweep file"``).
+
+    Raises
+    ------
+    ScenarioError
+        ``'<what> "": is an empty path (no file name given)'``.
+    """
+    if not name:
+        raise ScenarioError(f'{what} ""', "", EMPTY_PATH)
+
+
 def input_problem(path: Path) -> str | None:
     """Why ``path`` cannot be read as an input file (``None``: it is a regular file).
 
@@ -34,12 +57,15 @@ def input_problem(path: Path) -> str | None:
     -------
     str or None
         ``"no such file"``, ``"is a directory, not a file"``, ``"is not a regular file (a
-        device, FIFO or socket)"``, or ``None``.
+        device, FIFO or socket)"``, ``"is not a file name (it holds a NUL character)"``, or
+        ``None``.
     """
     try:
         mode = os.stat(path).st_mode
     except FileNotFoundError:
         return "no such file"
+    except ValueError:  # os.stat refuses a name holding NUL
+        return "is not a file name (it holds a NUL character)"
     except OSError as exc:
         return f"cannot be read ({exc.strerror or exc})"
     if stat.S_ISDIR(mode):
@@ -129,5 +155,5 @@ def read_input_json(path: Path, what: str) -> Any:
                             ) from None
 
 
-__all__ = ["BYTE_ORDER_MARK", "MAX_INPUT_BYTES", "input_problem", "read_input_json",
-           "read_input_text"]
+__all__ = ["BYTE_ORDER_MARK", "EMPTY_PATH", "MAX_INPUT_BYTES", "input_problem", "read_input_json",
+           "read_input_text", "require_file_name"]

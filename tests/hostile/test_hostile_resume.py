@@ -193,8 +193,11 @@ def test_a_point_refused_while_a_large_sweep_runs_stops_it_in_one_line(
                     "output_step = 0.001\n")
     out = tmp_path / "out"
     code, lines = _sweep_cli(path, out, capsys, "-q")  # -q: not the note that it started
-    assert_refused(code, lines, [str(path), "point 4", "followers.count = 3", "duration = 2.0"],
-                   None)
+    # the run started (its cover passed): the cover's warning was given first, once
+    warned = [line for line in lines if line.startswith("platoonlab: warning: ")]
+    assert len(warned) == 1 and "a new followers.count reset" in warned[0], lines
+    assert_refused(code, [line for line in lines if line not in warned],
+                   [str(path), "point 4", "followers.count = 3", "duration = 2.0"], None)
     spec = load_sweep(path)
     assert done_indices(out, spec) == {0, 1, 2, 3}
 

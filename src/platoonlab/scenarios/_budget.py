@@ -10,8 +10,9 @@ alone and refuse, naming the key that drives the estimate, the estimate and the 
 The memory limit is :data:`DEFAULT_MEMORY_LIMIT` (4 GiB), or the environment variable
 ``PLATOONLAB_MAX_MEMORY`` (bytes, or a number with ``K``, ``M``, ``G`` or ``T``: ``16G``).
 The step limit is the compiled kernels' own :data:`MAX_RUN_STEPS`; it is checked in advance
-for the reference integrator, whose fixed step makes the count known (the compiled kernels
-stop by themselves at that many steps).
+for the reference integrator, whose fixed step makes the count known, and for the compiled
+kernels against the fewest steps ``solver.max_step`` allows (they choose their steps and stop
+by themselves at that many).
 """
 
 from __future__ import annotations
@@ -170,17 +171,51 @@ def run_needs(s: Scenario, output_step: float | None = None,
     return tuple(needs)
 
 
-def _steps_problem(s: Scenario) -> tuple[str, float] | None:
-    """The key and the number of steps, if a reference run needs more than
-    :data:`MAX_RUN_STEPS` (its fixed step is known in advance; the compiled kernels choose
-    theirs and stop by themselves at that many, with a status saying so)."""
-    if s.solver.method != "reference":
-        return None
-    least = s.duration / s.solver.reference_step
+@dataclass(frozen=True)
+class StepsProblem:
+    """A run that needs more steps than :data:`MAX_RUN_STEPS`.
+
+    Attributes
+    ----------
+    key : str
+        The key named: ``duration`` or the step key, whichever departs more from its
+        default (a 60 s run at this step would fit: ``duration``).
+    step_key : str
+        ``solver.reference_step`` (the reference integrator's fixed step) or
+        ``solver.max_step`` (the compiled kernels' largest step).
+    step : float
+        Its value, s.
+    least : float
+        The fewest steps the run takes (duration / step).
+    """
+
+    key: str
+    step_key: str
+    step: float
+    least: float
+
+    def reason(self, duration: float) -> str:
+        """The refusal's reason (without file and key)."""
+        fixed = self.step_key == "solver.reference_step"
+        run = "a reference run takes" if fixed else "a run takes at least"
+        return (f"{run} {self.least:.3g} steps (duration {duration:.3g} s / {self.step_key} "
+                f"{self.step:.3g} s), more than the limit of {MAX_RUN_STEPS:,} steps a run "
+                "may take")
+
+
+def _steps_problem(s: Scenario) -> StepsProblem | None:
+    """The problem, if a run needs more than :data:`MAX_RUN_STEPS` steps: a reference run
+    takes duration / ``reference_step`` of them (its fixed step), a compiled one at least
+    duration / ``max_step`` (it chooses its steps, none longer than that; at the limit it
+    would stop with status ``max_steps``)."""
+    reference = s.solver.method == "reference"
+    step_key = "solver.reference_step" if reference else "solver.max_step"
+    step = s.solver.reference_step if reference else s.solver.max_step
+    least = s.duration / step
     if least <= MAX_RUN_STEPS:
         return None
-    key = "duration" if s.duration > 60.0 * least / MAX_RUN_STEPS else "solver.reference_step"
-    return key, least
+    key = "duration" if s.duration > 60.0 * least / MAX_RUN_STEPS else step_key
+    return StepsProblem(key, step_key, step, least)
 
 
 def check_run(s: Scenario, output_step: float | None = None,
@@ -206,11 +241,7 @@ def check_run(s: Scenario, output_step: float | None = None,
     where = s.source if source is None else source
     steps = _steps_problem(s)
     if steps is not None:
-        key, least = steps
-        raise ScenarioError(where, key, f"a reference run takes {least:.3g} steps (duration "
-                                        f"{s.duration:.3g} s / solver.reference_step "
-                                        f"{s.solver.reference_step:.3g} s), more than the "
-                                        f"limit of {MAX_RUN_STEPS:,} steps a run may take")
+        raise ScenarioError(where, steps.key, steps.reason(s.duration))
     needs = run_needs(s, output_step, step_key)
     total = sum(n.bytes for n in needs)
     limit = memory_limit()

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from platoonlab._args import got, require_path
-from platoonlab._files import input_problem, read_input_text
+from platoonlab._files import input_problem, read_input_text, require_file_name
 from platoonlab.errors import ArgumentError, ScenarioError
 from platoonlab.scenarios._scenario import Scenario, from_mapping
 
@@ -89,10 +89,11 @@ def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
     Raises
     ------
     ScenarioError
-        If the file does not exist, is a directory or not a regular file, is larger than
-        :data:`platoonlab._files.MAX_INPUT_BYTES`, is not UTF-8 TOML, or a key is invalid
-        (names file and key); a file the scenario refers to (``leader.profile.file``) is read
-        relative to the scenario file's directory. A UTF-8 byte-order mark is accepted.
+        If the name is empty, the file does not exist, is a directory or not a regular file,
+        is larger than :data:`platoonlab._files.MAX_INPUT_BYTES`, is not UTF-8 TOML, or a
+        key is invalid (names file and key); a file the scenario refers to
+        (``leader.profile.file``) is read relative to the scenario file's directory. A UTF-8
+        byte-order mark is accepted.
     ArgumentError
         If ``name_or_path`` is not a string or a path (``None``, a number, a mapping).
     """
@@ -101,6 +102,7 @@ def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
     if text_name in builtin_names():
         text = resources.files(_BUILTIN_PACKAGE).joinpath(f"{text_name}.toml").read_text("utf-8")
         return _parse(text, f"<builtin:{text_name}>")
+    require_file_name(text_name, "scenario")
     path = Path(name_or_path)
     problem = input_problem(path)
     if problem == "no such file":

@@ -3,10 +3,40 @@
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+from platoonlab._files import EMPTY_PATH
 from platoonlab.errors import ScenarioError, show_value
+
+INT64_MAX = 2**63 - 1
+"""Largest integer a scenario or sweep key may hold (a seed, a count): integers are stored
+(Parquet, NetCDF) and drawn (NumPy) as 64-bit integers."""
+INT64_MIN = -(2**63)
+"""Smallest integer a key may hold."""
+
+CONTROL_CHARACTERS = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029]")
+"""Characters no string value may hold: NUL (refused by file names, HDF5 strings and C
+libraries), the other C0/C1 controls, newline and tab included, and the Unicode line and
+paragraph separators (a value ends up on one line of a message, in a file name or in a NetCDF
+attribute)."""
+
+
+def _range_note(maximum: int) -> str:
+    return " (2**63 − 1, the largest 64-bit integer)" if maximum == INT64_MAX else ""
+
+
+def control_problem(text: str) -> str | None:
+    """Why ``text`` is not one line of printable text: its first character of
+    :data:`CONTROL_CHARACTERS`, named and shown as an escape (``None``: there is none)."""
+    found = CONTROL_CHARACTERS.search(text)
+    if found is None:
+        return None
+    bad = found.group()
+    what = "a NUL character" if bad == "\0" else "a control character"
+    return (f"holds {what} ({repr(bad)[1:-1]} at position {found.start()}): a value must "
+            "be one line of printable text")
 
 
 class Reader:
@@ -97,8 +127,26 @@ class Reader:
             return None
         return self.number(name, **bounds)
 
-    def integer(self, name: str, default: int | None = None, *, minimum: int | None = None) -> int:
-        """An integer."""
+    def integer(self, name: str, default: int | None = None, *, minimum: int | None = None,
+                maximum: int = INT64_MAX) -> int:
+        """An integer (a float with an integer value accepted).
+
+        Parameters
+        ----------
+        name : str
+            Key in this table.
+        default : int, optional
+            Value if the key is absent (``None``: the key is required).
+        minimum : int, optional
+            Inclusive lower bound.
+        maximum : int
+            Inclusive upper bound (default :data:`INT64_MAX`: every integer read, a seed
+            included, fits the 64-bit integers it is stored and drawn as).
+
+        Returns
+        -------
+        int
+        """
         if name not in self.data:
             if default is None:
                 raise self.error(name, "is required")
@@ -111,13 +159,18 @@ class Reader:
                 raise self.error(name, f"must be an integer, got {show_value(value)}")
         if minimum is not None and value < minimum:
             raise self.error(name, f"must be >= {minimum}, got {value}")
+        if not INT64_MIN <= value <= maximum:
+            low = INT64_MIN if minimum is None else minimum
+            raise self.error(name, f"must be in {low} … {maximum}{_range_note(maximum)}, "
+                                   f"got {show_value(value)}")
         return int(value)
 
-    def optional_integer(self, name: str, *, minimum: int | None = None) -> int | None:
+    def optional_integer(self, name: str, *, minimum: int | None = None,
+                         maximum: int = INT64_MAX) -> int | None:
         """An integer, or ``None`` if absent."""
         if name not in self.data:
             return None
-        return self.integer(name, minimum=minimum)
+        return self.integer(name, minimum=minimum, maximum=maximum)
 
     def boolean(self, name: str, default: bool) -> bool:
         """A boolean."""
@@ -130,7 +183,14 @@ class Reader:
 
     def string(self, name: str, default: str | None = None,
                choices: Iterable[str] | None = None) -> str:
-        """A string, optionally one of ``choices``."""
+        """A string on one line, optionally one of ``choices``.
+
+        Raises
+        ------
+        ScenarioError
+            Not a string, not one of ``choices``, or holding a NUL or another control
+            character (:data:`CONTROL_CHARACTERS`).
+        """
         if name not in self.data:
             if default is None:
                 raise self.error(name, "is required")
@@ -138,10 +198,20 @@ class Reader:
         value = self.raw(name)
         if not isinstance(value, str):
             raise self.error(name, f"must be a string, got {show_value(value)}")
+        problem = control_problem(value)
+        if problem is not None:
+            raise self.error(name, problem)
         if choices is not None:
             options = tuple(choices)
             if value not in options:
                 raise self.error(name, f"must be one of {', '.join(options)}; got {show_value(value)}")
+        return value
+
+    def path(self, name: str) -> str:
+        """A file name (required): a :meth:`string`, not empty."""
+        value = self.string(name)
+        if not value:
+            raise self.error(name, EMPTY_PATH)
         return value
 
     def numbers(self, name: str, default: list[float] | None = None, *,

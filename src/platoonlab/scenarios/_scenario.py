@@ -458,6 +458,9 @@ def _read(data: Any, source: str, base_dir: str | Path | None,
         changed.update(fields)
         tables[table.key] = _TableReading(raw, frozenset(ctx.fields.seen), fields,
                                           ctx.followers_key, ctx.used_files)
+    for table in TABLES:
+        if table.check is not None:
+            table.check(ctx)
     ctx.fields["stop_on_collision"] = top.boolean("stop_on_collision", False)
     ctx.fields["seed"] = top.integer("seed", 0, minimum=0)
     top.finish()

@@ -30,7 +30,8 @@ def load_grid(path: str | Path) -> xr.Dataset:
     -------
     xarray.Dataset
         One dimension per ``[grid]`` key (named by the dotted key, in the sweep file's order,
-        with its values as the coordinate), then ``sample`` (0 … samples − 1) if the sweep
+        with its values as the coordinate: for list values such as ``followers.positions``,
+        each one's JSON text), then ``sample`` (0 … samples − 1) if the sweep
         has ``[random]`` draws; the drawn values are coordinates along ``sample`` (every grid
         point uses the same draws). Every other column (``status``, the metrics, ``index``)
         is a variable, with its unit in ``attrs["units"]`` where it has one. Points missing
@@ -68,7 +69,7 @@ def load_grid(path: str | Path) -> xr.Dataset:
     if len(df) and (df["index"].min() < 0 or df["index"].max() >= total):
         raise PlatoonlabInputError(f"{file}: point indices do not fit the sweep's grid")
     full = df.set_index("index").reindex(pd.RangeIndex(total, name="index"))
-    coords: dict[str, Any] = {k: (k, np.asarray(v), _attrs(k, units)) for k, v in grid}
+    coords: dict[str, Any] = {k: (k, *_coordinate(k, v, units)) for k, v in grid}
     if drawn:
         first = full.groupby(np.arange(total) % samples)[drawn].first()
         coords["sample"] = ("sample", np.arange(samples), {"long_name": "draw", "units": "1"})
@@ -82,6 +83,18 @@ def load_grid(path: str | Path) -> xr.Dataset:
     attrs = {"platoonlab_version": meta.get(VERSION_KEY, b"").decode(),
              "design": str(layout.get("design", "random")), "source": str(file)}
     return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _coordinate(key: str, values: list[Any], units: dict[str, str]
+                ) -> tuple[np.ndarray, dict[str, str]]:
+    """A grid key's coordinate and its attributes: its values, or, for a key whose values
+    are lists or tables (``followers.positions``), each value's JSON text (so that
+    ``ds.sel({"followers.positions": "[0.0, -25.0]"})`` finds it), said so in
+    ``attrs["values"]``."""
+    if not any(isinstance(v, list | dict) for v in values):
+        return np.asarray(values), _attrs(key, units)
+    labels = np.array([json.dumps(v) for v in values])
+    return labels, {**_attrs(key, units), "values": "JSON text of each value"}
 
 
 def _attrs(name: str, units: dict[str, str]) -> dict[str, str]:

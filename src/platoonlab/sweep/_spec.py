@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -14,13 +15,14 @@ from typing import Any
 import numpy as np
 
 from platoonlab._args import require_path
-from platoonlab._files import input_problem, read_input_text
+from platoonlab._files import input_problem, read_input_text, require_file_name
 from platoonlab.errors import PlatoonlabInputError, ScenarioError, show_value
 from platoonlab.scenarios import Scenario, load_scenario
 from platoonlab.scenarios._budget import check_run
 from platoonlab.scenarios._load import parse_toml
 from platoonlab.scenarios._overrides import apply_overrides
-from platoonlab.scenarios._reader import Reader
+from platoonlab.scenarios._reader import INT64_MAX, INT64_MIN, Reader
+from platoonlab.scenarios._tables.solver import check_output_step
 
 _DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
 DESIGNS = ("random", "sobol", "lhs")
@@ -46,10 +48,15 @@ def _draw_seed(rr: Reader) -> tuple[int, set[str]]:
         return rr.integer("draw_seed", 0, minimum=0), options
     return (0 if varied else rr.integer("seed", 0, minimum=0)), options
 
+
+DIGEST_CHARS = 16
+"""Hexadecimal digits of a hash of :func:`_hash` (a sweep's digest among them)."""
+
+
 def _hash(data: Any) -> str:
     """A short SHA-256 of ``data`` as canonical JSON."""
     text = json.dumps(data, sort_keys=True, default=str, allow_nan=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    return hashlib.sha256(text.encode()).hexdigest()[:DIGEST_CHARS]
 
 
 @dataclass(frozen=True)
@@ -186,7 +193,9 @@ class SweepSpec:
         section = {k: "grid" for k, _ in self.grid} | {k: "random" for k, _, _ in self.random}
         for point in points:
             try:
-                check_run(self.scenario(point), self.output_step, "options.output_step")
+                scenario = self.scenario(point)
+                check_output_step(scenario, self.output_step, "options.output_step")
+                check_run(scenario, self.output_step, "options.output_step")
             except PlatoonlabInputError as exc:
                 raise _point_error(self, point, section, exc) from None
 
@@ -291,11 +300,62 @@ seconds rather than after an hour of checks."""
 def _check_count(r: Reader, key: str, count: float) -> None:
     """Refuse a number of values or points above :data:`MAX_POINTS` before making them."""
     if count > MAX_POINTS:
-        raise r.error(key, f"gives {count:.3g} points, more than the limit of {MAX_POINTS:,} "
-                           "points in a sweep")
+        raise r.error(key, f"gives {_count_text(count)} points, more than the limit of "
+                           f"{MAX_POINTS:,} points in a sweep")
+
+
+def _count_text(count: float) -> str:
+    """A number of points as an exact integer (``1,001,000``), or ``1e+20`` when it is too
+    large to be one (``inf`` for a range whose span overflows)."""
+    if not math.isfinite(count) or count >= 1e15:
+        return f"{count:.3g}"
+    return f"{math.floor(count):,}"
 
 
 def _grid_values(r: Reader, key: str) -> tuple[Any, ...]:
+    """The values of ``[grid]`` key ``key``, each given once (a repeated value would make
+    the grid's coordinate ambiguous)."""
+    values = _listed_values(r, key)
+    if all(type(v) is float for v in values) and len(set(values)) == len(values):
+        return values  # a range (up to MAX_POINTS values): distinct floats, checked at C speed
+    seen: set[str] = set()
+    for value in values:
+        _check_storable(r, key, value)
+        label = _value_label(value)
+        if label in seen:
+            raise r.error(key, f"gives the value {show_value(value)} twice: each grid value "
+                               "must be distinct (it is a coordinate of the results)")
+        seen.add(label)
+    return values
+
+
+def _check_storable(r: Reader, key: str, value: Any) -> None:
+    """Refuse an integer (in ``value``, lists and tables included) beyond the 64-bit integers
+    that a sweep's Parquet columns hold: a varied value is a column of its results."""
+    if isinstance(value, list | tuple):
+        for item in value:
+            _check_storable(r, key, item)
+    elif isinstance(value, dict):
+        for item in value.values():
+            _check_storable(r, key, item)
+    elif (isinstance(value, int) and not isinstance(value, bool)
+          and not INT64_MIN <= value <= INT64_MAX):
+        raise r.error(key, f"value {show_value(value)} is outside the 64-bit integers "
+                           "(-2**63 … 2**63 − 1) a sweep stores; write a larger number as a "
+                           "float (1e20)")
+
+
+def _value_label(value: Any) -> str:
+    """``value`` as canonical text, equal numbers alike (``1`` and ``1.0``), lists and tables
+    as JSON: what makes two grid values the same coordinate."""
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        return repr(value)
+    return json.dumps(value, sort_keys=True, default=str)
+
+
+def _listed_values(r: Reader, key: str) -> tuple[Any, ...]:
     raw = r.raw(key)
     if isinstance(raw, list):
         if not raw:
@@ -365,7 +425,9 @@ def _random_spec(r: Reader, key: str) -> tuple[str, tuple[Any, ...]]:
         raise r.error(key, f"unknown distribution {dist!r}; expected one of {', '.join(_DISTRIBUTIONS)}")
     if not isinstance(args, list) or (dist != "choice" and len(args) != 2) or not args:
         raise r.error(key, f"{dist} needs a list of {'values' if dist == 'choice' else 'two numbers'}")
-    if dist != "choice":
+    if dist == "choice":
+        _check_storable(r, key, args)
+    else:
         if not all(isinstance(a, int | float) and not isinstance(a, bool) for a in args):
             raise r.error(key, f"{dist} bounds must be numbers")
         if not all(math.isfinite(a) for a in args) or not math.isfinite(args[1] - args[0]):
@@ -415,13 +477,14 @@ def load_sweep(path: str | Path) -> SweepSpec:
     """
     require_path(path, "load_sweep", "path")
     source = str(path)
+    require_file_name(source, "sweep file")
     p = Path(path)
     if input_problem(p) == "no such file":
         raise ScenarioError(source, "", "no such sweep file")
     text = read_input_text(p, source)
     data = parse_toml(text, source)
     top = Reader(source, data)
-    base_name = top.string("base")
+    base_name = top.path("base")
     base_path = Path(base_name)
     if not base_path.is_absolute() and (p.parent / base_path).is_file():
         base_name = str(p.parent / base_path)
@@ -467,11 +530,16 @@ def load_sweep(path: str | Path) -> SweepSpec:
 def _check_points(spec: SweepSpec) -> None:
     """Build the points' scenarios and estimate their runs, so that a bad value or a run too
     large for the limits (:mod:`platoonlab.scenarios._budget`) is reported before any run:
-    every point of a sweep of at most :data:`CHECK_ALL_POINTS`, else :func:`cover`."""
-    if spec.checked_upfront:
-        spec.check(spec.iter_points())
-        return
-    spec.check(spec.iter_points(cover(spec)))
+    every point of a sweep of at most :data:`CHECK_ALL_POINTS`, else :func:`cover`. The
+    warnings of the points' scenarios are given once each after every check passed (a
+    refused sweep gets its one line of error only)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        spec.check(spec.iter_points() if spec.checked_upfront
+                   else spec.iter_points(cover(spec)))
+    for message in dict.fromkeys(str(w.message) for w in caught):
+        first = next(w for w in caught if str(w.message) == message)
+        warnings.warn_explicit(first.message, first.category, first.filename, first.lineno)
 
 
 def cover(spec: SweepSpec, limit: int = CHECK_ALL_POINTS) -> list[int]:

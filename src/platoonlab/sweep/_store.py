@@ -23,8 +23,8 @@ import pandas as pd
 from platoonlab._files import read_input_json
 from platoonlab._io import atomic_path, json_safe
 from platoonlab._version import __version__
-from platoonlab.errors import PlatoonlabInputError, shorten
-from platoonlab.sweep._spec import SweepSpec
+from platoonlab.errors import PlatoonlabInputError, shorten, show_value
+from platoonlab.sweep._spec import DIGEST_CHARS, SweepSpec
 from platoonlab.sweep._units import PART_KEY, SWEEP_KEY, UNITS_KEY, VERSION_KEY, column_units
 
 MANIFEST = "manifest.json"
@@ -55,9 +55,26 @@ def _versions() -> dict[str, str]:
 def _read_manifest(path: Path) -> dict[str, Any]:
     """The manifest of an earlier run, or a one-line error naming it."""
     data = read_input_json(path, "a sweep manifest")
-    if not isinstance(data, dict) or not isinstance(data.get("digest"), str):
-        raise PlatoonlabInputError(f"{path}: not a sweep manifest (no digest)")
+    problem = _manifest_problem(data)
+    if problem is not None:
+        raise PlatoonlabInputError(f"{path}: not a sweep manifest ({problem}); it is damaged "
+                                   "or not platoonlab's: use another --out")
     return data
+
+
+def _manifest_problem(data: Any) -> str | None:
+    """Why ``data`` (a parsed manifest) is not a sweep's manifest, or ``None``."""
+    if not isinstance(data, dict):
+        return f"no digest: a JSON {type(data).__name__}, not an object"
+    if "digest" not in data:
+        return "no digest"
+    digest = data["digest"]
+    if not isinstance(digest, str):
+        return f"its digest is {show_value(digest)}, not a string"
+    if len(digest) != DIGEST_CHARS or any(c not in "0123456789abcdef" for c in digest):
+        return (f"its digest {show_value(digest)} is not a sweep digest ({DIGEST_CHARS} "
+                "hexadecimal digits)")
+    return None
 
 
 def _differences(spec: SweepSpec, old: dict[str, Any]) -> str:

@@ -134,6 +134,9 @@ class Table:
     prepare : callable or None
         ``prepare(data, dotted)``: the table's rules for :meth:`Scenario.replace`, applied to
         ``scenario.to_dict()`` before the dotted keys are written into it.
+    check : callable or None
+        ``check(context)``: a rule run once every table is read, for a key of this table
+        that needs a table read after it (raises a :class:`ScenarioError`).
     """
 
     key: str
@@ -142,6 +145,7 @@ class Table:
     required: bool = False
     optional: bool = False
     prepare: Callable[[dict[str, Any], Mapping[str, Any]], None] | None = None
+    check: Callable[[ReadContext], None] | None = None
 
 
 def subtable(data: Mapping[str, Any], path: str) -> dict[str, Any] | None:

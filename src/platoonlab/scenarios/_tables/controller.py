@@ -160,15 +160,24 @@ def read_custom(r: Reader, ctx: ReadContext) -> CustomLaw:
                                            "[controller.parameters]")
     if not r.has("law"):
         raise r.error("law", 'is required for kind = "custom" ("file.py:function")')
+    law = r.path("law") if isinstance(r.raw("law"), str) else r.raw("law")
     try:
-        ref = law_reference(r.raw("law"), ctx.base_dir)
+        ref = law_reference(law, ctx.base_dir)
         check_law(ref, dict(params), _probe_inputs(ctx, receives))
     except LawSourceError as exc:
         raise r.error(exc.key, exc.reason) from None
     except PlatoonlabInputError as exc:  # an unreadable law file
-        raise r.error("law", str(exc)) from None
+        raise r.error("law", _law_file_problem(exc)) from None
     return CustomLaw(law=ref, output=output, receives=receives, parameters=params,
                      headway_parameter=headway, lag=lag)
+
+
+def _law_file_problem(exc: PlatoonlabInputError) -> str:
+    """What is wrong with the law's file: ``FILE: reason`` (the key, named once by the
+    caller, is not repeated)."""
+    if isinstance(exc, ScenarioError):
+        return f"{exc.source}: {exc.reason}" if exc.source else exc.reason
+    return str(exc)
 
 
 def read_fallback(r: Reader) -> FallbackSpec | None:
@@ -207,6 +216,16 @@ def read(r: Reader, ctx: ReadContext) -> Fields:
     r.finish_kind(kind, _all_parameters())
     _check_schedule(r, spec, ctx)
     return {"controller": spec, "fallback": fallback}
+
+
+def check(ctx: ReadContext) -> None:
+    """Refuse a fallback without ``[communication]`` (read after ``[controller]``): the
+    continuous model has no packets, so none is ever missing and the fallback never acts."""
+    if ctx.fields.get("fallback") is not None and ctx.fields.get("communication") is None:
+        raise ScenarioError(ctx.source, "controller.fallback",
+                            "needs [communication]: the fallback acts while packets are "
+                            "missing, and without [communication] there are no packets "
+                            "(give [communication], or remove the fallback)")
 
 
 def _check_schedule(r: Reader, spec: ControllerSpec | ClassicController,

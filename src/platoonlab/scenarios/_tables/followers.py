@@ -40,12 +40,12 @@ class FollowersSpec:
 
 def _count(r: Reader) -> int:
     """n from ``positions`` or ``count`` (which must agree when both are given)."""
-    count = r.integer("count", 0, minimum=0) if r.has("count") else None
+    count = r.integer("count", minimum=1) if r.has("count") else None
     if r.has("positions"):
         n = len(r.numbers("positions"))
         if count is not None and count != n:
             raise r.error("count", f"is {count} but positions has {n} entries")
-    elif count:
+    elif count is not None:
         n = count
     else:
         raise r.error("positions", "is required (or give count)")

@@ -258,7 +258,7 @@ def read_profile(r: Reader, leader_speed: float, base_dir: Path) -> SpeedProfile
                                        "the reference speed may not become negative")
     elif kind == "table" or (kind == "csv" and (r.has("times") or r.has("speeds"))):
         if kind == "csv":
-            p["file"] = r.string("file")
+            p["file"] = r.path("file")
         p["times"] = r.numbers("times")
         p["speeds"] = r.numbers("speeds", minimum=0.0)
         problem = _table_problem(p["times"], p["speeds"])
@@ -266,7 +266,7 @@ def read_profile(r: Reader, leader_speed: float, base_dir: Path) -> SpeedProfile
             raise r.error("speeds" if problem.startswith("must have as many") else "times",
                           problem)
     else:
-        p["file"] = r.string("file")
+        p["file"] = r.path("file")
         path = Path(p["file"])
         try:
             p["times"], p["speeds"] = read_speed_csv(path if path.is_absolute()

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
+from platoonlab.errors import ScenarioError
 from platoonlab.scenarios._reader import Reader
 from platoonlab.scenarios._tables._base import Fields, ReadContext
 
@@ -45,8 +46,25 @@ def read(r: Reader, ctx: ReadContext) -> Fields:
              for key in ("atol", "max_step", "initial_step", "output_step", "reference_step")}
     solver = SolverSpec(method=method, rtol=rtol, **steps)
     if solver.output_step > ctx.duration:
-        raise r.error("output_step", f"must be <= duration ({ctx.duration} s)")
+        raise r.error("output_step", _output_step_reason(ctx.duration))
     return {"solver": solver}
+
+
+def _output_step_reason(duration: float) -> str:
+    return f"must be <= duration ({duration} s)"
+
+
+def check_output_step(s: Scenario, output_step: float, key: str) -> None:
+    """Refuse a sample spacing longer than the run, as ``[solver]`` refuses its own
+    ``output_step`` (for a sweep's ``options.output_step``, at each point's duration).
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``s.source`` and ``key``.
+    """
+    if output_step > s.duration:
+        raise ScenarioError(s.source, key, _output_step_reason(s.duration))
 
 
 def write(s: Scenario) -> dict[str, Any]:
