@@ -9,6 +9,10 @@ Run: ``python benchmarks/bench_sweep.py [--quick]``.
   Baseline: a plain loop of ``platoonlab.simulate`` over the same 2,000 points in one process
   (their scenarios built before the clock starts, both kernels compiled), measured in the same
   child process. ``ratio`` = sweep points/min ÷ loop points/min.
+* ``sweep/loops-side-by-side``: the same loop split over one forked copy of that process per
+  core (every ``cores``-th point each), all started together: the speed-up the cores give a
+  sweep with no overhead at all (no start, no Dask, no metrics, no files), the ceiling of
+  ``sweep/points-per-minute``'s ratio on this machine. Baseline: the loop.
 * ``sweep/simulate-batch-one-core``: ``simulate_batch`` on every 10th point in that process
   (one core, no Dask), against the same loop; ``nonlinear_baseline``: one
   ``simulate(method="dopri5-nonlinear")`` per point of that sample.
@@ -59,8 +63,33 @@ base = "paper-constant"
 """The 24-point sweep of issue 21 (output step and batch size: the defaults)."""
 
 CHILD = r'''
-import json, sys, time
+import json, multiprocessing, os, sys, time
 from pathlib import Path
+
+
+def _share(scenarios, step, barrier, queue):
+    import platoonlab
+    barrier.wait()
+    t0 = time.perf_counter()
+    for sc in scenarios:
+        platoonlab.simulate(sc, output_step=step)
+    queue.put((t0, time.perf_counter()))
+
+
+def side_by_side(scenarios, step, cores):
+    """Wall time of `cores` forked copies of this process, each looping over every
+    `cores`-th point at the same time: what the cores give a sweep with no overhead."""
+    ctx = multiprocessing.get_context("fork")
+    barrier, queue = ctx.Barrier(cores), ctx.Queue()
+    procs = [ctx.Process(target=_share, args=(scenarios[j::cores], step, barrier, queue))
+             for j in range(cores)]
+    for p in procs:
+        p.start()
+    spans = [queue.get() for _ in procs]
+    for p in procs:
+        p.join()
+    return max(e for _, e in spans) - min(s for s, _ in spans)
+
 
 if __name__ == "__main__":
     import platoonlab
@@ -78,6 +107,7 @@ if __name__ == "__main__":
     for sc in scenarios:
         platoonlab.simulate(sc, output_step=step)
     loop = time.perf_counter() - t0
+    side = side_by_side(scenarios, step, os.cpu_count() or 1)
     sample = scenarios[::10]
     t0 = time.perf_counter()
     simulate_batch(sample, output_step=step)
@@ -89,7 +119,7 @@ if __name__ == "__main__":
     t0 = time.perf_counter()
     df = run(path, out, progress=False)
     sweep = time.perf_counter() - t0
-    print(json.dumps({"n": len(scenarios), "sample": len(sample), "loop": loop,
+    print(json.dumps({"n": len(scenarios), "sample": len(sample), "loop": loop, "side": side,
                       "batch": batch, "nonlinear": nonlinear, "sweep": sweep, "rows": len(df),
                       "statuses": df["status"].value_counts().to_dict()}))
 '''
@@ -197,7 +227,13 @@ def run(quick: bool = False, baseline: bool | None = None) -> list[dict[str, Any
                          before_ratio=before["ratio"],
                          note=sweep_row["note"] + f"; before ({BEFORE_COMMIT}, same run): sweep "
                          f"{before['sweep']:.1f} s, loop {before['loop']:.1f} s")
-    rows = [sweep_row, {
+    side_row: dict[str, Any] = {
+        "benchmark": "sweep/loops-side-by-side", "value": rate(now, "side"),
+        "unit": "points/min", "baseline": rate(now, "loop"), "ratio": now["loop"] / now["side"],
+        "note": f"the loop's points split over {os.cpu_count()} forked copies of the process "
+                f"running at once ({now['side']:.1f} s wall): the ceiling of the sweep's ratio "
+                "(no start, no Dask, no metrics, no files)"}
+    rows = [sweep_row, side_row, {
         "benchmark": "sweep/simulate-batch-one-core", "value": rate(now, "batch", "sample"),
         "unit": "points/min", "baseline": rate(now, "loop"),
         "ratio": rate(now, "batch", "sample") / rate(now, "loop"),

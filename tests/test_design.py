@@ -160,6 +160,19 @@ def test_simulated_objective_and_constraint_are_the_scenarios_own_run() -> None:
     assert r.value == min(settled)
 
 
+def test_an_objective_no_design_reaches_is_no_feasible_design() -> None:
+    """A 1 s run of the seed's platoon never settles: every candidate's settling time is inf,
+    so there is no design to report (it used to name an arbitrary one, exit 0)."""
+    from platoonlab.scenarios._overrides import apply_overrides
+
+    sc = apply_overrides(platoonlab.load_scenario("paper-constant"), {"duration": 1.0})
+    r = platoonlab.design(sc, vary={"controller.beta": (1.0, 5.0)}, objective="settling-time",
+                          grid=3)
+    assert all(math.isinf(e.value) for e in r.history if not math.isnan(e.value))
+    assert not r.feasible and r.binding is not None
+    assert r.binding.message() == "a finite settling-time holds nowhere in the range"
+
+
 @pytest.mark.slow
 def test_tv_delay_objective_is_the_lmi_bound_of_the_design() -> None:
     r = platoonlab.design("paper-varying", vary={"controller.beta": (1.1, 4.0)},

@@ -112,3 +112,22 @@ def test_cli_hook(tmp_path) -> None:  # type: ignore[no-untyped-def]
     args = parser.parse_args(["sumo", "paper-varying", "--out", str(tmp_path), "--step", "0.05"])
     assert args.func(args) == 0
     assert (tmp_path / "summary.json").exists()
+
+
+@pytest.mark.parametrize(("options", "expected"), [
+    (["--route", "a", "b"], "sumo: --route applies to a network file"),
+    (["--step", "0"], "sumo: --step must be a positive number of seconds, got 0.0"),
+    (["--step", "nan"], "sumo: --step must be a positive number of seconds, got nan"),
+    (["--seed", str(2**31)], f"sumo: --seed must be in 0..{2**31 - 1}"),
+    (["--seed", "-1"], "sumo: --seed must be in 0..2147483647 (SUMO's range), got -1"),
+    (["--traffic", "-5"], "sumo: --traffic must be >= 0 vehicles/h/lane, got -5.0"),
+])
+def test_an_option_sumo_cannot_take_is_refused_naming_it(tmp_path, capsys, options: list[str],  # type: ignore[no-untyped-def]
+                                                         expected: str) -> None:
+    from platoonlab.cli._main import main
+
+    out = tmp_path / "out"
+    assert main(["-q", "sumo", "paper-constant", "--out", str(out), *options]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and expected in err[0], err
+    assert not out.exists()

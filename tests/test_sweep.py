@@ -184,3 +184,14 @@ output_step = 0.1
     assert diverged[ratio >= 1.03].all()
     # and the boundary is resolved: each β column has points on both sides
     assert (ratio < 0.97).sum() > 500 and (ratio > 1.03).sum() > 500
+
+
+def test_quiet_sweep_shows_no_progress_bar(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """``-q``: only warnings and errors on stderr, so no progress bar either."""
+    from platoonlab.cli._main import main
+    from sweep_files import SMALL, write_sweep
+
+    path = write_sweep(tmp_path, SMALL.format(num=2, batch=4))
+    assert main(["-q", "sweep", str(path), "--out", str(tmp_path / "out")]) == 0
+    err = capsys.readouterr().err
+    assert "pt/s" not in err and "sweep:" not in err, err

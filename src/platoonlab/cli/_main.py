@@ -7,7 +7,10 @@ stderr naming the file, the key and the reason), 130 interrupted.
 
 Results (summaries, JSON, the paths written) go to stdout; notes on what is being done go to
 the ``platoonlab`` logger, on stderr: INFO by default, DEBUG with ``-v``, warnings only with
-``-q``.
+``-q``. Python's warnings are shown there too, one line each (``platoonlab: warning: ...``),
+each distinct message once. A failure to write stdout (a closed pipe, a full disk) is one
+line and exit code 2, like a file that cannot be written, saying whether ``--out`` was
+already complete.
 """
 
 from __future__ import annotations
@@ -25,8 +28,13 @@ from pathlib import Path
 
 import platoonlab
 from platoonlab._io import write_json
-from platoonlab._outdir import claim_output, output_lock, resolve_out
-from platoonlab.cli._console import ascii_safe_streams
+from platoonlab._outdir import RUN_MARKER, claim_output, output_lock, resolve_out
+from platoonlab.cli._console import (
+    StdoutError,
+    ascii_safe_streams,
+    guarded_stdout,
+    warnings_as_lines,
+)
 from platoonlab.errors import PlatoonlabInputError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -63,6 +71,8 @@ CRITERION_NAMES = ("jensen", "wirtinger", "bessel-legendre", "theorem2")
 """Values of ``certify --criterion`` (``platoonlab.stability.CRITERIA``)."""
 SWITCHING_CRITERIA = ("jensen", "wirtinger", "theorem2")
 """The criteria that ``--criterion`` also passes to the common test of a switching topology."""
+SOLVER_HELP = "SDP solver of the LMIs: CLARABEL (default), SCS or MOSEK, if installed"
+"""The help of ``certify/design --solver`` (checked by :func:`_sdp_solver`)."""
 DEFAULT_TIME_LIMIT = 45.0
 """Default ``certify/design --time-limit`` (s): the LMI stage's budget
 (``platoonlab.stability._scenario_certificate.DEFAULT_TIME_LIMIT``)."""
@@ -147,7 +157,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
           f"min gap {m.min_gap:.3f} m (vehicles {m.min_gap_pair[0]}-{m.min_gap_pair[1]} "
           f"at {m.min_gap_time:.2f} s), settling time "
           + (f"{m.settling_time:.2f} s" if m.settling_time is not None else "not settled"))
-    ttc = f"{m.min_ttc:.2f} s" if math.isfinite(m.min_ttc) else "never closing"
+    ttc = f"{m.min_ttc:.3g} s" if math.isfinite(m.min_ttc) else "never closing"
     print(f"  min time to collision {ttc}, peak jerk {m.max_abs_jerk:.3g} m/s³"
           + (f", longest time saturated {m.max_saturation_time:.2f} s"
              if m.max_saturation_time else ""))
@@ -213,6 +223,17 @@ def _seconds(text: str) -> float:
     if not value > 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {value}")
     return value
+
+
+def _sdp_solver(text: str) -> str:
+    """An argparse type: an installed SDP solver of the LMIs, any case
+    (``platoonlab.stability._lmi.solver_refusal``)."""
+    from platoonlab.stability._lmi import solver_refusal
+
+    refusal = solver_refusal(text)
+    if refusal is not None:
+        raise argparse.ArgumentTypeError(refusal)
+    return text.upper()
 
 
 def _cmd_certify(args: argparse.Namespace) -> int:
@@ -362,7 +383,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         # complete
         stage = output.sibling("reproduce-partial")
         with output.writing(stage), _figure_style(args):
-            report = reproduce(stage, quick=args.quick, progress=not args.no_progress,
+            report = reproduce(stage, quick=args.quick, progress=_progress_bar(args),
                                plot_format=args.plot_format, cache_dir=stage / ".cache",
                                titles=args.titles)
             shutil.rmtree(stage / ".cache", ignore_errors=True)
@@ -393,7 +414,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 idle.close()
             results, summary = sweep.run_with_summary(
                 spec, args.out, scheduler=args.scheduler, workers=args.workers,
-                resume=args.resume, progress=not args.no_progress)
+                resume=args.resume, progress=_progress_bar(args))
             print("\n".join(summary.lines()))
             with _figure_style(args):
                 paths = _sweep_figures(spec, results, out, args.plot_format, args.titles,
@@ -560,7 +581,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("certify", "delay margins and stability certificates of a scenario")
     p.add_argument("scenario", help="built-in scenario name or path of a TOML scenario file")
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.add_argument("--solver", default="CLARABEL", help="SDP solver: CLARABEL, SCS or MOSEK")
+    p.add_argument("--solver", default="CLARABEL", type=_sdp_solver, help=SOLVER_HELP)
     p.add_argument("--criterion", action="append", choices=CRITERION_NAMES, metavar="NAME",
                    help="LMI criterion to bound the delay with, repeatable: "
                         + ", ".join(CRITERION_NAMES) + " (default: jensen and wirtinger "
@@ -616,7 +637,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "scenario's own)")
     p.add_argument("--criterion", default="jensen",
                    help="LMI criterion for tv-delay: jensen (default), wirtinger, theorem2")
-    p.add_argument("--solver", default="CLARABEL", help="SDP solver: CLARABEL, SCS or MOSEK")
+    p.add_argument("--solver", default="CLARABEL", type=_sdp_solver, help=SOLVER_HELP)
     p.add_argument("--grid", type=int, default=None, help="grid points per parameter")
     p.add_argument("--seed", type=int, default=0, help="seed of the differential evolution")
     p.add_argument("--time-limit", type=_seconds, default=DEFAULT_TIME_LIMIT, metavar="S",
@@ -637,7 +658,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_positive_int, default=None,
                    help="LocalCluster worker processes (a positive integer)")
     p.add_argument("--resume", action="store_true", help="run only the missing points")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (nor with -q)")
     _add_plot_format(p)
     p.set_defaults(func=_cmd_sweep)
 
@@ -649,7 +670,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=DEFAULT_OUT["reproduce"],
                    help=f"output directory (default: {DEFAULT_OUT['reproduce']})")
     p.add_argument("--quick", action="store_true", help="shorter runs (for tests)")
-    p.add_argument("--no-progress", action="store_true", help="no progress display")
+    p.add_argument("--no-progress", action="store_true", help="no progress display (nor with -q)")
     _add_plot_format(p)
     p.set_defaults(func=_cmd_reproduce)
 
@@ -657,6 +678,12 @@ def build_parser() -> argparse.ArgumentParser:
         _add_verbosity(command)
     _add_verbosity(parser, prefix="top_")
     return parser
+
+
+def _progress_bar(args: argparse.Namespace) -> bool:
+    """Whether a command shows its progress bar: not with ``--no-progress`` nor ``-q`` (only
+    warnings and errors on stderr)."""
+    return not (args.no_progress or _verbosity(args)[1])
 
 
 def _verbosity(args: argparse.Namespace) -> tuple[int, bool]:
@@ -677,6 +704,7 @@ def _configure_logging(args: argparse.Namespace) -> logging.Handler:
 
 
 _KEPT = "finished files are kept, none is half-written"
+_SWEEP_KEPT = "the finished points are intact in parts/"
 _UNCHANGED = "--out is unchanged (the run is written only when complete)"
 _INTERRUPTED = {
     "simulate": _UNCHANGED, "design": _UNCHANGED, "sumo": _UNCHANGED,
@@ -691,14 +719,46 @@ _WRITE_FAILED = {
     "sumo": "--out is unchanged: the earlier output is intact",
     "reproduce": "--out is unchanged: the earlier output is intact; the parts finished are "
                  "kept and the next reproduce goes on from them",
-    "sweep": "the finished points are intact in parts/; free space and --resume",
+    "sweep": f"{_SWEEP_KEPT}; free space and --resume",
 }
 """What a command that cannot write (a full disk) leaves."""
+_STDOUT_FAILED = {**_WRITE_FAILED, "sweep": f"{_SWEEP_KEPT}; --resume runs the rest"}
+"""What a command that cannot write stdout leaves, if it had not completed ``--out``."""
+COMPLETION_FILE = {"sweep": "results.parquet"}
+"""The file a command's complete ``--out`` is marked by when written anew (default the run
+marker, the last file of a staged output)."""
 
 
 def _one_line(text: str) -> str:
     """An error message on one line (a reason quoting a file may hold line breaks)."""
     return " ".join(text.splitlines())
+
+
+def _completion_stamp(args: argparse.Namespace) -> tuple[int, int] | None:
+    """(inode, mtime in ns) of the file marking ``--out`` complete (:data:`COMPLETION_FILE`),
+    or None (no ``--out``, or not complete)."""
+    if getattr(args, "out", None) is None:
+        return None
+    try:
+        marker = resolve_out(args.out) / COMPLETION_FILE.get(args.command, RUN_MARKER)
+        stat = marker.stat()
+    except (OSError, PlatoonlabInputError):
+        return None
+    return stat.st_ino, stat.st_mtime_ns
+
+
+def _stdout_failed(args: argparse.Namespace, exc: StdoutError,
+                   before: tuple[int, int] | None) -> str:
+    """The error line of a command whose stdout failed: what ``--out`` holds, complete if
+    this run wrote it (its marker replaced since ``before``)."""
+    line = f"cannot write to stdout: {_one_line(str(exc.strerror or exc))}"
+    if getattr(args, "out", None) is None:
+        return line
+    if _completion_stamp(args) not in (None, before):
+        where = Path(args.out) / COMPLETION_FILE.get(args.command, "")
+        return f"{line}; the output in {where} is complete"
+    left = _STDOUT_FAILED.get(args.command)
+    return f"{line}; {left}" if left else line
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -712,10 +772,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.plot_format = "png"
     ascii_safe_streams()  # LANG=C: "m/s³" is written as "m/s^3", not a UnicodeEncodeError
     handler = _configure_logging(args)
+    before = _completion_stamp(args)
     try:
-        return func(args)
+        with guarded_stdout(), warnings_as_lines(log):
+            return func(args)
     except PlatoonlabInputError as exc:
         print(f"platoonlab: error: {_one_line(str(exc))}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except StdoutError as exc:
+        print(f"platoonlab: error: {_stdout_failed(args, exc, before)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""

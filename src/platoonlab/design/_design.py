@@ -198,8 +198,9 @@ def _requirements(constraints: Any, min_margin: Any) -> tuple[Requirement, ...]:
     return tuple(reqs)
 
 
-def _check_settings(rate: Any, criterion: Any, grid: Any, seed: Any) -> None:
+def _check_settings(rate: Any, criterion: Any, solver: Any, grid: Any, seed: Any) -> None:
     from platoonlab.stability import CRITERIA
+    from platoonlab.stability._lmi import solver_refusal
 
     if rate is not None:
         value = require_real(rate, "design", "rate")
@@ -208,6 +209,9 @@ def _check_settings(rate: Any, criterion: Any, grid: Any, seed: Any) -> None:
     if criterion not in CRITERIA:
         raise PlatoonlabInputError(f"--criterion: must be one of {', '.join(CRITERIA)}; "
                                    f"got {show_value(criterion)}")
+    refusal = solver_refusal(solver)
+    if refusal is not None:
+        raise PlatoonlabInputError(f"--solver: {refusal}")
     if grid is not None and require_int(grid, "design", "grid") < 3:
         raise PlatoonlabInputError(f"--grid: needs at least 3 points per parameter, got {grid}")
     if require_int(seed, "design", "seed") < 0 or seed > MAX_SEED:
@@ -309,8 +313,8 @@ def design(scenario: Scenario | str | Path,
         scenario's own (0 for a constant delay).
     criterion : str
         LMI criterion for ``tv-delay`` (:data:`platoonlab.stability.CRITERIA`).
-    solver : str
-        SDP solver for the LMIs and the certificate.
+    solver : {"CLARABEL", "SCS", "MOSEK"}
+        SDP solver for the LMIs and the certificate (installed; any other name is refused).
     grid : int, optional
         Grid points per parameter (default 401 for one parameter, 21 for several; 13 and 4
         for costly objectives or simulated requirements).
@@ -340,7 +344,7 @@ def design(scenario: Scenario | str | Path,
     if not isinstance(objective, str) or objective not in OBJECTIVES:
         raise PlatoonlabInputError(f"--objective: must be one of {', '.join(OBJECTIVES)}; "
                                    f"got {show_value(objective)}")
-    _check_settings(rate, criterion, grid, seed)
+    _check_settings(rate, criterion, solver, grid, seed)
     bounds = _bounds(vary)
     obj = OBJECTIVES[objective]
     reqs = _requirements(constraints, min_margin)
@@ -363,12 +367,23 @@ def design(scenario: Scenario | str | Path,
     from platoonlab.stability import certify
 
     cert = certify(designed, solver=solver, time_limit=time_limit)
+    binding = None if best.feasible else _binding(ev, best)
+    if binding is None and not _reached(obj, best.value):  # the best is no design at all
+        binding = Binding(f"a finite {obj.name}", math.nan, "yes/no", False)
     return DesignResult(
         objective=obj.name, value=best.value,
         parameters=dict(zip(ev.keys(), best.parameters, strict=True)),
-        feasible=best.feasible, certificate=cert, scenario=designed, maximise=obj.maximise,
-        unit=MEASURES[obj.measure].unit, bounds=ev.bounds, requirements=reqs,
-        baseline=baseline, history=tuple(ev.history),
-        binding=None if best.feasible else _binding(ev, best), method=method,
-        runtime=time.perf_counter() - start)
+        feasible=binding is None, certificate=cert, scenario=designed,
+        maximise=obj.maximise, unit=MEASURES[obj.measure].unit, bounds=ev.bounds,
+        requirements=reqs, baseline=baseline, history=tuple(ev.history), binding=binding,
+        method=method, runtime=time.perf_counter() - start)
+
+
+def _reached(objective: Objective, value: float) -> bool:
+    """Whether ``value`` is an objective some design reaches: not NaN, and not the infinity
+    that is worst (a settling time of ``inf``: the run never settles; a margin of ``inf`` is
+    the best there is)."""
+    if math.isnan(value):
+        return False
+    return not math.isinf(value) or (value > 0) == objective.maximise
 

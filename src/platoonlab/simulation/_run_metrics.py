@@ -144,7 +144,8 @@ def row_max_abs(values: FloatArray) -> FloatArray:
     −min x), without a temporary |x| of the size of ``values``.
     """
     rows = np.ascontiguousarray(values.T)
-    return np.maximum(rows.max(axis=0), -rows.min(axis=0))  # type: ignore[no-any-return]
+    # + 0.0: a maximum of zeros may be −0.0 (−min of 0.0), shown as "-0"
+    return np.maximum(rows.max(axis=0), -rows.min(axis=0)) + 0.0  # type: ignore[no-any-return]
 
 
 def _peak(values: FloatArray) -> float:

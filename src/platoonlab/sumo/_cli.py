@@ -79,6 +79,7 @@ def cli_sumo(args: argparse.Namespace) -> int:
     from platoonlab._outdir import claim_output
     from platoonlab.sumo._run import run_sumo
 
+    _check_options(args)
     out = Path(args.out)
     plot = args.plot or getattr(args, "plot_format", None) is not None
     figures: list[Path] = []
@@ -108,6 +109,28 @@ def cli_sumo(args: argparse.Namespace) -> int:
     _report(scenario, run, args, out)
     result = run.result
     return 0 if result.status == "ok" and not run.collided_with_traffic else 1
+
+
+SUMO_MAX_SEED = 2**31 - 1
+"""Largest ``--seed`` SUMO takes (its option is a C ``int``)."""
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """Refuse, naming the option, a ``--step``, ``--traffic`` or ``--seed`` SUMO cannot take
+    and a ``--route`` without a network file (it would be ignored)."""
+    from platoonlab.sumo._errors import SumoError
+    from platoonlab.sumo._network import NETWORKS
+
+    if not (args.step > 0 and math.isfinite(args.step)):
+        raise SumoError(f"sumo: --step must be a positive number of seconds, got {args.step!r}")
+    if args.traffic is not None and not (args.traffic >= 0 and math.isfinite(args.traffic)):
+        raise SumoError(f"sumo: --traffic must be >= 0 vehicles/h/lane, got {args.traffic!r}")
+    if not 0 <= args.seed <= SUMO_MAX_SEED:
+        raise SumoError(f"sumo: --seed must be in 0..{SUMO_MAX_SEED} (SUMO's range), "
+                        f"got {args.seed}")
+    if args.route and args.net in NETWORKS:
+        raise SumoError(f"sumo: --route applies to a network file (--net FILE.net.xml), not "
+                        f"--net {args.net}")
 
 
 def _road(args: argparse.Namespace) -> Any:
