@@ -1,23 +1,23 @@
 """Hostile input refused by validation (seeds beyond int64, NUL and control characters,
-misnamed messages, accepted-then-ignored keys): exit code 2 from the installed CLI, one
+misnamed messages, accepted-then-ignored keys): exit code 2 from the CLI, one
 stderr line naming the file and the key, no traceback, nothing written; the same rules in
 the Python API."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
-import subprocess
-import sys
+import os
 from pathlib import Path
 
 import pytest
 
 import platoonlab
 from platoonlab import sweep
+from platoonlab.cli import main
 from platoonlab.errors import PlatoonlabInputError, ScenarioError
 from platoonlab.scenarios import from_mapping
-
-CLI = Path(sys.executable).with_name("platoonlab")
 
 BASE = """name = "b"
 duration = 5
@@ -28,10 +28,20 @@ count = 2
 
 
 def run_cli(*argv: str, cwd: Path) -> tuple[int, list[str], str]:
-    """Run the installed CLI; exit code, non-empty stderr lines, stdout."""
-    done = subprocess.run([str(CLI), *argv], cwd=cwd, capture_output=True, text=True,
-                          timeout=300, check=False)
-    return done.returncode, [x for x in done.stderr.splitlines() if x.strip()], done.stdout
+    """Run the CLI in this process from ``cwd`` (an exception escaping it fails the test:
+    no traceback); exit code, non-empty stderr lines, stdout."""
+    out, err = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main(list(argv))
+            except SystemExit as exc:  # argparse refusals exit
+                code = int(exc.code or 0)
+    finally:
+        os.chdir(here)
+    return code, [x for x in err.getvalue().splitlines() if x.strip()], out.getvalue()
 
 
 def assert_refused(code: int, lines: list[str], *fragments: str) -> str:
