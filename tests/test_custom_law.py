@@ -196,7 +196,9 @@ def test_a_sweep_whose_law_raises_leaves_no_output(tmp_path: Path, capsys) -> No
     mine.mkdir()
     for target in (out, mine):
         assert main(["-q", "sweep", str(sweep), "--out", str(target), "--no-progress"]) == 2
-        assert "raised an exception" in capsys.readouterr().err
+        err = capsys.readouterr().err
+        assert "raised an exception" in err
+        assert "(sweep point 0: controller.parameters.kp = 0.2)" in err
     assert not out.exists()
     assert mine.is_dir() and not any(mine.iterdir())  # the user's directory is kept, empty
 

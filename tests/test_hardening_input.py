@@ -304,3 +304,33 @@ def test_refusals_are_input_errors() -> None:
         platoonlab.load_scenario("")
     with pytest.raises(ScenarioError, match="is not a file name"):
         platoonlab.load_scenario("a\0b.toml")
+
+
+def test_a_huge_follower_count_by_replace_is_refused_before_its_lists_are_built() -> None:
+    """``replace`` (and a sweep's point) with 10**9 followers used to build the per-follower
+    lists of the new count before the memory check: minutes and gigabytes, then the refusal
+    (the per-test timeout guards against that)."""
+    sc = platoonlab.load_scenario("paper-constant")
+    with pytest.raises(ScenarioError, match=r"followers.count: 1000000000 followers need an "
+                                            r"estimated .* more than the limit"):
+        sc.replace(**{"followers.count": 10**9})
+
+
+def test_a_sweep_of_a_huge_follower_count_is_refused_at_once(tmp_path: Path) -> None:
+    (tmp_path / "sw.toml").write_text('base = "paper-constant"\n[grid]\n'
+                                      '"followers.count" = [4, 1000000000]\n')
+    code, lines, _ = run_cli("sweep", "sw.toml", "--out", "out", "--no-progress", cwd=tmp_path)
+    assert_refused(code, [x for x in lines if "warning" not in x], "followers.count",
+                   "1000000000 followers")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("key", ["controller.beta", "controller.position_gain",
+                                 "controller.speed_gain"])
+def test_a_consensus_gain_beyond_1e6_is_refused(key: str) -> None:
+    """A gain of 1e200 overflowed the margin's arithmetic in certify and design (a
+    traceback): the gains are bounded when read."""
+    sc = platoonlab.load_scenario("paper-constant")
+    with pytest.raises(ScenarioError, match=rf"{key}: must be <= 1000000.0, got 1e\+200"):
+        sc.replace(**{key: 1e200})
+    assert sc.replace(**{key: 1e6}).controller is not None

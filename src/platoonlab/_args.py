@@ -16,7 +16,8 @@ from typing import Any
 
 from platoonlab.errors import ArgumentError, show_value
 
-__all__ = ["got", "require_int", "require_iterable", "require_path", "require_real"]
+__all__ = ["got", "require_bool", "require_choice", "require_int", "require_iterable", "require_names",
+           "require_path", "require_real"]
 
 
 def got(value: Any) -> str:
@@ -67,3 +68,40 @@ def require_iterable(value: Any, function: str, argument: str, what: str) -> lis
     if isinstance(value, str | bytes | dict) or not isinstance(value, Iterable):
         raise ArgumentError(function, argument, f"must be a list of {what}, {got(value)}")
     return list(value)
+
+
+def require_bool(value: Any, function: str, argument: str) -> bool:
+    """``value`` if it is a ``bool`` (a NumPy bool accepted; 0, 1 or ``"yes"`` not)."""
+    numpy_bool = type(value).__module__ == "numpy" and type(value).__name__ in ("bool", "bool_")
+    if not (isinstance(value, bool) or numpy_bool):
+        raise ArgumentError(function, argument, f"must be True or False, {got(value)}")
+    return bool(value)
+
+
+def require_choice(value: Any, function: str, argument: str, known: Iterable[str]) -> str:
+    """``value`` if it is one of the strings ``known``."""
+    choices = tuple(known)
+    if not isinstance(value, str) or value not in choices:
+        raise ArgumentError(function, argument,
+                            f"must be one of {', '.join(choices)}, {got(value)}")
+    return value
+
+
+def require_names(value: Any, function: str, argument: str, known: Iterable[str]
+                  ) -> tuple[str, ...]:
+    """``value`` as a tuple of distinct names from ``known``: a list, not a bare string (which
+    would be read letter by letter); it may be empty."""
+    choices = tuple(known)
+    if isinstance(value, str):
+        example = value if value in choices else choices[0]
+        raise ArgumentError(function, argument, f"must be a list of names, {got(value)} (give "
+                            f"a list, e.g. [{example!r}])")
+    names = tuple(require_iterable(value, function, argument, "names"))
+    for name in names:
+        if not isinstance(name, str) or name not in choices:
+            raise ArgumentError(function, argument, f"unknown name {show_value(name)}; "
+                                f"expected some of {', '.join(choices)}")
+    repeated = next((name for i, name in enumerate(names) if name in names[:i]), None)
+    if repeated is not None:
+        raise ArgumentError(function, argument, f"{repeated!r} is given twice")
+    return names

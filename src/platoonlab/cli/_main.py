@@ -205,11 +205,15 @@ def _stage_list(text: str) -> tuple[str, ...]:
     """An argparse type: comma-separated stages of ``certify --criteria``."""
     from platoonlab.stability._certificate import STAGES
 
-    stages = tuple(s.strip() for s in text.split(",") if s.strip())
+    stages = tuple(s.strip() for s in text.split(","))
     bad = [s for s in stages if s not in STAGES]
-    if bad or not stages:
+    if bad:
+        empty = " (an empty item)" if "" in bad else ""
         raise argparse.ArgumentTypeError(f"must be a comma-separated list of {', '.join(STAGES)}"
-                                         f", got {text[:80]!r}")
+                                         f", got {text[:80]!r}{empty}")
+    repeated = next((s for i, s in enumerate(stages) if s in stages[:i]), None)
+    if repeated is not None:
+        raise argparse.ArgumentTypeError(f"{repeated!r} is given twice, got {text[:80]!r}")
     return stages
 
 

@@ -14,7 +14,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from platoonlab.errors import PlatoonlabInputError
+from platoonlab._args import require_iterable
+from platoonlab.errors import PlatoonlabInputError, show_value
 
 if TYPE_CHECKING:
     from platoonlab.scenarios import Scenario
@@ -125,6 +126,23 @@ def _run(scenario: Scenario, label: str) -> ControllerRun:
                          bool(string.string_stable) if applicable else None)
 
 
+def _kinds(scenario: Scenario, kinds: Sequence[str] | None) -> list[str]:
+    """The kinds to compare with: each a built-in kind, given once (a repeated one would be a
+    second, identical row)."""
+    if kinds is None:
+        return [k for k in BUILTIN_KINDS if k != scenario.controller.kind]
+    chosen = require_iterable(kinds, "compare_controllers", "kinds", "controller kinds")
+    unknown = [k for k in chosen if not isinstance(k, str) or k not in BUILTIN_KINDS]
+    if unknown:
+        raise PlatoonlabInputError(f"compare --with: {show_value(unknown[0])} is not a built-in "
+                                   f"controller kind ({', '.join(BUILTIN_KINDS)})")
+    repeated = next((k for i, k in enumerate(chosen) if k in chosen[:i]), None)
+    if repeated is not None:
+        raise PlatoonlabInputError(f"compare --with: {repeated!r} is given twice (each kind "
+                                   "is one row)")
+    return chosen
+
+
 def compare_controllers(scenario: Scenario, kinds: Sequence[str] | None = None
                         ) -> ControllerComparison:
     """Simulate and certify ``scenario`` under its own controller and each of ``kinds``.
@@ -143,14 +161,11 @@ def compare_controllers(scenario: Scenario, kinds: Sequence[str] | None = None
     Raises
     ------
     PlatoonlabInputError
-        For a kind that is not a built-in one.
+        For a kind that is not a built-in one, or one given twice (before any run);
+        :class:`~platoonlab.errors.ArgumentError` if ``kinds`` is a bare string or not a
+        list.
     """
-    chosen = [k for k in (BUILTIN_KINDS if kinds is None else kinds)
-              if kinds is not None or k != scenario.controller.kind]
-    unknown = [k for k in chosen if k not in BUILTIN_KINDS]
-    if unknown:
-        raise PlatoonlabInputError(f"compare --with: {unknown[0]!r} is not a built-in "
-                                   f"controller kind ({', '.join(BUILTIN_KINDS)})")
+    chosen = _kinds(scenario, kinds)
     runs = [_run(scenario, _label(scenario))]
     runs += [_run(scenario.replace(**{"controller.kind": kind}), kind) for kind in chosen]
     return ControllerComparison(scenario, tuple(runs))

@@ -11,7 +11,12 @@ from platoonlab.scenarios._budget import check_run
 from platoonlab.scenarios._load import require_scenario
 from platoonlab.simulation._problem import compile_problem
 from platoonlab.simulation._result import SimulationResult
-from platoonlab.simulation._simulate import check_options, output_times, run_compiled
+from platoonlab.simulation._simulate import (
+    check_options,
+    check_step_fits,
+    output_times,
+    run_compiled,
+)
 
 
 def simulate_batch(scenarios: Sequence[Scenario | str | Path], *,
@@ -42,7 +47,8 @@ def simulate_batch(scenarios: Sequence[Scenario | str | Path], *,
     loaded = [require_scenario(sc, "simulate_batch", f"scenarios[{k}]")
               for k, sc in enumerate(given)]
     output_step = check_options("simulate_batch", None, output_step)
-    for sc in loaded:
+    for k, sc in enumerate(loaded):
+        check_step_fits("simulate_batch", sc, output_step, f"scenarios[{k}]")
         check_run(sc, output_step)
     return [run_compiled(compile_problem(sc, output_step=output_step),
                          output_times(sc.duration, output_step or sc.solver.output_step))

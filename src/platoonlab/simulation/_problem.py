@@ -8,8 +8,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from platoonlab._args import got
 from platoonlab.controllers import ClassicController, CustomLaw
 from platoonlab.delays import Delay
+from platoonlab.errors import ArgumentError, show_value
 from platoonlab.model import (
     KIND_CODES,
     Actuators,
@@ -248,21 +250,67 @@ def controller_states(scenario: Scenario, accelerations: FloatArray) -> FloatArr
     return np.zeros(0)
 
 
-def _history_table(history: Any, delay: Delay, y0: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """A user history sampled on 4001 points over [−τ_max, 0] (times, states)."""
+_HISTORY_SHAPE = "expected 3 arrays of {n} values (leader and followers)"
+
+
+def _history_error(function: str, where: str, value: Any, n: int) -> ArgumentError:
+    """``where`` (``history(θ)``) returned ``value``, not three arrays of ``n`` numbers."""
+    return ArgumentError(function, "history", f"{where} returned {type(value).__name__} "
+                                              f"{show_value(value)}; {_HISTORY_SHAPE.format(n=n)}")
+
+
+def _history_row(history: Any, theta: float, n: int, function: str) -> FloatArray:
+    """``history(theta)`` as one row (positions, speeds, engine forces of the ``n`` vehicles);
+    a call that raises or returns anything but three arrays of ``n`` numbers is an
+    :class:`~platoonlab.errors.ArgumentError` naming ``function`` and ``history``."""
+    where = f"history({theta:.6g})"
+    try:
+        values = history(theta)
+    except Exception as exc:  # the user's function: any failure is a bad argument
+        raise ArgumentError(function, "history",
+                            f"{where} raised {type(exc).__name__}: {exc}") from None
+    listed = isinstance(values, tuple | list) or (isinstance(values, np.ndarray)
+                                                   and values.ndim >= 1)
+    if not listed or len(values) != 3:
+        raise _history_error(function, where, values, n)
+    arrays = [_history_array(v, where, n, function) for v in values]
+    if any(a.shape != (n,) for a in arrays):
+        lengths = ", ".join(str(a.size) if a.ndim == 1 else f"shape {a.shape}" for a in arrays)
+        raise ArgumentError(function, "history", f"{where} returned arrays of length "
+                                                 f"{lengths}; {_HISTORY_SHAPE.format(n=n)}")
+    return np.concatenate(arrays)
+
+
+def _history_array(value: Any, where: str, n: int, function: str) -> FloatArray:
+    """One array a history returned, as floats (a string or an object is refused)."""
+    if isinstance(value, str | bytes):
+        raise _history_error(function, where, value, n)
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise _history_error(function, where, value, n) from None
+
+
+def _history_table(history: Any, delay: Delay, y0: FloatArray, n: int,
+                   function: str = "simulate") -> tuple[FloatArray, FloatArray]:
+    """A user history sampled on 4001 points over [−τ_max, 0] (times, states), each sample
+    checked (:func:`_history_row`) and finite."""
+    if not callable(history):
+        raise ArgumentError(function, "history", "must be a function history(theta) -> "
+                                                 "(positions, speeds, engine_forces), "
+                                                 f"{got(history)}")
     tau_max = max(delay.max_value, 1e-9)
     times = np.linspace(-tau_max, 0.0, 4001)
-    rows = []
-    for th in times[:-1]:
-        xs, vs, xis = history(float(th))
-        rows.append(np.concatenate([np.asarray(xs, float), np.asarray(vs, float),
-                                    np.asarray(xis, float)]))
-    rows.append(y0[:rows[0].size] if rows else y0)
-    return times, np.array(rows)
+    table = np.array([_history_row(history, float(th), n, function) for th in times[:-1]])
+    bad = np.flatnonzero(~np.isfinite(table).all(axis=1))
+    if bad.size:
+        raise ArgumentError(function, "history", "history(θ) returned a non-finite value at "
+                                                 f"θ = {times[bad[0]]:.6g}")
+    return times, np.vstack([table, y0[None, :3 * n]])
 
 
 def compile_problem(scenario: Scenario, history: Any = None,
-                    output_step: float | None = None) -> Problem:
+                    output_step: float | None = None, function: str = "simulate") -> Problem:
     """Build the :class:`Problem` of a scenario.
 
     Parameters
@@ -275,6 +323,15 @@ def compile_problem(scenario: Scenario, history: Any = None,
     output_step : float, optional
         Sample spacing (s) of the run the problem is for, checked against the memory limit
         (default ``scenario.solver.output_step``).
+    function : str
+        The function named by an :class:`~platoonlab.errors.ArgumentError` for a bad
+        ``history`` (default ``"simulate"``).
+
+    Raises
+    ------
+    ArgumentError
+        A ``history`` that is not callable, raises, returns anything but three arrays of n+1
+        finite numbers.
     """
     check_run(scenario, output_step)
     timeline = scenario.topology.timeline(scenario.n_followers)
@@ -305,7 +362,7 @@ def compile_problem(scenario: Scenario, history: Any = None,
     hist_times, hist_vals = np.zeros(1), y0[None, :].copy()
     if history is not None:
         hist_kind = 2
-        hist_times, hist_vals = _history_table(history, delay, y0)
+        hist_times, hist_vals = _history_table(history, delay, y0, n, function)
         if actuators.has_lag:
             hist_vals = np.hstack([hist_vals, hist_vals[:, 2 * n:3 * n] * true.mass])
         hist_vals = np.hstack([hist_vals, np.tile(states0, (hist_vals.shape[0], 1))])

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import html
 import math
+import os
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -17,7 +18,9 @@ from typing import TYPE_CHECKING, Any, Generic, Literal, TypeVar, overload
 import numpy as np
 import numpy.typing as npt
 
+from platoonlab._args import got, require_path
 from platoonlab._io import atomic_path
+from platoonlab.errors import ArgumentError
 from platoonlab.simulation._energy import EnergyReport, energy_report
 from platoonlab.simulation._plausibility import Plausibility, check_plausibility
 from platoonlab.simulation._run_metrics import Metrics, compute_metrics
@@ -159,6 +162,30 @@ class _LazyField(_Lazy[T]):
     def __set__(self, instance: object, value: T | _LazyField[T]) -> None:
         if value is not self:  # the field's default (left out): derived on first access
             instance.__dict__[self.name] = value
+
+
+def output_file(value: Any, function: str) -> Path:
+    """``value`` as the path of a file a writer may create or replace: a ``str`` or path,
+    not empty, without NUL, not an existing directory or non-regular file (a device, a FIFO,
+    a socket), in a directory that exists (none is created).
+
+    Raises
+    ------
+    ArgumentError
+        Naming ``function`` and ``path``.
+    """
+    text = os.fspath(require_path(value, function, "path"))
+    if not text or "\0" in text:
+        raise ArgumentError(function, "path", f"must be a file name, {got(value)}")
+    path = Path(text)
+    if path.is_dir():
+        raise ArgumentError(function, "path", f"{text} is a directory; expected a file name")
+    if path.exists() and not path.is_file():
+        raise ArgumentError(function, "path", f"{text} exists and is not a regular file (a "
+                                              "device, FIFO or socket); refusing to replace it")
+    if not path.parent.is_dir():
+        raise ArgumentError(function, "path", f"directory {path.parent} does not exist")
+    return path
 
 
 def _gap(result: SimulationResult) -> FloatArray:
@@ -404,8 +431,9 @@ class SimulationResult:
         }, columns=list(CSV_COLUMNS))
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write the long-format CSV atomically; returns the path."""
-        path = Path(path)
+        """Write the long-format CSV atomically; returns the path (an existing regular file
+        is replaced; its directory must exist)."""
+        path = output_file(path, "SimulationResult.to_csv")
         with atomic_path(path) as tmp:
             self.to_dataframe().to_csv(tmp, index=False, float_format="%.10g")
         return path
@@ -528,6 +556,7 @@ class SimulationResult:
         Parameters
         ----------
         path : path
+            The file; an existing regular file is replaced, its directory must exist.
         command : str, optional
             The command recorded as provenance (default ``" ".join(sys.argv)``).
 
@@ -535,7 +564,7 @@ class SimulationResult:
         -------
         pathlib.Path
         """
-        path = Path(path)
+        path = output_file(path, "SimulationResult.to_netcdf")
         with atomic_path(path) as tmp:
             self.to_xarray(command).to_netcdf(tmp, engine="h5netcdf")
         return path
@@ -556,7 +585,8 @@ class SimulationResult:
         Parameters
         ----------
         path : path
-            The file (``.mat`` is not added).
+            The file (``.mat`` is not added); an existing regular file is replaced, its
+            directory must exist.
 
         Returns
         -------
@@ -564,7 +594,7 @@ class SimulationResult:
         """
         from scipy.io import savemat
 
-        path = Path(path)
+        path = output_file(path, "SimulationResult.to_mat")
         signals = ("position", "speed", "acceleration", "command", "throttle",
                    "engine_force", "gap", "spacing_error", "position_error")
         units = {"time": "s", "position": "m", "speed": "m/s", "acceleration": "m/s^2",
@@ -588,4 +618,8 @@ class SimulationResult:
         ``"position"``, ``"gap"``, ``"speed"``, ``"acceleration"``). Returns the figure."""
         from platoonlab import plotting
 
+        kinds = ("overview", "space-time", *plotting.SIGNALS)
+        if not isinstance(kind, str) or kind not in kinds:
+            raise ArgumentError("SimulationResult.plot", "kind",
+                                f"must be one of {', '.join(kinds)}, {got(kind)}")
         return plotting.plot_result(self, kind=kind, **kwargs)

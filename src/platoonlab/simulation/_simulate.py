@@ -12,6 +12,7 @@ from platoonlab._args import require_real
 from platoonlab.errors import ArgumentError
 from platoonlab.scenarios import Scenario
 from platoonlab.scenarios._load import require_scenario
+from platoonlab.scenarios._tables.solver import _output_step_reason
 from platoonlab.simulation._custom import check_no_nan, law_compile_error
 from platoonlab.simulation._fallback import with_fallback_events
 from platoonlab.simulation._linear import (
@@ -168,10 +169,12 @@ def simulate(scenario: Scenario | str | Path, *, method: str | None = None,
     """
     scenario = require_scenario(scenario, "simulate")
     output_step = check_options("simulate", method, output_step)
+    check_step_fits("simulate", scenario, output_step)
     if scenario.traffic.active:
         log.warning("%s: [traffic] is run by 'platoonlab sumo' only; simulate runs the platoon "
                     "alone (no traffic, no cut-ins)", scenario.source)
-    problem = compile_problem(scenario, history=history, output_step=output_step)
+    problem = compile_problem(scenario, history=history, output_step=output_step,
+                              function="simulate")
     t_out = output_times(scenario.duration, output_step or scenario.solver.output_step)
     return run_compiled(problem, t_out, method)
 
@@ -185,6 +188,23 @@ def check_options(function: str, method: Any, output_step: Any) -> float | None:
     if output_step is None:
         return None
     return require_real(output_step, function, "output_step", positive=True)
+
+
+def check_step_fits(function: str, scenario: Scenario, output_step: float | None,
+                    which: str = "") -> None:
+    """Refuse an ``output_step`` (s) longer than the scenario's duration, as ``[solver]``
+    refuses its own ``output_step``; ``which`` names the scenario in a batch
+    (``"scenarios[2]"``).
+
+    Raises
+    ------
+    ArgumentError
+        Naming ``function`` and ``output_step``.
+    """
+    if output_step is None or output_step <= scenario.duration:
+        return
+    reason = _output_step_reason(scenario.duration) + (f" of {which}" if which else "")
+    raise ArgumentError(function, "output_step", f"{reason}, got {output_step:g}")
 
 
 def uses_linear_kernel(problem: Problem, method: str | None = None) -> bool:

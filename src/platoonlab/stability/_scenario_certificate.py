@@ -26,6 +26,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
+from platoonlab._args import (
+    got,
+    require_bool,
+    require_choice,
+    require_int,
+    require_names,
+    require_real,
+)
 from platoonlab.errors import ArgumentError, PlatoonlabInputError
 from platoonlab.scenarios._load import require_scenario
 from platoonlab.stability._certificate import (
@@ -38,8 +46,9 @@ from platoonlab.stability._certificate import (
 )
 from platoonlab.stability._extras import ScenarioExtras, feature_table, saturation_check
 from platoonlab.stability._interchange import remember_scenario
-from platoonlab.stability._lmi import check_solver
+from platoonlab.stability._lmi import CRITERIA, check_solver
 from platoonlab.stability._loop_certificate import (
+    MAX_MODES,
     component_criterion,
     loop_intervals,
     mode_margins,
@@ -119,13 +128,85 @@ def seed_model_reason(scenario: Any) -> str | None:
     return ", ".join(reasons) or None
 
 
-def _stages(stages: Sequence[str] | None) -> tuple[str, ...]:
-    chosen = tuple(STAGES if stages is None else stages)
-    bad = [s for s in chosen if s not in STAGES]
-    if bad:
-        raise PlatoonlabInputError(f"certify: unknown stage(s) {', '.join(bad)}; expected "
-                                   f"some of {', '.join(STAGES)}")
-    return chosen
+OPTIONS = ("r", "switching", "criterion", "failure_modes", "criteria", "stages", "time_limit",
+           "run")
+"""The keyword options of :func:`certify_scenario` (and of :func:`certify`)."""
+
+
+def _time_limit(value: Any, function: str) -> float | None:
+    """``time_limit`` as seconds > 0, or None for none (``inf`` too, as ``--time-limit inf``)."""
+    if value is None or (isinstance(value, float | int) and not isinstance(value, bool)
+                         and value == math.inf):
+        return None
+    return require_real(value, function, "time_limit", positive=True)
+
+
+def _razumikhin(value: Any, function: str) -> float:
+    """``r``, the Razumikhin factor of Theorem 1: finite and > 1."""
+    r = require_real(value, function, "r")
+    if not r > 1:
+        raise ArgumentError(function, "r", f"must be > 1 (the Razumikhin factor of Theorem 1), "
+                            f"got {r:g}")
+    return r
+
+
+def _run(value: Any, function: str) -> Any:
+    """``run``: None or a :class:`~platoonlab.SimulationResult`."""
+    from platoonlab.simulation._result import SimulationResult
+
+    if value is not None and not isinstance(value, SimulationResult):
+        raise ArgumentError(function, "run", f"must be a SimulationResult of the scenario or "
+                            f"None, {got(value)}")
+    return value
+
+
+def check_options(function: str, options: dict[str, Any]) -> dict[str, Any]:
+    """The options of :func:`certify_scenario` checked (each one given), before any work.
+
+    Parameters
+    ----------
+    function : str
+        The function named in an error (``"certify"``).
+    options : dict
+        Keyword options, any of :data:`OPTIONS`.
+
+    Returns
+    -------
+    dict
+        The same options, normalised (``criteria`` and ``stages`` as tuples, ``time_limit``
+        ``inf`` as None).
+
+    Raises
+    ------
+    ArgumentError
+        For an unknown option or a value of the wrong type or out of range.
+    """
+    unknown = sorted(set(options) - set(OPTIONS))
+    if unknown:
+        raise ArgumentError(function, unknown[0], f"unknown option; expected some of "
+                            f"{', '.join(OPTIONS)}")
+    checks: dict[str, Any] = {
+        "r": _razumikhin,
+        "switching": lambda v, f: require_bool(v, f, "switching"),
+        "criterion": lambda v, f: require_choice(v, f, "criterion", CRITERIA),
+        "failure_modes": lambda v, f: require_int(v, f, "failure_modes", minimum=0,
+                                                  maximum=MAX_MODES),
+        "criteria": lambda v, f: None if v is None else require_names(v, f, "criteria",
+                                                                      CRITERIA),
+        "stages": lambda v, f: None if v is None else _stages(v, f),
+        "time_limit": _time_limit,
+        "run": _run,
+    }
+    return {name: checks[name](value, function) for name, value in options.items()}
+
+
+def _stages(value: Any, function: str) -> tuple[str, ...]:
+    """``stages``: distinct names of :data:`STAGES`, at least one."""
+    stages = require_names(value, function, "stages", STAGES)
+    if not stages:
+        raise ArgumentError(function, "stages", f"must name at least one of {', '.join(STAGES)}"
+                            " (None: all)")
+    return stages
 
 
 def _linearised_certificate(scenario: Any, loop: Any, tau: float, h: float, constant: bool,
@@ -188,24 +269,28 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
         semidefinite program) or one not installed raises
         :class:`~platoonlab.errors.ArgumentError`.
     r : float
-        Razumikhin factor of Theorem 1 (the seed uses 2).
+        Razumikhin factor of Theorem 1, finite and > 1 (the seed uses 2).
     switching : bool
         For a scenario whose topology switches or whose links fail, also run
         :func:`~platoonlab.stability.certify_switching` (result in ``switching``).
     criterion : str
-        LMI of the common Lyapunov–Krasovskii test (see ``certify_switching``).
+        LMI of the common Lyapunov–Krasovskii test, one of
+        :data:`~platoonlab.stability.CRITERIA` (see ``certify_switching``).
     failure_modes : int
-        Worst single-link failures certified for random link failures.
+        Worst single-link failures certified for random link failures: 0 to
+        :data:`~platoonlab.stability._loop_certificate.MAX_MODES` (32).
     criteria : sequence of str, optional
         Further LMI criteria bounding the delay at the scenario's rate bound (see
         :func:`~platoonlab.stability.certify_platoon`; default: time-varying Jensen and
-        Wirtinger for a time-varying delay, none for a constant one).
+        Wirtinger for a time-varying delay, none for a constant one). A list of distinct names
+        of :data:`~platoonlab.stability.CRITERIA` (not a bare string); an empty one: none.
     stages : sequence of str, optional
         Which of ``"exact"``, ``"string"``, ``"lmi"`` to run (default all; ``certify
-        --criteria exact,string`` leaves the LMIs out).
+        --criteria exact,string`` leaves the LMIs out): a list of at least one, each once.
     time_limit : float, optional
-        Seconds the LMI stage may take (default none); past it no new LMI is solved and every
-        bound is the largest delay verified before (``certify --time-limit``).
+        Seconds the LMI stage may take, > 0 (default none; ``inf``: none); past it no new LMI
+        is solved and every bound is the largest delay verified before (``certify
+        --time-limit``).
     run : SimulationResult, optional
         A simulated run of the scenario: the certificate then says whether it saturated.
 
@@ -218,11 +303,21 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
         The certificate of the topology at t = 0 with the switching certificate and the
         extras attached; a classic kind's :class:`~platoonlab.stability.ClassicCertificate`
         (a custom law's :class:`~platoonlab.stability.CustomCertificate`).
+
+    Raises
+    ------
+    ArgumentError
+        Before any work, for an argument of the wrong type or out of range
+        (:func:`check_options`).
     """
     scenario = require_scenario(scenario, "certify_scenario")
     solver = check_solver(solver, "certify_scenario")
-    chosen = _stages(stages)
-    budget = Budget(time_limit)
+    checked = check_options("certify_scenario", {
+        "r": r, "switching": switching, "criterion": criterion, "failure_modes": failure_modes,
+        "criteria": criteria, "stages": stages, "time_limit": time_limit, "run": run})
+    r, criteria = checked["r"], checked["criteria"]
+    chosen = STAGES if checked["stages"] is None else checked["stages"]
+    budget = Budget(checked["time_limit"])
     if scenario.controller.kind == "custom":
         from platoonlab.stability._custom import certify_custom
 
@@ -356,12 +451,14 @@ def certify(scenario: Any, solver: str = "CLARABEL", **options: Any) -> Any:
     ------
     ArgumentError
         ``scenario`` is not a scenario, ``solver`` is not an installed SDP solver (CLARABEL,
-        SCS, MOSEK: :func:`~platoonlab.stability._lmi.check_solver`), or ``options`` (the
+        SCS, MOSEK: :func:`~platoonlab.stability._lmi.check_solver`), an option is unknown or
+        its value wrong (:func:`check_options`), or ``options`` (the
         consensus law's LMI criteria) are given for a classic controller, whose certificate
         has none: they would be ignored.
     """
     scenario = require_scenario(scenario, "certify")
     solver = check_solver(solver, "certify")
+    options = check_options("certify", options)
     if scenario.controller.kind != "consensus":
         criteria = sorted(k for k in ("criteria", "criterion") if options.get(k) is not None)
         if criteria:  # the consensus law's LMI criteria: they would be ignored

@@ -17,8 +17,9 @@ from typing import Any, Literal
 
 import pandas as pd
 
+from platoonlab._args import got, require_bool, require_path
 from platoonlab._outdir import output_lock, resolve_out
-from platoonlab.errors import PlatoonlabInputError, shorten
+from platoonlab.errors import ArgumentError, PlatoonlabInputError, shorten
 from platoonlab.sweep._scheduler import probe_scheduler
 from platoonlab.sweep._spec import Point, SweepSpec, load_sweep
 from platoonlab.sweep._store import (
@@ -206,8 +207,22 @@ def run(sweep: SweepSpec | str | Path, out_dir: str | Path = "sweep", *,
     -------
     pandas.DataFrame
     """
+    _check_arguments("sweep.run", out_dir, scheduler, resume, progress)
     return run_with_summary(sweep, out_dir, scheduler=scheduler, workers=workers,
                             resume=resume, progress=progress, engine=engine)[0]
+
+
+def _check_arguments(function: str, out_dir: Any, scheduler: Any, resume: Any,
+                     progress: Any) -> None:
+    """Refuse, before any work, an ``out_dir`` that is not a non-empty path, a ``scheduler``
+    that is not None or a non-empty address, and a ``resume`` or ``progress`` not a bool."""
+    if not os.fspath(require_path(out_dir, function, "out_dir")):
+        raise ArgumentError(function, "out_dir", "must be a directory name, got ''")
+    if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
+        raise ArgumentError(function, "scheduler", f"must be the address of a running dask "
+                            f"scheduler or None, {got(scheduler)}")
+    require_bool(resume, function, "resume")
+    require_bool(progress, function, "progress")
 
 
 def _duration(spec: SweepSpec, point: Point) -> float:
@@ -398,6 +413,7 @@ def run_with_summary(sweep: SweepSpec | str | Path, out_dir: str | Path = "sweep
     scheduler or cluster is connected; only then are ``manifest.json`` and ``parts/``
     written. A failed start leaves ``out_dir`` as it was.
     """
+    _check_arguments("sweep.run_with_summary", out_dir, scheduler, resume, progress)
     _check_engine(engine, scheduler, workers)
     check_workers(workers)
     spec = sweep if isinstance(sweep, SweepSpec) else load_sweep(sweep)

@@ -7,6 +7,7 @@ from typing import Any
 
 import pandas as pd
 
+from platoonlab.errors import ScenarioError, show_value
 from platoonlab.scenarios import Scenario
 from platoonlab.scenarios._overrides import apply_overrides
 from platoonlab.simulation import SimulationResult, simulate_batch
@@ -45,12 +46,24 @@ def simulate_points(base: Scenario, points: list[tuple[int, dict[str, Any]]],
                     output_step: float) -> pd.DataFrame:
     """Simulate a batch of points of one sweep (one task: in a Dask worker or in this process).
 
-    The batch goes through :func:`platoonlab.simulation.simulate_batch`: every point is
+    Each point goes through :func:`platoonlab.simulation.simulate_batch`: every point is
     integrated as :func:`platoonlab.simulate` would (the points of the exactly linearised class,
     the seed's setting, on the linear model). A point's row does not depend on the rest of its
     batch.
     """
-    results = simulate_batch([apply_overrides(base, params) for _index, params in points],
-                             output_step=output_step)
-    return pd.DataFrame([{"index": index, **params, **result_row(result)}
-                         for (index, params), result in zip(points, results, strict=True)])
+    scenarios = [apply_overrides(base, params) for _index, params in points]
+    return pd.DataFrame([{"index": index, **params, **result_row(_run(scenario, index, params,
+                                                                      output_step))}
+                         for (index, params), scenario in zip(points, scenarios, strict=True)])
+
+
+def _run(scenario: Scenario, index: int, params: dict[str, Any],
+         output_step: float) -> SimulationResult:
+    """:func:`simulate_batch` of one point; an input error found while it runs (a custom law
+    raising or returning NaN) names the point."""
+    try:
+        return simulate_batch([scenario], output_step=output_step)[0]
+    except ScenarioError as exc:
+        where = ", ".join(f"{k} = {show_value(v)}" for k, v in params.items())
+        raise ScenarioError(exc.source, exc.key,
+                            f"{exc.reason} (sweep point {index}: {where})") from None

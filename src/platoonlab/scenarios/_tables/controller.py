@@ -37,6 +37,11 @@ if TYPE_CHECKING:
 CONTROLLER_KINDS = ("consensus", *CLASSIC_CONTROLLERS, "custom")
 """Values of ``controller.kind``."""
 CONSENSUS_KEYS = ("beta", "position_gain", "speed_gain")
+MAX_GAIN = 1e6
+"""Largest consensus gain accepted (``beta``, ``position_gain``, ``speed_gain``). The seed's
+are 1–6; a gain of 1e6 puts a closed-loop root near −1e6 1/s already (a step budget of
+seconds of integration per simulated microsecond), and gains near 1e154 overflowed the
+margin's arithmetic (its squared gains)."""
 """The consensus law's keys."""
 
 
@@ -204,10 +209,11 @@ def read(r: Reader, ctx: ReadContext) -> Fields:
     kind = r.string("kind", "consensus", choices=CONTROLLER_KINDS)
     spec: ControllerSpec | ClassicController
     if kind == "consensus":
-        spec = ControllerSpec(kind=kind,
-                              position_gain=r.number("position_gain", 1.0, positive=True),
-                              speed_gain=r.number("speed_gain", 1.0, positive=True),
-                              acceleration_gain=r.number("beta", 1.5, positive=True))
+        spec = ControllerSpec(
+            kind=kind,
+            position_gain=r.number("position_gain", 1.0, positive=True, maximum=MAX_GAIN),
+            speed_gain=r.number("speed_gain", 1.0, positive=True, maximum=MAX_GAIN),
+            acceleration_gain=r.number("beta", 1.5, positive=True, maximum=MAX_GAIN))
     elif kind == "custom":
         spec = read_custom(r, ctx)
     else:

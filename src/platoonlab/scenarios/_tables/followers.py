@@ -7,9 +7,9 @@ import itertools
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeGuard
 
-from platoonlab.errors import ScenarioChangeWarning
+from platoonlab.errors import ScenarioChangeWarning, ScenarioError
 from platoonlab.scenarios._budget import check_platoon_size
 from platoonlab.scenarios._reader import Reader
 from platoonlab.scenarios._tables._base import Fields, ReadContext, subtable
@@ -113,6 +113,19 @@ def _uniform(values: Any) -> bool:
     return isinstance(values, list) and bool(values) and all(v == values[0] for v in values)
 
 
+def _buildable(count: Any) -> TypeGuard[int]:
+    """Whether ``count`` followers' lists may be made: a positive integer within the memory
+    limit (a larger count is refused, naming the key, when the table is read; its lists are
+    not built first)."""
+    if isinstance(count, bool) or not isinstance(count, int) or count <= 0:
+        return False
+    try:
+        check_platoon_size(count, "", "followers.count")
+    except ScenarioError:
+        return False
+    return True
+
+
 def prepare(data: dict[str, Any], dotted: Mapping[str, Any]) -> None:
     """Replace rules: a new ``count`` (or ``positions``) keeps the pattern of the per-follower
     lists not given anew where they have one — speeds, accelerations and vehicles all equal
@@ -134,8 +147,7 @@ def prepare(data: dict[str, Any], dotted: Mapping[str, Any]) -> None:
         if name == "positions":
             if old != _slots(data, old_speeds):
                 reset.append("positions (now the slots behind the leader)")
-        elif _uniform(old) and isinstance(count, int) and not isinstance(count, bool) \
-                and count > 0:
+        elif _uniform(old) and _buildable(count):
             followers[name] = [copy.deepcopy(old[0]) for _ in range(count)]
         elif any(v != (0.0 if name != "vehicle" else {}) for v in old):
             reset.append(f"{name} (now {'[vehicle]' if name == 'vehicle' else '0'})")
