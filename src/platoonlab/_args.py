@@ -11,13 +11,13 @@ from __future__ import annotations
 import math
 import numbers
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 from platoonlab.errors import ArgumentError, show_value
 
-__all__ = ["got", "require_bool", "require_choice", "require_int", "require_iterable", "require_names",
-           "require_path", "require_real"]
+__all__ = ["first_repeated", "got", "require_bool", "require_choice", "require_int",
+           "require_iterable", "require_names", "require_path", "require_real"]
 
 
 def got(value: Any) -> str:
@@ -101,7 +101,12 @@ def require_names(value: Any, function: str, argument: str, known: Iterable[str]
         if not isinstance(name, str) or name not in choices:
             raise ArgumentError(function, argument, f"unknown name {show_value(name)}; "
                                 f"expected some of {', '.join(choices)}")
-    repeated = next((name for i, name in enumerate(names) if name in names[:i]), None)
+    repeated = first_repeated(names)
     if repeated is not None:
         raise ArgumentError(function, argument, f"{repeated!r} is given twice")
     return names
+
+
+def first_repeated(items: Sequence[Any]) -> Any:
+    """The first item of ``items`` that an earlier one equals (None if they are distinct)."""
+    return next((item for i, item in enumerate(items) if item in items[:i]), None)

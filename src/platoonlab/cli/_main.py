@@ -27,6 +27,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import platoonlab
+from platoonlab._args import first_repeated
 from platoonlab._io import write_json
 from platoonlab._outdir import RUN_MARKER, claim_output, output_lock, resolve_out
 from platoonlab.cli._console import (
@@ -211,7 +212,7 @@ def _stage_list(text: str) -> tuple[str, ...]:
         empty = " (an empty item)" if "" in bad else ""
         raise argparse.ArgumentTypeError(f"must be a comma-separated list of {', '.join(STAGES)}"
                                          f", got {text[:80]!r}{empty}")
-    repeated = next((s for i, s in enumerate(stages) if s in stages[:i]), None)
+    repeated = first_repeated(stages)
     if repeated is not None:
         raise argparse.ArgumentTypeError(f"{repeated!r} is given twice, got {text[:80]!r}")
     return stages

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from platoonlab._args import require_iterable
+from platoonlab._args import first_repeated, require_iterable
 from platoonlab.errors import PlatoonlabInputError, show_value
 
 if TYPE_CHECKING:
@@ -136,7 +136,7 @@ def _kinds(scenario: Scenario, kinds: Sequence[str] | None) -> list[str]:
     if unknown:
         raise PlatoonlabInputError(f"compare --with: {show_value(unknown[0])} is not a built-in "
                                    f"controller kind ({', '.join(BUILTIN_KINDS)})")
-    repeated = next((k for i, k in enumerate(chosen) if k in chosen[:i]), None)
+    repeated = first_repeated(chosen)
     if repeated is not None:
         raise PlatoonlabInputError(f"compare --with: {repeated!r} is given twice (each kind "
                                    "is one row)")
