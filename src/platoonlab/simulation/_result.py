@@ -19,6 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab._args import got, require_path
+from platoonlab._files import input_problem
 from platoonlab._io import atomic_path
 from platoonlab.errors import ArgumentError
 from platoonlab.simulation._energy import EnergyReport, energy_report
@@ -178,11 +179,9 @@ def output_file(value: Any, function: str) -> Path:
     if not text or "\0" in text:
         raise ArgumentError(function, "path", f"must be a file name, {got(value)}")
     path = Path(text)
-    if path.is_dir():
-        raise ArgumentError(function, "path", f"{text} is a directory; expected a file name")
-    if path.exists() and not path.is_file():
-        raise ArgumentError(function, "path", f"{text} exists and is not a regular file (a "
-                                              "device, FIFO or socket); refusing to replace it")
+    problem = input_problem(path)  # what an existing path is, as input files are told apart
+    if problem not in (None, "no such file"):
+        raise ArgumentError(function, "path", f"{text} {problem}; refusing to replace it")
     if not path.parent.is_dir():
         raise ArgumentError(function, "path", f"directory {path.parent} does not exist")
     return path
