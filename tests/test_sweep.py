@@ -92,6 +92,24 @@ def test_batched_rows_are_the_batch_simulator_and_match_single_runs(tmp_path: Pa
             assert abs(row[key] - single[key]) <= 1e-6 * max(1.0, abs(single[key])), key
 
 
+def test_tasks_run_the_scenarios_the_checks_built(tmp_path: Path) -> None:
+    """load_sweep keeps the scenarios its checks built; each task is handed them once (then
+    they are let go) and its rows equal those of scenarios built again from the points."""
+    spec = load_sweep(_write(tmp_path, SMALL.format(num=3, batch=8)))
+    points = spec.points()
+    task = [(p.index, p.as_dict()) for p in points]
+    kept = spec.task_scenarios(points)
+    assert kept == [spec.scenario(p) for p in points]
+    assert not spec._checked  # handed out once: the next run builds (and checks) them anew
+    again = spec.task_scenarios(points)
+    assert again == kept and all(a is not b for a, b in zip(again, kept, strict=True))
+    given = simulate_points(spec.base, task, spec.output_step, kept)
+    built = simulate_points(spec.base, task, spec.output_step)
+    pd.testing.assert_frame_equal(given, built)
+    with pytest.raises(ValueError, match="2 scenarios for 6 points"):
+        simulate_points(spec.base, task, spec.output_step, kept[:2])
+
+
 def _indices(df: pd.DataFrame) -> list[int]:
     return sorted(df["index"].tolist())
 

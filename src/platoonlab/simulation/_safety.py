@@ -69,11 +69,12 @@ def time_to_collision(gap: FloatArray, speed: FloatArray) -> FloatArray:
         ``inf`` where it is not faster; ``0`` where the gap is negative (the vehicles overlap).
     """
     gap = np.asarray(gap, dtype=float)
-    closing = np.asarray(speed, dtype=float)[:, 1:] - np.asarray(speed, dtype=float)[:, :-1]
-    ttc = np.full(gap.shape, INF)
-    approaching = (closing > 0.0) & (gap >= 0.0)
-    ttc[approaching] = gap[approaching] / closing[approaching]
-    ttc[gap < 0.0] = 0.0
+    v = np.asarray(speed, dtype=float)
+    closing = v[:, 1:] - v[:, :-1]
+    # in the layout of the gaps (a result's are in Fortran order), without gathered copies
+    ttc = np.full_like(gap, INF)
+    np.divide(gap, closing, out=ttc, where=(closing > 0.0) & (gap >= 0.0))
+    np.copyto(ttc, 0.0, where=gap < 0.0)
     return ttc
 
 
@@ -211,11 +212,11 @@ def saturation_time(time: FloatArray, saturated: BoolArray) -> FloatArray:
     ndarray, shape (vehicle,)
         Σ_k ½ (s_k + s_{k+1}) (t_{k+1} − t_k) per vehicle.
     """
-    s = np.asarray(saturated, dtype=float)
+    flags = np.asarray(saturated)
     t = np.asarray(time, dtype=float)
-    if t.size < 2:
-        return np.zeros(s.shape[1])
-    return np.asarray(np.trapezoid(s, t, axis=0), dtype=float)
+    if t.size < 2 or not flags.any():  # no actuator ever at a limit: the integral is 0
+        return np.zeros(flags.shape[1])
+    return np.asarray(np.trapezoid(flags.astype(float), t, axis=0), dtype=float)
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ import pandas as pd
 from platoonlab._args import got, require_bool, require_path
 from platoonlab._outdir import output_lock, resolve_out
 from platoonlab.errors import ArgumentError, PlatoonlabInputError, shorten
+from platoonlab.scenarios import Scenario
 from platoonlab.sweep._scheduler import probe_scheduler
 from platoonlab.sweep._spec import Point, SweepSpec, load_sweep
 from platoonlab.sweep._store import (
@@ -308,7 +309,8 @@ def _choose(engine: str, scheduler: str | None, workers: int | None,
     return "dask" if cost() > IN_PROCESS_MAX_COST else "process"
 
 
-Chunks = Iterator[list[Point]]
+Chunks = Iterator[tuple[list[Point], list[Scenario]]]
+"""Tasks: their points and the points' checked scenarios."""
 """The tasks still to run, made one at a time: lists of at most ``batch_size`` points."""
 
 
@@ -339,18 +341,14 @@ def task_sizes(n_points: int, batch_size: int) -> Iterator[int]:
 
 
 def _chunks(spec: SweepSpec, todo: range | list[int]) -> Chunks:
-    """The points ``todo`` in tasks of :func:`task_sizes`; above
+    """The points ``todo`` in tasks of :func:`task_sizes`, each with its points' checked
+    scenarios (:meth:`~platoonlab.sweep._spec.SweepSpec.task_scenarios`: above
     :data:`~platoonlab.sweep._spec.CHECK_ALL_POINTS` points each task's points are checked
-    (scenario and limits) just before it is handed out."""
+    just before it is handed out)."""
     points = spec.iter_points(todo)
     for size in task_sizes(len(todo), spec.batch_size):
-        yield _checked(spec, [next(points) for _ in range(size)])
-
-
-def _checked(spec: SweepSpec, batch: list[Point]) -> list[Point]:
-    if not spec.checked_upfront:
-        spec.check(batch)
-    return batch
+        batch = [next(points) for _ in range(size)]
+        yield batch, spec.task_scenarios(batch)
 
 
 def _task(point_list: list[Point]) -> list[tuple[int, dict[str, Any]]]:
@@ -360,8 +358,8 @@ def _task(point_list: list[Point]) -> list[tuple[int, dict[str, Any]]]:
 def _run_in_process(spec: SweepSpec, out: Path, chunks: Chunks, bar: Any) -> int:
     """Run the tasks one after the other here; each part is written as its task ends."""
     computed = 0
-    for chunk in chunks:
-        df = simulate_points(spec.base, _task(chunk), spec.output_step)
+    for chunk, scenarios in chunks:
+        df = simulate_points(spec.base, _task(chunk), spec.output_step, scenarios)
         write_part(out, df, spec)
         computed += len(df)
         bar.update(len(df))
@@ -383,10 +381,11 @@ def _run_on_dask(spec: SweepSpec, out: Path, chunks: Chunks, bar: Any, client: A
     pending = as_completed(loop=client.loop, with_results=True)
 
     def submit_next() -> None:
-        chunk = next(chunks, None)
-        if chunk is not None:
+        task = next(chunks, None)
+        if task is not None:
+            chunk, scenarios = task
             pending.add(client.submit(simulate_points, spec.base, _task(chunk),
-                                      spec.output_step, pure=False))
+                                      spec.output_step, scenarios, pure=False))
 
     threads = sum(client.nthreads().values()) or 1
     for _ in range(IN_FLIGHT_PER_WORKER * threads):

@@ -7,7 +7,7 @@ import json
 import math
 import warnings
 from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -107,6 +107,9 @@ class SweepSpec:
     batch_size: int
     output_step: float
     design: str = "random"
+    _checked: dict[int, Scenario] = field(default_factory=dict, init=False, repr=False)
+    """The scenarios :func:`load_sweep` built when it checked every point, by point index,
+    until :meth:`task_scenarios` hands them to their task."""
 
     @property
     def parameter_names(self) -> list[str]:
@@ -181,9 +184,14 @@ class SweepSpec:
         before it runs (:meth:`check`)."""
         return self.n_points <= CHECK_ALL_POINTS
 
-    def check(self, points: Iterable[Point]) -> None:
+    def check(self, points: Iterable[Point]) -> list[Scenario]:
         """Build each point's scenario and estimate its run (the limits of
         :mod:`platoonlab.scenarios._budget`).
+
+        Returns
+        -------
+        list of Scenario
+            The points' scenarios, in the order of ``points``.
 
         Raises
         ------
@@ -191,6 +199,7 @@ class SweepSpec:
             Naming the sweep file, the varied key at fault and the point.
         """
         section = {k: "grid" for k, _ in self.grid} | {k: "random" for k, _, _ in self.random}
+        built = []
         for point in points:
             try:
                 scenario = self.scenario(point)
@@ -198,6 +207,18 @@ class SweepSpec:
                 check_run(scenario, self.output_step, "options.output_step")
             except PlatoonlabInputError as exc:
                 raise _point_error(self, point, section, exc) from None
+            built.append(scenario)
+        return built
+
+    def task_scenarios(self, points: list[Point]) -> list[Scenario]:
+        """The checked scenarios of a task's ``points``: those :func:`load_sweep` built when
+        it checked every point (each handed out once, then let go), the others built and
+        checked now (:meth:`check`). A task's worker then runs them as they are, without
+        building them a second time."""
+        kept = self._checked
+        if all(p.index in kept for p in points):
+            return [kept.pop(p.index) for p in points]
+        return self.check(points)
 
     @cached_property
     def _draw_columns(self) -> tuple[tuple[Any, ...], ...]:
@@ -535,8 +556,10 @@ def _check_points(spec: SweepSpec) -> None:
     refused sweep gets its one line of error only)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        spec.check(spec.iter_points() if spec.checked_upfront
-                   else spec.iter_points(cover(spec)))
+        if spec.checked_upfront:
+            spec._checked.update(enumerate(spec.check(spec.iter_points())))
+        else:
+            spec.check(spec.iter_points(cover(spec)))
     for message in dict.fromkeys(str(w.message) for w in caught):
         first = next(w for w in caught if str(w.message) == message)
         warnings.warn_explicit(first.message, first.category, first.filename, first.lineno)

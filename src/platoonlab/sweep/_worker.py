@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import pandas as pd
@@ -43,15 +44,32 @@ def result_row(result: SimulationResult) -> dict[str, Any]:
 
 
 def simulate_points(base: Scenario, points: list[tuple[int, dict[str, Any]]],
-                    output_step: float) -> pd.DataFrame:
+                    output_step: float, scenarios: Sequence[Scenario] | None = None
+                    ) -> pd.DataFrame:
     """Simulate a batch of points of one sweep (one task: in a Dask worker or in this process).
 
     Each point goes through :func:`platoonlab.simulation.simulate_batch`: every point is
     integrated as :func:`platoonlab.simulate` would (the points of the exactly linearised class,
     the seed's setting, on the linear model). A point's row does not depend on the rest of its
     batch.
+
+    Parameters
+    ----------
+    base : Scenario
+        The scenario the points change.
+    points : list of (index, parameters)
+        Each point's index and its keys' values.
+    output_step : float
+        Sample spacing of every run, s.
+    scenarios : sequence of Scenario, optional
+        The points' scenarios, when they are built already (a sweep's checks build them):
+        they are run as given. Default: ``base`` with each point's keys changed
+        (:func:`~platoonlab.scenarios._overrides.apply_overrides`).
     """
-    scenarios = [apply_overrides(base, params) for _index, params in points]
+    if scenarios is None:
+        scenarios = [apply_overrides(base, params) for _index, params in points]
+    elif len(scenarios) != len(points):
+        raise ValueError(f"simulate_points: {len(scenarios)} scenarios for {len(points)} points")
     return pd.DataFrame([{"index": index, **params, **result_row(_run(scenario, index, params,
                                                                       output_step))}
                          for (index, params), scenario in zip(points, scenarios, strict=True)])
