@@ -13,6 +13,9 @@ Run: ``python benchmarks/bench_sweep.py [--quick]``.
   core (every ``cores``-th point each), all started together: the speed-up the cores give a
   sweep with no overhead at all (no start, no Dask, no metrics, no files), the ceiling of
   ``sweep/points-per-minute``'s ratio on this machine. Baseline: the loop.
+* ``sweep/vs-loop-building-scenarios``: the same sweep against a loop that builds each point's
+  scenario (``spec.scenario(point)``) before simulating it, as a user's own loop must and as the
+  sweep's checks do (supplementary: ``sweep/points-per-minute`` keeps the issue's baseline).
 * ``sweep/simulate-batch-one-core``: ``simulate_batch`` on every 10th point in that process
   (one core, no Dask), against the same loop; ``nonlinear_baseline``: one
   ``simulate(method="dopri5-nonlinear")`` per point of that sample.
@@ -108,6 +111,11 @@ if __name__ == "__main__":
         platoonlab.simulate(sc, output_step=step)
     loop = time.perf_counter() - t0
     side = side_by_side(scenarios, step, os.cpu_count() or 1)
+    points = spec.points()
+    t0 = time.perf_counter()
+    for p in points:
+        platoonlab.simulate(spec.scenario(p), output_step=step)
+    built = time.perf_counter() - t0
     sample = scenarios[::10]
     t0 = time.perf_counter()
     simulate_batch(sample, output_step=step)
@@ -120,6 +128,7 @@ if __name__ == "__main__":
     df = run(path, out, progress=False)
     sweep = time.perf_counter() - t0
     print(json.dumps({"n": len(scenarios), "sample": len(sample), "loop": loop, "side": side,
+                      "built": built,
                       "batch": batch, "nonlinear": nonlinear, "sweep": sweep, "rows": len(df),
                       "statuses": df["status"].value_counts().to_dict()}))
 '''
@@ -233,7 +242,14 @@ def run(quick: bool = False, baseline: bool | None = None) -> list[dict[str, Any
         "note": f"the loop's points split over {os.cpu_count()} forked copies of the process "
                 f"running at once ({now['side']:.1f} s wall): the ceiling of the sweep's ratio "
                 "(no start, no Dask, no metrics, no files)"}
-    rows = [sweep_row, side_row, {
+    built_row: dict[str, Any] = {
+        "benchmark": "sweep/vs-loop-building-scenarios", "value": rate(now, "sweep"),
+        "unit": "points/min", "baseline": rate(now, "built"), "ratio": now["built"] / now["sweep"],
+        "note": f"the sweep against a loop that builds each point's scenario as it goes "
+                f"({now['built']:.1f} s), as a user's loop must and as the sweep's checks do: "
+                "supplementary; sweep/points-per-minute keeps the issue's baseline (scenarios "
+                "built before the clock starts)"}
+    rows = [sweep_row, side_row, built_row, {
         "benchmark": "sweep/simulate-batch-one-core", "value": rate(now, "batch", "sample"),
         "unit": "points/min", "baseline": rate(now, "loop"),
         "ratio": rate(now, "batch", "sample") / rate(now, "loop"),

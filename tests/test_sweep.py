@@ -17,6 +17,7 @@ import pytest
 import platoonlab
 from platoonlab.cli import main
 from platoonlab.stability import factorised_delay_margin
+from platoonlab.sweep import _spec as sweep_spec
 from platoonlab.sweep import load_sweep, result_row, run, simulate_points
 from sweep_files import SMALL
 from sweep_files import write_sweep as _write
@@ -108,6 +109,18 @@ def test_tasks_run_the_scenarios_the_checks_built(tmp_path: Path) -> None:
     pd.testing.assert_frame_equal(given, built)
     with pytest.raises(ValueError, match="2 scenarios for 6 points"):
         simulate_points(spec.base, task, spec.output_step, kept[:2])
+
+
+def test_kept_scenarios_are_bounded_and_mixed_with_rebuilt_ones(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Beyond KEEP_VEHICLES vehicles the checked scenarios are let go; a task of kept and
+    let-go points gets them all, in its points' order."""
+    monkeypatch.setattr(sweep_spec, "KEEP_VEHICLES", 11)  # two points of 5 vehicles
+    spec = load_sweep(_write(tmp_path, SMALL.format(num=3, batch=8)))
+    assert sorted(spec._checked) == [0, 1]
+    points = spec.points()
+    assert spec.task_scenarios(points[1:4]) == [spec.scenario(p) for p in points[1:4]]
+    assert sorted(spec._checked) == [0]
 
 
 def _indices(df: pd.DataFrame) -> list[int]:

@@ -108,8 +108,9 @@ class SweepSpec:
     output_step: float
     design: str = "random"
     _checked: dict[int, Scenario] = field(default_factory=dict, init=False, repr=False)
-    """The scenarios :func:`load_sweep` built when it checked every point, by point index,
-    until :meth:`task_scenarios` hands them to their task."""
+    """The scenarios :func:`load_sweep` built when it checked every point (at most
+    :data:`KEEP_VEHICLES` vehicles in all), by point index, until :meth:`task_scenarios` hands
+    them to their task."""
 
     @property
     def parameter_names(self) -> list[str]:
@@ -198,8 +199,11 @@ class SweepSpec:
         ScenarioError
             Naming the sweep file, the varied key at fault and the point.
         """
+        return list(self._iter_checked(points))
+
+    def _iter_checked(self, points: Iterable[Point]) -> Iterator[Scenario]:
+        """:meth:`check`, one scenario at a time."""
         section = {k: "grid" for k, _ in self.grid} | {k: "random" for k, _, _ in self.random}
-        built = []
         for point in points:
             try:
                 scenario = self.scenario(point)
@@ -207,18 +211,16 @@ class SweepSpec:
                 check_run(scenario, self.output_step, "options.output_step")
             except PlatoonlabInputError as exc:
                 raise _point_error(self, point, section, exc) from None
-            built.append(scenario)
-        return built
+            yield scenario
 
     def task_scenarios(self, points: list[Point]) -> list[Scenario]:
-        """The checked scenarios of a task's ``points``: those :func:`load_sweep` built when
+        """The checked scenarios of a task's ``points``: those :func:`load_sweep` kept when
         it checked every point (each handed out once, then let go), the others built and
         checked now (:meth:`check`). A task's worker then runs them as they are, without
         building them a second time."""
-        kept = self._checked
-        if all(p.index in kept for p in points):
-            return [kept.pop(p.index) for p in points]
-        return self.check(points)
+        kept = [self._checked.pop(p.index, None) for p in points]
+        built = iter(self.check([p for p, sc in zip(points, kept, strict=True) if sc is None]))
+        return [sc if sc is not None else next(built) for sc in kept]
 
     @cached_property
     def _draw_columns(self) -> tuple[tuple[Any, ...], ...]:
@@ -557,12 +559,27 @@ def _check_points(spec: SweepSpec) -> None:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         if spec.checked_upfront:
-            spec._checked.update(enumerate(spec.check(spec.iter_points())))
+            _keep_checked(spec)
         else:
             spec.check(spec.iter_points(cover(spec)))
     for message in dict.fromkeys(str(w.message) for w in caught):
         first = next(w for w in caught if str(w.message) == message)
         warnings.warn_explicit(first.message, first.category, first.filename, first.lineno)
+
+
+KEEP_VEHICLES = 1_000_000
+"""Most vehicles (leaders and followers, summed over the points) whose checked scenarios
+:func:`load_sweep` keeps for the tasks (about 60 bytes of memory each: 60 MB); the scenarios
+of the points beyond are let go and built again when their task is handed out."""
+
+
+def _keep_checked(spec: SweepSpec) -> None:
+    """Check every point, keeping the scenarios for the tasks up to :data:`KEEP_VEHICLES`."""
+    room = KEEP_VEHICLES
+    for index, scenario in enumerate(spec._iter_checked(spec.iter_points())):
+        room -= scenario.n_followers + 1
+        if room >= 0:
+            spec._checked[index] = scenario
 
 
 def cover(spec: SweepSpec, limit: int = CHECK_ALL_POINTS) -> list[int]:
