@@ -16,6 +16,7 @@ import pytest
 
 import platoonlab
 from platoonlab.cli import main
+from platoonlab.errors import ArgumentError
 from platoonlab.stability import factorised_delay_margin
 from platoonlab.sweep import _spec as sweep_spec
 from platoonlab.sweep import load_sweep, result_row, run, simulate_points
@@ -107,8 +108,10 @@ def test_tasks_run_the_scenarios_the_checks_built(tmp_path: Path) -> None:
     given = simulate_points(spec.base, task, spec.output_step, kept)
     built = simulate_points(spec.base, task, spec.output_step)
     pd.testing.assert_frame_equal(given, built)
-    with pytest.raises(ValueError, match="2 scenarios for 6 points"):
+    with pytest.raises(ArgumentError, match="must be 6 Scenario objects.*got 2 items"):
         simulate_points(spec.base, task, spec.output_step, kept[:2])
+    with pytest.raises(ArgumentError, match="simulate_points: scenarios"):
+        simulate_points(spec.base, task, spec.output_step, [None] * 6)  # type: ignore[list-item]
 
 
 def test_kept_scenarios_are_bounded_and_mixed_with_rebuilt_ones(

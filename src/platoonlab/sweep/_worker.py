@@ -8,7 +8,8 @@ from typing import Any
 
 import pandas as pd
 
-from platoonlab.errors import ScenarioError, show_value
+from platoonlab._args import require_iterable
+from platoonlab.errors import ArgumentError, ScenarioError, show_value
 from platoonlab.scenarios import Scenario
 from platoonlab.scenarios._overrides import apply_overrides
 from platoonlab.simulation import SimulationResult, simulate_batch
@@ -68,8 +69,11 @@ def simulate_points(base: Scenario, points: list[tuple[int, dict[str, Any]]],
     """
     if scenarios is None:
         scenarios = [apply_overrides(base, params) for _index, params in points]
-    elif len(scenarios) != len(points):
-        raise ValueError(f"simulate_points: {len(scenarios)} scenarios for {len(points)} points")
+    else:
+        scenarios = require_iterable(scenarios, "simulate_points", "scenarios", "Scenario objects")
+        if len(scenarios) != len(points) or not all(isinstance(sc, Scenario) for sc in scenarios):
+            raise ArgumentError("simulate_points", "scenarios", f"must be {len(points)} Scenario "
+                                f"objects (one per point), got {len(scenarios)} items")
     return pd.DataFrame([{"index": index, **params, **result_row(_run(scenario, index, params,
                                                                       output_step))}
                          for (index, params), scenario in zip(points, scenarios, strict=True)])
