@@ -56,7 +56,12 @@ def test_twin_solves_as_cvxpy(name, prog, values):
     for tau in (1e-3, 0.02, 0.1, 0.5):
         status, t, solution = conic.solve(values(tau))
         ref_status, ref_t, ref_solution = _reference(prog, values(tau))
-        assert status == ref_status == "optimal"
+        assert status == "optimal", (name, tau)
+        # cvxpy's canonical form of a program can stall a hair short of Clarabel's full
+        # accuracy where the twin's does not (the switching program at τ = 0.5 s on an AMD
+        # EPYC host: "optimal_inaccurate", its t within 2e-8 of the twin's): its t is still
+        # the reference, held to the same 1e-7
+        assert ref_status in ("optimal", "optimal_inaccurate"), (name, tau)
         assert t == pytest.approx(ref_t, abs=1e-7), (name, tau)
         assert solution.keys() == ref_solution.keys()
         assert all(solution[k].shape == ref_solution[k].shape for k in solution)
