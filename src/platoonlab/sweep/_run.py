@@ -21,6 +21,7 @@ from platoonlab._args import got, require_bool, require_path
 from platoonlab._outdir import output_lock, resolve_out
 from platoonlab.errors import ArgumentError, PlatoonlabInputError, shorten
 from platoonlab.scenarios import Scenario
+from platoonlab.sweep._cost import IN_PROCESS_MAX_COST, sweep_cost, todo_cost
 from platoonlab.sweep._scheduler import probe_scheduler
 from platoonlab.sweep._spec import Point, SweepSpec, load_sweep
 from platoonlab.sweep._store import (
@@ -47,16 +48,6 @@ log = logging.getLogger("platoonlab.sweep")
 
 Engine = Literal["auto", "process", "dask"]
 ENGINES: tuple[str, ...] = ("auto", "process", "dask")
-
-IN_PROCESS_MAX_COST = 30_000.0
-"""Largest cost (points × simulated seconds still to run) that ``engine="auto"`` runs in this
-process. Above it, starting a LocalCluster pays. Measured on a 2-core machine with spawned
-workers, the cluster cost 4–15 s to start (worker processes importing platoonlab and loading
-the compiled integrator), and two workers overtook one process between about 300 and 1,000
-points of the seed's 60 s runs, depending on the machine's load. The threshold is 500 such
-points (``docs/sweeps.md``, "Engine"). Forked workers (:data:`FORK_WORKERS`) start in about
-0.6 s, so on Linux the crossover is now lower; the threshold was not tuned again."""
-
 
 @dataclass(frozen=True)
 class SweepSummary:
@@ -224,44 +215,6 @@ def _check_arguments(function: str, out_dir: Any, scheduler: Any, resume: Any,
                             f"scheduler or None, {got(scheduler)}")
     require_bool(resume, function, "resume")
     require_bool(progress, function, "progress")
-
-
-def _duration(spec: SweepSpec, point: Point) -> float:
-    """The simulated duration of ``point``, s (its ``duration`` if the sweep varies it)."""
-    return float(point.as_dict().get("duration", spec.base.duration))
-
-
-def sweep_cost(spec: SweepSpec, points: list[Point]) -> float:
-    """Estimated cost of running ``points``: their number times their simulated duration.
-
-    Parameters
-    ----------
-    spec : SweepSpec
-    points : list of Point
-        The points still to run.
-
-    Returns
-    -------
-    float
-        Point-seconds: the sum of the points' ``duration`` (s), which is the base scenario's
-        unless the sweep varies ``duration``.
-    """
-    if "duration" not in spec.parameter_names:
-        return float(len(points)) * float(spec.base.duration)
-    return float(sum(_duration(spec, p) for p in points))
-
-
-def _todo_cost(spec: SweepSpec, todo: range | list[int], limit: float) -> float:
-    """:func:`sweep_cost` of the points ``todo``, counted only until it passes ``limit``
-    (enough to choose the engine; a million points are not made for it)."""
-    if "duration" not in spec.parameter_names:
-        return float(len(todo)) * float(spec.base.duration)
-    total = 0.0
-    for point in spec.iter_points(todo):
-        total += _duration(spec, point)
-        if total > limit:
-            break
-    return total
 
 
 def _check_engine(engine: str, scheduler: str | None, workers: int | None) -> None:
@@ -480,7 +433,7 @@ def _run_locked(spec: SweepSpec, out: Path, scheduler: str | None, workers: int 
     done = done_indices(out, spec) if resumed else set()
     todo = [i for i in range(spec.n_points) if i not in done] if done else range(spec.n_points)
     used = _choose(engine, scheduler, workers,
-                   lambda: _todo_cost(spec, todo, IN_PROCESS_MAX_COST))
+                   lambda: todo_cost(spec, todo, IN_PROCESS_MAX_COST))
     with contextlib.ExitStack() as stack:  # the workers' start method, while they live
         client, cluster = (_client(scheduler, workers, stack) if todo and used == "dask"
                            else (None, None))

@@ -23,6 +23,8 @@ from platoonlab.scenarios._load import parse_toml
 from platoonlab.scenarios._overrides import apply_overrides
 from platoonlab.scenarios._reader import INT64_MAX, INT64_MIN, Reader
 from platoonlab.scenarios._tables.solver import check_output_step
+from platoonlab.sweep._cost import IN_PROCESS_MAX_COST, todo_cost
+from platoonlab.sweep._forked import result_meanwhile
 
 _DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")
 DESIGNS = ("random", "sobol", "lhs")
@@ -555,16 +557,45 @@ def _check_points(spec: SweepSpec) -> None:
     large for the limits (:mod:`platoonlab.scenarios._budget`) is reported before any run:
     every point of a sweep of at most :data:`CHECK_ALL_POINTS`, else :func:`cover`. The
     warnings of the points' scenarios are given once each after every check passed (a
-    refused sweep gets its one line of error only)."""
+    refused sweep gets its one line of error only).
+
+    A sweep that :func:`~platoonlab.sweep.run` would run on Dask by default is checked in a
+    forked child while this process imports ``dask.distributed``
+    (:func:`~platoonlab.sweep._forked.result_meanwhile`: the same scenarios, warnings and
+    errors, on the second core)."""
+    kept, caught = result_meanwhile(lambda: _checked_points(spec),
+                                    meanwhile=lambda: _prepare_engine(spec))
+    spec._checked.update(kept)
+    for message in dict.fromkeys(str(w[0]) for w in caught):
+        first = next(w for w in caught if str(w[0]) == message)
+        warnings.warn_explicit(*first)
+
+
+Caught = list[tuple[Warning, type[Warning], str, int]]
+"""Recorded warnings: (message, category, file name, line), as ``warnings.warn_explicit``
+takes them."""
+
+
+def _checked_points(spec: SweepSpec) -> tuple[dict[int, Scenario], Caught]:
+    """The checks of :func:`_check_points`: the scenarios kept for the tasks (by point index)
+    and the warnings the checks gave."""
+    kept: dict[int, Scenario] = {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         if spec.checked_upfront:
-            _keep_checked(spec)
+            kept = _keep_checked(spec)
         else:
             spec.check(spec.iter_points(cover(spec)))
-    for message in dict.fromkeys(str(w.message) for w in caught):
-        first = next(w for w in caught if str(w.message) == message)
-        warnings.warn_explicit(first.message, first.category, first.filename, first.lineno)
+    return kept, [(w.message if isinstance(w.message, Warning) else w.category(w.message),
+                   w.category, w.filename, w.lineno) for w in caught]
+
+
+def _prepare_engine(spec: SweepSpec) -> None:
+    """Import ``dask.distributed`` if :func:`~platoonlab.sweep.run` would run ``spec`` on Dask
+    when given no scheduler and no workers (its points cost more than
+    :data:`~platoonlab.sweep._cost.IN_PROCESS_MAX_COST`)."""
+    if todo_cost(spec, range(spec.n_points), IN_PROCESS_MAX_COST) > IN_PROCESS_MAX_COST:
+        import dask.distributed  # noqa: F401
 
 
 KEEP_VEHICLES = 1_000_000
@@ -573,13 +604,15 @@ KEEP_VEHICLES = 1_000_000
 of the points beyond are let go and built again when their task is handed out."""
 
 
-def _keep_checked(spec: SweepSpec) -> None:
-    """Check every point, keeping the scenarios for the tasks up to :data:`KEEP_VEHICLES`."""
+def _keep_checked(spec: SweepSpec) -> dict[int, Scenario]:
+    """Check every point; the scenarios for the tasks, up to :data:`KEEP_VEHICLES`."""
+    kept = {}
     room = KEEP_VEHICLES
     for index, scenario in enumerate(spec._iter_checked(spec.iter_points())):
         room -= scenario.n_followers + 1
         if room >= 0:
-            spec._checked[index] = scenario
+            kept[index] = scenario
+    return kept
 
 
 def cover(spec: SweepSpec, limit: int = CHECK_ALL_POINTS) -> list[int]:
