@@ -263,8 +263,8 @@ def _choose(engine: str, scheduler: str | None, workers: int | None,
 
 
 Chunks = Iterator[tuple[list[Point], list[Scenario]]]
-"""Tasks: their points and the points' checked scenarios."""
-"""The tasks still to run, made one at a time: lists of at most ``batch_size`` points."""
+"""The tasks still to run, made one at a time: at most ``batch_size`` points each, with the
+points' checked scenarios."""
 
 
 TAIL_BATCHES = 2
