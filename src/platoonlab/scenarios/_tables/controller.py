@@ -37,12 +37,12 @@ if TYPE_CHECKING:
 CONTROLLER_KINDS = ("consensus", *CLASSIC_CONTROLLERS, "custom")
 """Values of ``controller.kind``."""
 CONSENSUS_KEYS = ("beta", "position_gain", "speed_gain")
+"""The consensus law's keys."""
 MAX_GAIN = 1e6
 """Largest consensus gain accepted (``beta``, ``position_gain``, ``speed_gain``). The seed's
 are 1–6; a gain of 1e6 puts a closed-loop root near −1e6 1/s already (a step budget of
 seconds of integration per simulated microsecond), and gains near 1e154 overflowed the
 margin's arithmetic (its squared gains)."""
-"""The consensus law's keys."""
 
 
 @dataclass(frozen=True)
