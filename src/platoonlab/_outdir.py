@@ -40,8 +40,8 @@ from platoonlab._files import read_input_json
 from platoonlab._io import write_json
 from platoonlab.errors import PlatoonlabInputError, shorten
 
-__all__ = ["RUN_MARKER", "OutputDir", "OutputDirError", "check_replaceable", "claim_output",
-           "clean_siblings", "output_lock", "remove_owned"]
+__all__ = ["IN_PLACE_RECORD", "RUN_MARKER", "InPlaceFiles", "OutputDir", "OutputDirError",
+           "check_replaceable", "claim_output", "clean_siblings", "output_lock", "remove_owned"]
 
 RUN_MARKER = ".platoonlab-run.json"
 """File in an output directory naming the command that wrote it, its version and its files
@@ -65,6 +65,85 @@ def _pid_alive(pid: int) -> bool:
 
 
 # --- ownership ----------------------------------------------------------------------------
+
+IN_PLACE_RECORD = ".platoonlab-files.json"
+"""File in a directory written in place (a sweep's ``--out``) recording the files a command
+wrote there, each with its SHA-256 (``{"files": {name: sha256}}``)."""
+
+
+def _sha256(path: Path) -> str | None:
+    """The SHA-256 of a regular file (``None`` for a link, a directory or an unreadable file)."""
+    import hashlib
+
+    if path.is_symlink() or not path.is_file():
+        return None
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+class InPlaceFiles:
+    """The files a command writes into a directory it owns and writes in place (a sweep's
+    figures and margin curve beside its parts), recorded in :data:`IN_PLACE_RECORD` with their
+    SHA-256 as each is written.
+
+    A rerun replaces or removes a file only if it is absent or the record holds it unchanged:
+    a file of the same name that the user put there, or changed since, is left as it is, with
+    a warning (nothing a command did not write is overwritten or deleted).
+
+    Parameters
+    ----------
+    directory : Path
+        The directory (it exists and is the command's own).
+    """
+
+    def __init__(self, directory: Path) -> None:
+        self.directory = directory
+        try:
+            data = read_input_json(directory / IN_PLACE_RECORD, "a record of written files")
+        except PlatoonlabInputError:
+            data = None
+        files = data.get("files") if isinstance(data, dict) else None
+        self._files: dict[str, str] = (
+            {k: v for k, v in files.items() if isinstance(k, str) and isinstance(v, str)}
+            if isinstance(files, dict) else {})
+
+    def _ours(self, name: str) -> bool:
+        path = self.directory / name
+        if not path.exists() and not path.is_symlink():
+            return True
+        return name in self._files and _sha256(path) == self._files[name]
+
+    def writable(self, name: str) -> bool:
+        """Whether ``name`` may be written (absent, or as this command wrote it); else a
+        warning says it is left as it is."""
+        if self._ours(name):
+            return True
+        log.warning("%s: not written by platoonlab here (or changed since): left as it is, "
+                    "not replaced", self.directory / name)
+        return False
+
+    def remove(self, name: str) -> None:
+        """Delete ``name`` if this command wrote it and it is unchanged (else keep it, with a
+        warning if it exists)."""
+        path = self.directory / name
+        if (path.exists() or path.is_symlink()) and self.writable(name):
+            path.unlink()
+        if name in self._files and not path.exists():
+            del self._files[name]
+            self._save()
+
+    def wrote(self, path: Path) -> None:
+        """Record ``path`` (a file in the directory) as written by this command, now."""
+        digest = _sha256(path)
+        if digest is not None:
+            self._files[path.name] = digest
+            self._save()
+
+    def _save(self) -> None:
+        write_json(self.directory / IN_PLACE_RECORD, {"files": dict(sorted(self._files.items()))})
+
 
 def _listed(paths: Any) -> set[str] | None:
     """The files a marker lists, or ``None`` if the list is not one platoonlab writes

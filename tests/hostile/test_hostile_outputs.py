@@ -233,3 +233,46 @@ def test_the_reproduce_cache_restores_finished_parts_and_never_mixes_keys(
     assert not again.restore(1, fresh)
     other = StepCache(out / ".cache", out, run_key(False, "png", sc, sc))
     assert not other.restore(0, fresh) and sorted(p.name for p in out.iterdir()) == [".cache"]
+
+
+def test_reproduce_refuses_a_directory_of_a_users_files_and_removes_none(
+        tmp_path: Path) -> None:
+    """``reproduce(out_dir)`` in Python, and its cache under a new key, touch only the files a
+    reproduction writes: a user's thesis and data are refused, never removed."""
+    from platoonlab.errors import PlatoonlabInputError
+    from platoonlab.reproduce import reproduce
+
+    out = tmp_path / "mine"
+    (out / "data").mkdir(parents=True)
+    (out / "thesis.tex").write_text("precious")
+    (out / "data" / "x.csv").write_text("1")
+    before = _tree(out)
+    with pytest.raises(PlatoonlabInputError, match="thesis.tex") as err:
+        reproduce(out, quick=True, progress=False, cache_dir=tmp_path / "cache")
+    assert str(out) in str(err.value) and "data" in str(err.value)
+    assert _tree(out) == before and not (tmp_path / "cache").exists()
+
+    stage = tmp_path / "stage"
+    stage.mkdir()
+    for name in ("fig02.png", "report.md", "notes.txt"):
+        (stage / name).write_text(name)
+    StepCache(stage / ".cache", stage, "a new key")  # another key: the old run's files go
+    assert sorted(p.name for p in stage.iterdir()) == [".cache", "notes.txt"]
+
+
+def test_a_users_own_scratch_directory_is_neither_taken_nor_removed(
+        sweep_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A directory holding only ``.scratch/`` is a sweep's interrupted start only when the
+    scratch directory holds nothing but a sweep's cut-off writes."""
+    out = tmp_path / "out"
+    (out / ".scratch").mkdir(parents=True)
+    (out / ".scratch" / "mywork.txt").write_text("mine")
+    code, lines = run_cli(["sweep", str(sweep_file), "--out", str(out), "--no-progress"], capsys)
+    assert_refused(code, lines, [str(out), "no manifest.json"], None)
+    assert _tree(out) == {".scratch/mywork.txt": b"mine"}
+
+    (out / ".scratch" / "mywork.txt").unlink()
+    (out / ".scratch" / ".manifest.json.0a1b2c.part").write_text("{")  # a killed start's
+    code, _ = run_cli(["sweep", str(sweep_file), "--out", str(out), "--no-progress"], capsys)
+    assert code == 0 and not (out / ".scratch").exists()
+    assert len(pd.read_parquet(out / "results.parquet")) == 2

@@ -226,3 +226,29 @@ def test_a_sweep_rerun_in_another_plot_format_leaves_no_stale_figure(
     assert _sweep_cli(path, out, capsys, "--resume", "--plot-format", "svg")[0] == 0
     figures = sorted(p.name for p in out.iterdir() if p.suffix in (".png", ".svg", ".pdf"))
     assert figures == ["heatmap_final_spacing_error.svg", "stability_map.svg"]
+
+
+def test_a_sweep_replaces_or_removes_only_the_figures_it_wrote(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        caplog: pytest.LogCaptureFixture) -> None:
+    """Figures are recorded with their SHA-256 as they are written (``.platoonlab-files.json``):
+    a rerun removes or replaces only those, unchanged; a user's file of the same name stays."""
+    (tmp_path / "s.toml").write_text(SCENARIO)
+    path = tmp_path / "sweep.toml"
+    path.write_text('base = "s.toml"\n[grid]\n"controller.beta" = [2.0, 3.0]\n'
+                    '"delay.value" = [0.0, 0.05]\n[options]\noutput_step = 0.1\n')
+    out = tmp_path / "out"
+    assert _sweep_cli(path, out, capsys)[0] == 0
+    (out / "stability_map.svg").write_text("my own svg")
+    (out / "heatmap_final_spacing_error.pdf").write_text("my pdf")
+    (out / "heatmap_final_spacing_error.png").write_text("my edit of the png")
+    assert _sweep_cli(path, out, capsys, "--resume", "--plot-format", "pdf")[0] == 0
+    assert (out / "stability_map.svg").read_text() == "my own svg"
+    assert (out / "heatmap_final_spacing_error.pdf").read_text() == "my pdf"
+    assert (out / "heatmap_final_spacing_error.png").read_text() == "my edit of the png"
+    assert not (out / "stability_map.png").exists()  # the sweep's own, unchanged: removed
+    assert (out / "stability_map.pdf").read_bytes().startswith(b"%PDF")
+    assert "heatmap_final_spacing_error.pdf: not written by platoonlab here" in caplog.text
+    assert _sweep_cli(path, out, capsys, "--resume", "--plot-format", "svg")[0] == 0
+    assert not (out / "stability_map.pdf").exists()  # the sweep's pdf of the last run
+    assert (out / "stability_map.svg").read_text() == "my own svg"

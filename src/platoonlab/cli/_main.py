@@ -29,7 +29,13 @@ from pathlib import Path
 import platoonlab
 from platoonlab._args import first_repeated
 from platoonlab._io import write_json
-from platoonlab._outdir import RUN_MARKER, claim_output, output_lock, resolve_out
+from platoonlab._outdir import (
+    RUN_MARKER,
+    InPlaceFiles,
+    claim_output,
+    output_lock,
+    resolve_out,
+)
 from platoonlab.cli._console import (
     StdoutError,
     ascii_safe_streams,
@@ -473,25 +479,44 @@ def _sweep_figures(spec: object, results: object, out: Path, plot_format: str = 
     if axes is None or results.empty:
         return []
     x, y = axes
+    owned = InPlaceFiles(out)  # only files this command wrote are replaced or removed
     for stem in SWEEP_FIGURES:  # a rerun in another --plot-format leaves no stale figure
         for fmt in PLOT_FORMATS:
             if fmt != plot_format:
-                (out / f"{stem}.{fmt}").unlink(missing_ok=True)
+                owned.remove(f"{stem}.{fmt}")
     name = spec.base.name
-    ax = plotting.plot_heatmap(results, x, y, "final_max_abs_spacing_error", log=True,
-                               title=f"{name}: final max |spacing error|" if titles else None)
-    heatmap = plotting.save_figure(ax.figure, out / "heatmap_final_spacing_error.png",
-                                   plot_format=plot_format)  # while the curves compute
+    heatmap = plotting.figure_path(out / "heatmap_final_spacing_error.png", plot_format)
+    stability_map = plotting.figure_path(out / "stability_map.png", plot_format)
+    written = []
+    if owned.writable(heatmap.name):  # drawn while the curves compute
+        ax = plotting.plot_heatmap(results, x, y, "final_max_abs_spacing_error", log=True,
+                                   title=f"{name}: final max |spacing error|" if titles else None)
+        written.append(_save_owned(ax.figure, heatmap, owned))
     curves = None
     if platoon is not None:
+        cache = out / "margin_curve.json"
         curves = sweep.margin_curve(platoon, results[x].unique(),
-                                    cache=out / "margin_curve.json", job=job)
-        curves.to_csv(out / "margin_curve.csv", index=False)
-    ax = plotting.plot_stability_map(
-        results, x, y, curves=curves,
-        title=f"{name}: simulated stability map" if titles else None)
-    return [plotting.save_figure(ax.figure, out / "stability_map.png", plot_format=plot_format),
-            heatmap]
+                                    cache=cache if owned.writable(cache.name) else None, job=job)
+        owned.wrote(cache)
+        if owned.writable("margin_curve.csv"):
+            curves.to_csv(out / "margin_curve.csv", index=False)
+            owned.wrote(out / "margin_curve.csv")
+    if owned.writable(stability_map.name):
+        ax = plotting.plot_stability_map(
+            results, x, y, curves=curves,
+            title=f"{name}: simulated stability map" if titles else None)
+        written.insert(0, _save_owned(ax.figure, stability_map, owned))
+    return written
+
+
+def _save_owned(fig: object, path: Path, owned: InPlaceFiles) -> Path:
+    """Save ``fig`` at ``path`` and record it as this command's
+    (:class:`~platoonlab._outdir.InPlaceFiles`)."""
+    from platoonlab import plotting
+
+    plotting.save_figure(fig, path)
+    owned.wrote(path)
+    return path
 
 
 SWEEP_FIGURES = ("stability_map", "heatmap_final_spacing_error")

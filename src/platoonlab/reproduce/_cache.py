@@ -6,7 +6,8 @@ rows, figures and blocks so far, the seed runs, the certificates) is pickled to
 directory. A restart with the same key restores the longest run of finished parts whose
 files are all still there and computes the rest. The key (:func:`run_key`) is a hash of the
 platoonlab version, the options and the content of the seed scenarios: a run with another
-key empties the output directory first, so two runs are never mixed.
+key first removes the earlier run's figures and reports from the output directory (only
+those, :func:`is_output_name`), so two runs are never mixed.
 
 A part that cannot be used is computed again (an INFO note on this module's logger
 says why): a file that is missing, truncated or not a pickle, an exception of any kind while
@@ -31,7 +32,7 @@ import json
 import logging
 import os
 import pickle
-import shutil
+import re
 import stat
 from pathlib import Path
 from typing import Any
@@ -64,6 +65,27 @@ REPORT_FIELDS: dict[str, type | tuple[type, ...]] = {
 log = logging.getLogger(__name__)
 
 
+_OUTPUT_NAME = re.compile(r"(fig\d+\.(png|pdf|svg)|report\.md|report\.html)")
+"""The names of the files a reproduction writes into its output directory."""
+
+
+def is_output_name(name: str) -> bool:
+    """Whether ``name`` is one a reproduction writes (``figNN.<format>``, ``report.md``,
+    ``report.html``): the only files it replaces or removes in its output directory."""
+    return _OUTPUT_NAME.fullmatch(name) is not None
+
+
+def foreign_entries(out_dir: Path, cache_dir: Path | None) -> list[str]:
+    """The entries of ``out_dir`` a reproduction did not write (its files, its cache
+    directory): ``reproduce`` refuses such a directory rather than replace or remove them."""
+    if not out_dir.is_dir():
+        return []
+    cache = None if cache_dir is None else cache_dir.resolve()
+    return sorted(p.name for p in out_dir.iterdir()
+                  if not (is_output_name(p.name) and p.is_file())
+                  and not (cache is not None and p.resolve() == cache and p.is_dir()))
+
+
 def run_key(quick: bool, plot_format: str, *scenarios: Scenario, titles: bool = False) -> str:
     """Hash of what a reproduction's results depend on: version, options, scenarios."""
     options: dict[str, object] = {"version": __version__, "quick": quick,
@@ -85,7 +107,8 @@ class StepCache:
     out_dir : Path
         The output directory the parts' figures are in.
     key : str
-        :func:`run_key` of this run; another key in ``cache_dir`` empties ``out_dir``.
+        :func:`run_key` of this run; another key in ``cache_dir`` removes the earlier run's
+        figures and reports from ``out_dir``.
     """
 
     def __init__(self, cache_dir: Path, out_dir: Path, key: str) -> None:
@@ -94,10 +117,8 @@ class StepCache:
         key_file = cache_dir / _KEY_FILE
         old = key_file.read_text("utf-8").strip() if key_file.is_file() else None
         if old != key:
-            for item in out_dir.iterdir():
-                if item.is_dir() and not item.is_symlink():
-                    shutil.rmtree(item)
-                else:
+            for item in out_dir.iterdir():  # only what a reproduction writes (never a user's)
+                if is_output_name(item.name) and (item.is_symlink() or item.is_file()):
                     item.unlink()
             cache_dir.mkdir(parents=True, exist_ok=True)
             with atomic_path(key_file) as tmp:

@@ -28,11 +28,12 @@ from pathlib import Path
 from tqdm import tqdm
 
 import platoonlab
+from platoonlab.errors import PlatoonlabInputError, shorten
 from platoonlab.plotting._style import PLOT_FORMATS
 from platoonlab.reproduce import _constant_delay, _varying_delay
 from platoonlab.reproduce._baselines import baseline_section
 from platoonlab.reproduce._beyond import compute_beyond
-from platoonlab.reproduce._cache import StepCache, run_key
+from platoonlab.reproduce._cache import StepCache, foreign_entries, run_key
 from platoonlab.reproduce._certificates import (
     SeedCertificates,
     certificate_claims,
@@ -76,7 +77,9 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True,
     Parameters
     ----------
     out_dir : Path
-        Output directory (created).
+        Output directory (created). It must be new, empty or hold only what a reproduction
+        writes (``figNN.<format>``, ``report.md``, ``report.html``; and ``cache_dir`` if it is
+        inside): nothing else in it is replaced or removed.
     quick : bool
         Shorter runs (20 s instead of the seed's 60 s), for tests.
     progress : bool
@@ -88,10 +91,16 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True,
         Where each finished part is kept (:mod:`platoonlab.reproduce._cache`), so that a run
         interrupted and started again with the same ``out_dir`` goes on from the first part
         not finished. The cache is keyed by the scenarios' content, the options and the
-        platoonlab version; a different key empties ``out_dir`` first (no mix of two runs).
+        platoonlab version; a different key removes the earlier run's figures and reports
+        from ``out_dir`` first (no mix of two runs).
     titles : bool
         Draw each figure's caption into the file as its title (default: the files carry no
         title; the captions are the reports' text).
+
+    Raises
+    ------
+    PlatoonlabInputError
+        ``out_dir`` holds a file or directory a reproduction did not write.
 
     Returns
     -------
@@ -103,6 +112,12 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True,
     if plot_format not in PLOT_FORMATS:
         raise ValueError(f"plot_format {plot_format!r}: must be one of {', '.join(PLOT_FORMATS)}")
     out_dir = Path(out_dir)
+    foreign = foreign_entries(out_dir, None if cache_dir is None else Path(cache_dir))
+    if foreign:
+        raise PlatoonlabInputError(
+            f"{out_dir}: holds {shorten(', '.join(foreign), 80)}, which a reproduction did not "
+            "write; reproduce writes (and replaces) only its figures and reports: give a new "
+            "or empty directory")
     out_dir.mkdir(parents=True, exist_ok=True)
     rep = ReproductionReport(out_dir=out_dir, quick=quick, versions=_versions(), titles=titles,
                              date=_dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"))

@@ -10,9 +10,9 @@ never mixed. A part's size depends on its rows only; the manifest does not list 
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import json
-import shutil
 import uuid
 from collections.abc import Iterable
 from pathlib import Path
@@ -92,10 +92,27 @@ def _differences(spec: SweepSpec, old: dict[str, Any]) -> str:
     return "it differs in " + ", ".join(changed or ["its identity"])
 
 
+def _own_temporary(path: Path) -> bool:
+    """Whether ``path`` is a temporary file a sweep's write leaves when it is cut off
+    (:func:`~platoonlab._io.atomic_path`'s ``.NAME.XXXX.part``, a regular file)."""
+    return (path.name.startswith(".") and path.name.endswith(".part")
+            and path.is_file() and not path.is_symlink())
+
+
+def _scratch_is_own(out_dir: Path) -> bool:
+    """Whether ``out_dir``'s scratch directory (if any) holds nothing but a sweep's cut-off
+    writes: a user's own ``.scratch/`` (anything else in it, or a link) is never removed."""
+    scratch = out_dir / SCRATCH
+    if not scratch.exists() and not scratch.is_symlink():
+        return True
+    return (scratch.is_dir() and not scratch.is_symlink()
+            and all(_own_temporary(p) for p in scratch.iterdir()))
+
+
 def _ignorable(out_dir: Path) -> bool:
     """Whether ``out_dir`` holds nothing but what an interrupted start of a sweep left (its
-    scratch directory)."""
-    return all(p.name == SCRATCH for p in out_dir.iterdir())
+    scratch directory, holding only the manifest's cut-off write)."""
+    return all(p.name == SCRATCH for p in out_dir.iterdir()) and _scratch_is_own(out_dir)
 
 
 def check_out(spec: SweepSpec, out_dir: Path, resume: bool) -> bool:
@@ -141,12 +158,26 @@ def check_out(spec: SweepSpec, out_dir: Path, resume: bool) -> bool:
     return True
 
 
+def _remove_scratch(out_dir: Path) -> None:
+    """Remove the cut-off writes in the scratch directory, then the directory if that left it
+    empty (anything else in it is not the sweep's and stays, with the directory)."""
+    scratch = out_dir / SCRATCH
+    if not scratch.is_dir() or scratch.is_symlink():
+        return
+    for stale in scratch.iterdir():
+        if _own_temporary(stale):
+            stale.unlink(missing_ok=True)
+    with contextlib.suppress(OSError):  # not empty: a file that is not the sweep's
+        scratch.rmdir()
+
+
 def _clean_stale(out_dir: Path) -> None:
-    """Remove what writes cut off by a kill left: the scratch directory and temporary
-    ``.results.parquet.*.part`` files (never a finished file)."""
-    shutil.rmtree(out_dir / SCRATCH, ignore_errors=True)
+    """Remove what writes cut off by a kill left: the temporary files in the scratch directory
+    and temporary ``.results.parquet.*.part`` files (never a finished file)."""
+    _remove_scratch(out_dir)
     for stale in out_dir.glob(f".{RESULTS}.*.part"):
-        stale.unlink(missing_ok=True)
+        if _own_temporary(stale):
+            stale.unlink(missing_ok=True)
 
 
 def prepare(spec: SweepSpec, out_dir: Path, resumed: bool) -> None:
@@ -234,7 +265,7 @@ def write_results(out_dir: Path, results: pd.DataFrame, spec: SweepSpec) -> Path
     """Write ``results.parquet`` (atomically) and remove the emptied scratch directory."""
     with atomic_path(out_dir / RESULTS, scratch=out_dir / SCRATCH) as tmp:
         write_parquet(results, tmp, spec)
-    shutil.rmtree(out_dir / SCRATCH, ignore_errors=True)  # empty now: every write finished
+    _remove_scratch(out_dir)  # empty now: every write finished
     return out_dir / RESULTS
 
 
