@@ -107,3 +107,29 @@ def test_ctrl_c_ends_a_long_nonlinear_run_cleanly(tmp_path: Path) -> None:
     assert "interrupted" in stderr
     assert not out.exists() or not any(out.iterdir()), sorted(out.iterdir())
     print(f"stopped {waited:.2f} s after SIGINT")
+
+
+@pytest.mark.slow
+@pytest.mark.usefixtures("sigint_default_in_children")
+def test_sigterm_ends_a_run_as_an_interrupt_does(tmp_path: Path) -> None:
+    """SIGTERM (a batch system's time limit, ``timeout``) is handled as Ctrl-C: the clean-up
+    runs, one line says so, the exit status is 143 (128 + SIGTERM), no output files."""
+    short = tmp_path / "short.toml"
+    short.write_text(_long_scenario(5.0))
+    platoonlab.simulate(platoonlab.load_scenario(short))
+    scenario = tmp_path / "long.toml"
+    scenario.write_text(_long_scenario(200000.0))
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(Path(platoonlab.__file__).parents[1]))
+    proc = subprocess.Popen([sys.executable, "-m", "platoonlab", "simulate", str(scenario),
+                             "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    time.sleep(8.0)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGTERM)
+    _stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 143, (proc.returncode, stderr)
+    assert stderr.strip().splitlines()[-1].startswith("platoonlab: terminated (SIGTERM); ")
+    assert "Traceback" not in stderr
+    assert not out.exists() or not any(out.iterdir()), sorted(out.iterdir())
+    assert not list(tmp_path.glob(".out.*")), sorted(tmp_path.iterdir())  # no staging left

@@ -86,6 +86,29 @@ def test_sumo_fails_to_start(scenario, tmp_path) -> None:  # type: ignore[no-unt
         run_sumo(short, net_file=broken, backend="traci")  # the sumo process exits
 
 
+LANE = '<lane id="A0B0_{i}" index="{i}" speed="30" length="{length}" shape="0,0 5000,0"/>'
+
+
+@pytest.mark.parametrize("lanes, reason", [
+    # no junctions: SUMO itself crashes (SIGSEGV) loading it; it is loaded in a process of its
+    # own first, so the crash is one line and libsumo never sees the file
+    ([(0, "5000")], "not a network SUMO can run: SUMO crashed loading it (signal 11)"),
+    ([(1, "5000")], "its lanes have the indices [1], not 0, 1, …"),
+    ([("x", "5000")], "lane index 'x' is not an integer"),
+    ([(0, "abc")], "lane 0 has length 'abc', not a positive number of metres"),
+    ([(0, "nan")], "lane 0 has length 'nan'"),
+    ([(0, "-5")], "lane 0 has length '-5'")])
+def test_a_network_sumo_cannot_run_is_refused_in_one_line(  # type: ignore[no-untyped-def]
+        scenario, tmp_path, lanes, reason) -> None:
+    net = tmp_path / "user.net.xml"
+    body = "".join(LANE.format(i=i, length=length) for i, length in lanes)
+    net.write_text(f'<net><edge id="A0B0">{body}</edge></net>', encoding="utf-8")
+    with pytest.raises(SumoError) as err:
+        run_sumo(scenario.replace(duration=5.0), net_file=net, route=("A0B0",))
+    assert reason in str(err.value) and str(net) in str(err.value)
+    assert "\n" not in str(err.value)
+
+
 def test_background_traffic_leaves_platoon_alone(scenario, sumo_run) -> None:  # type: ignore[no-untyped-def]
     busy = run_sumo(scenario, step=STEP, traffic=1800.0, seed=7)
     assert busy.info["background_vehicles"] > 20

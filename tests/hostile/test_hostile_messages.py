@@ -185,3 +185,15 @@ def test_an_ascii_locale_gets_ascii_text(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stderr.decode("ascii", "replace")
     text = proc.stdout.decode("ascii")  # raises if any byte is not ASCII
     assert "constant delay tau = 3e-7 s, beta = 4" in text and "Sec. 5.1" in text
+
+
+def test_control_characters_quoted_from_a_file_are_escaped_in_the_error_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A key holding ESC, BEL or NUL is named in the error line as escapes: quoted text from a
+    file cannot drive the terminal (the line stays one line: CR is not passed through)."""
+    path = tmp_path / "esc.toml"
+    path.write_text('base = "paper-constant"\n[grid]\n'
+                    '"controller.beta\\u001b[31mRED\\r\\u0007\\u0000" = [1.0]\n')
+    code, lines = run_cli(["sweep", str(path), "--out", str(tmp_path / "out")], capsys)
+    assert_refused(code, lines, [str(path), "\\x1b[31mRED", "\\x07", "\\x00"], tmp_path / "out")
+    assert not any(c in lines[0] for c in "\x1b\x07\x00\r")

@@ -1,6 +1,7 @@
 """The ``platoonlab`` command line."""
 
 from platoonlab.cli._main import main
+from platoonlab.cli._signals import ignore_late_signals
 
 __all__ = ["main", "run"]
 
@@ -21,5 +22,6 @@ def run() -> None:
     try:
         code = main()
     finally:
+        ignore_late_signals()
         gc.freeze()
     sys.exit(code)

@@ -42,6 +42,7 @@ from platoonlab.cli._console import (
     guarded_stdout,
     warnings_as_lines,
 )
+from platoonlab.cli._signals import EXIT_TERMINATED, Termination, terminate_as_interrupt
 from platoonlab.errors import PlatoonlabInputError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -760,8 +761,11 @@ marker, the last file of a staged output)."""
 
 
 def _one_line(text: str) -> str:
-    """An error message on one line (a reason quoting a file may hold line breaks)."""
-    return " ".join(text.splitlines())
+    """An error message on one line (a reason quoting a file may hold line breaks), with every
+    other control character shown as an escape (``\\x1b``): a key or a value quoted from a
+    file cannot drive the terminal."""
+    return "".join(c if c.isprintable() else f"\\x{ord(c):02x}" if ord(c) < 256
+                   else f"\\u{ord(c):04x}" for c in " ".join(text.splitlines()))
 
 
 def _completion_stamp(args: argparse.Namespace) -> tuple[int, int] | None:
@@ -803,8 +807,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ascii_safe_streams()  # LANG=C: "m/s³" is written as "m/s^3", not a UnicodeEncodeError
     handler = _configure_logging(args)
     before = _completion_stamp(args)
+    termination = Termination()
     try:
-        with guarded_stdout(), warnings_as_lines(log):
+        with terminate_as_interrupt() as termination, guarded_stdout(), warnings_as_lines(log):
             return func(args)
     except PlatoonlabInputError as exc:
         print(f"platoonlab: error: {_one_line(str(exc))}", file=sys.stderr)
@@ -821,8 +826,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         left = (_INTERRUPTED.get(args.command, _KEPT) if getattr(args, "out", "") is not None
                 else "nothing was written")  # design without --out
-        print(f"platoonlab: interrupted; {left}",
-              file=sys.stderr)
+        if termination.received:
+            print(f"platoonlab: terminated (SIGTERM); {left}", file=sys.stderr)
+            return EXIT_TERMINATED
+        print(f"platoonlab: interrupted; {left}", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
         log.removeHandler(handler)

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from platoonlab.errors import shorten
 from platoonlab.sumo._errors import SumoError
 
 if TYPE_CHECKING:
@@ -273,10 +274,57 @@ def read_network(net: Path) -> NetworkEdges:
     for e in root.iter("edge"):
         if e.get("function") == "internal" or e.get("id") is None:
             continue
-        rows = sorted((int(la.get("index", "0")), float(la.get("length", "nan")))
-                      for la in e.iter("lane"))
-        lanes[str(e.get("id"))] = tuple(length for _i, length in rows)
+        lanes[str(e.get("id"))] = _lane_lengths(net, e)
     return NetworkEdges(lanes)
+
+
+def _lane_lengths(net: Path, edge: ET.Element) -> tuple[float, ...]:
+    """The lengths (m) of an edge's lanes, by index; lanes whose ``index`` is not an integer
+    0, 1, … or whose ``length`` is not a positive number are refused in one line."""
+    where = f"sumo: --net {net}: edge {shorten(str(edge.get('id')), 60)!r}"
+    rows: dict[int, float] = {}
+    for lane in edge.iter("lane"):
+        index_text, length_text = lane.get("index", "0"), lane.get("length", "")
+        try:
+            index = int(index_text)
+        except ValueError:
+            raise SumoError(f"{where}: lane index {shorten(index_text, 40)!r} is not an "
+                            "integer") from None
+        try:
+            length = float(length_text)
+        except ValueError:
+            length = math.nan
+        if not (math.isfinite(length) and length > 0.0):
+            raise SumoError(f"{where}: lane {index} has length {shorten(length_text, 40)!r}, "
+                            "not a positive number of metres")
+        rows[index] = length
+    if sorted(rows) != list(range(len(rows))):
+        raise SumoError(f"{where}: its lanes have the indices {sorted(rows)}, not 0, 1, …")
+    return tuple(rows[k] for k in range(len(rows)))
+
+
+def check_loads(net: Path) -> None:
+    """Load the network file ``net`` in a SUMO process of its own (not in this process, as
+    libsumo would: a network SUMO cannot use, such as one without junctions, can crash it);
+    a failure is one :class:`SumoError` line."""
+    cmd = [str(sumo_binary("sumo")), "-n", str(net), "--end", "0", "--no-step-log", "true",
+           "--duration-log.disable", "true", "--no-warnings", "true"]
+    env = {**os.environ, "SUMO_HOME": str(sumo_home())}
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TOOL_TIMEOUT,
+                              env=env, check=False)
+    except subprocess.TimeoutExpired:
+        raise SumoError(f"sumo: --net {net}: SUMO did not load it in {TOOL_TIMEOUT:g} s"
+                        ) from None
+    except OSError as exc:
+        raise SumoError(f"sumo: cannot run sumo: {exc}") from None
+    if proc.returncode == 0:
+        return
+    last = [line for line in (proc.stderr or proc.stdout).strip().splitlines() if line.strip()]
+    why = (shorten(last[-1].strip(), 160) if last else
+           f"SUMO crashed loading it (signal {-proc.returncode})" if proc.returncode < 0 else
+           f"SUMO exited with status {proc.returncode}")
+    raise SumoError(f"sumo: --net {net} is not a network SUMO can run: {why}")
 
 
 def route_edges(route: tuple[str, ...]) -> tuple[str, ...]:
@@ -318,6 +366,8 @@ def plan_route(problem: Problem, net: Path, route: tuple[str, ...]) -> Layout:
     _check_platoon(problem)
     shift, needed, travelled = _extent(problem)
     total = float(sum(lengths))
+    if total >= needed:
+        check_loads(net)
     if total < needed:
         raise SumoError(f"sumo: the route ({' '.join(edges[:4])}{' …' if len(edges) > 4 else ''})"
                         f" is {total:.0f} m long; the run needs {needed:.0f} m (the leader "
