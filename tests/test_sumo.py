@@ -143,7 +143,9 @@ def test_cli_hook(tmp_path) -> None:  # type: ignore[no-untyped-def]
     (["--step", "nan"], "sumo: --step must be a positive number of seconds, got nan"),
     (["--seed", str(2**31)], f"sumo: --seed must be in 0..{2**31 - 1}"),
     (["--seed", "-1"], "sumo: --seed must be in 0..2147483647 (SUMO's range), got -1"),
-    (["--traffic", "-5"], "sumo: --traffic must be >= 0 vehicles/h/lane, got -5.0"),
+    (["--traffic", "-5"], "sumo: --traffic must be in 0..7200 vehicles/h/lane, got -5.0"),
+    (["--traffic", "1e12"], "sumo: --traffic must be in 0..7200 vehicles/h/lane, got 1000000000000.0"),
+    (["--lanes", "1000000"], "sumo: --lanes must be in 1..12, got 1000000"),
 ])
 def test_an_option_sumo_cannot_take_is_refused_naming_it(tmp_path, capsys, options: list[str],  # type: ignore[no-untyped-def]
                                                          expected: str) -> None:
@@ -154,3 +156,13 @@ def test_an_option_sumo_cannot_take_is_refused_naming_it(tmp_path, capsys, optio
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and expected in err[0], err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("options, reason", [
+    ({"traffic": 1e12}, "traffic must be in 0..7200"), ({"traffic": float("nan")}, "traffic"),
+    ({"lanes": 1_000_000}, "lanes must be an integer in 1..12"), ({"lanes": 2.5}, "lanes"),
+    ({"step": "x"}, "step must be > 0 s")])
+def test_traffic_and_lanes_beyond_their_bounds_are_refused_before_sumo_runs(  # type: ignore[no-untyped-def]
+        options, reason) -> None:
+    with pytest.raises(SumoError, match=reason.replace(".", r"\.")):
+        run_sumo("paper-varying", **options)  # a built-in name is accepted, as by simulate

@@ -118,13 +118,17 @@ SUMO_MAX_SEED = 2**31 - 1
 def _check_options(args: argparse.Namespace) -> None:
     """Refuse, naming the option, a ``--step``, ``--traffic`` or ``--seed`` SUMO cannot take
     and a ``--route`` without a network file (it would be ignored)."""
+    from platoonlab.scenarios._tables.traffic import MAX_TRAFFIC_FLOW
     from platoonlab.sumo._errors import SumoError
-    from platoonlab.sumo._network import NETWORKS
+    from platoonlab.sumo._network import MAX_LANES, NETWORKS
 
     if not (args.step > 0 and math.isfinite(args.step)):
         raise SumoError(f"sumo: --step must be a positive number of seconds, got {args.step!r}")
-    if args.traffic is not None and not (args.traffic >= 0 and math.isfinite(args.traffic)):
-        raise SumoError(f"sumo: --traffic must be >= 0 vehicles/h/lane, got {args.traffic!r}")
+    if args.traffic is not None and not 0 <= args.traffic <= MAX_TRAFFIC_FLOW:
+        raise SumoError(f"sumo: --traffic must be in 0..{MAX_TRAFFIC_FLOW:g} vehicles/h/lane, "
+                        f"got {args.traffic!r}")
+    if args.lanes is not None and not 1 <= args.lanes <= MAX_LANES:
+        raise SumoError(f"sumo: --lanes must be in 1..{MAX_LANES}, got {args.lanes}")
     if not 0 <= args.seed <= SUMO_MAX_SEED:
         raise SumoError(f"sumo: --seed must be in 0..{SUMO_MAX_SEED} (SUMO's range), "
                         f"got {args.seed}")

@@ -80,6 +80,10 @@ RING_EDGES = 4
 STRAIGHT_LANES = 3
 """Lanes of the straight road by default."""
 
+MAX_LANES = 12
+"""Most lanes of the built-in roads (a motorway has up to about 6 per direction; SUMO's
+network tools take time and memory in proportion to the lanes)."""
+
 
 def sumo_home() -> Path:
     """SUMO's home directory (the ``eclipse-sumo`` wheel's, else ``$SUMO_HOME``)."""
@@ -208,11 +212,17 @@ def _extent(problem: Problem) -> tuple[float, float, float]:
     return float(shift), math.ceil(ahead + FRONT_MARGIN + 0.1 * max(travelled, 0.0)), travelled
 
 
+def _check_lanes(lanes: int, fewest: int, why: str = "") -> None:
+    """Refuse a number of lanes that is not an integer in ``fewest`` .. :data:`MAX_LANES`."""
+    if isinstance(lanes, bool) or not isinstance(lanes, int) or not fewest <= lanes <= MAX_LANES:
+        raise SumoError(f"sumo: lanes must be an integer in {fewest}..{MAX_LANES}{why}, "
+                        f"got {shorten(repr(lanes), 40)}")
+
+
 def plan_layout(problem: Problem, lanes: int = STRAIGHT_LANES) -> Layout:
     """The straight road: check the scenario fits SUMO and size the road; raises
     :class:`SumoError` if not."""
-    if lanes < 1:
-        raise SumoError(f"sumo: lanes must be >= 1 (got {lanes})")
+    _check_lanes(lanes, 1)
     _check_platoon(problem)
     shift, road, _travelled = _extent(problem)
     if road > MAX_ROAD_LENGTH:
@@ -224,9 +234,7 @@ def plan_layout(problem: Problem, lanes: int = STRAIGHT_LANES) -> Layout:
 
 def plan_ring(problem: Problem, lanes: int = RING_LANES, length: float = RING_LENGTH) -> Layout:
     """The ring road of ``length`` m and ``lanes`` lanes, with as many laps as the run needs."""
-    if lanes < 2:
-        raise SumoError(f"sumo: the ring road needs >= 2 lanes (the platoon's and one for "
-                        f"traffic), got {lanes}")
+    _check_lanes(lanes, 2, " (the platoon's and one for traffic)")
     if not (math.isfinite(length) and length >= 200.0):
         raise SumoError(f"sumo: the ring road must be >= 200 m long (got {length!r})")
     _check_platoon(problem)

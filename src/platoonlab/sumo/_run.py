@@ -13,7 +13,10 @@ from typing import Any
 
 import numpy as np
 
+from platoonlab.errors import shorten
 from platoonlab.scenarios import Scenario, TrafficSpec
+from platoonlab.scenarios._load import require_scenario
+from platoonlab.scenarios._tables.traffic import MAX_TRAFFIC_FLOW
 from platoonlab.simulation import Problem, compile_problem
 from platoonlab.sumo._cosim import (
     DEFAULT_STEP,
@@ -44,7 +47,7 @@ from platoonlab.sumo._plexe import PlexeDrive, PlexeSetup, plexe_setup
 from platoonlab.sumo._traffic import CutIns
 
 
-def run_sumo(scenario: Scenario, *, step: float = DEFAULT_STEP, traffic: float | None = None,
+def run_sumo(scenario: Scenario | str | Path, *, step: float = DEFAULT_STEP, traffic: float | None = None,
              lanes: int | None = None, seed: int = 42, backend: str = "libsumo",
              gui: bool = False, binary: str | Path | None = None,
              net_file: str | Path | None = None, workdir: str | Path | None = None,
@@ -62,11 +65,14 @@ def run_sumo(scenario: Scenario, *, step: float = DEFAULT_STEP, traffic: float |
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario, str or path
+        A :class:`Scenario`, a built-in scenario's name or a TOML path (as
+        :func:`platoonlab.simulate` accepts).
     step : float
         SUMO step length Δt, s.
     traffic : float, optional
-        Vehicles per hour per lane on the lanes other than the platoon's, instead of the
+        Vehicles per hour per lane on the lanes other than the platoon's (at most
+        :data:`~platoonlab.scenarios._tables.traffic.MAX_TRAFFIC_FLOW`), instead of the
         scenario's ``[traffic] flow`` (``None``: the scenario's).
     lanes : int, optional
         Lanes of the built-in road (default 3 on the straight road, 2 on the ring; the platoon
@@ -106,10 +112,13 @@ def run_sumo(scenario: Scenario, *, step: float = DEFAULT_STEP, traffic: float |
         The scenario cannot be represented in SUMO (or, ``native``, has no SUMO
         counterpart), or SUMO failed to start or hung.
     """
-    if not (step > 0 and math.isfinite(step)):
-        raise SumoError(f"sumo: step must be > 0 s (got {step!r})")
-    if traffic is not None and (traffic < 0 or not math.isfinite(traffic)):
-        raise SumoError(f"sumo: traffic must be >= 0 vehicles/h/lane (got {traffic!r})")
+    scenario = require_scenario(scenario, "run_sumo")
+    if not (isinstance(step, int | float) and step > 0 and math.isfinite(step)):
+        raise SumoError(f"sumo: step must be > 0 s (got {shorten(repr(step), 40)})")
+    if traffic is not None and not (isinstance(traffic, int | float)
+                                    and 0 <= traffic <= MAX_TRAFFIC_FLOW):
+        raise SumoError(f"sumo: traffic must be in 0..{MAX_TRAFFIC_FLOW:g} vehicles/h/lane "
+                        f"(got {shorten(repr(traffic), 40)})")
     spec = scenario.traffic if traffic is None else dataclasses.replace(scenario.traffic,
                                                                         flow=float(traffic))
     problem = compile_problem(scenario)

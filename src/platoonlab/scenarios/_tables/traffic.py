@@ -17,6 +17,11 @@ CAR_FOLLOWING_MODELS = ("krauss", "idm")
 """Values of ``traffic.model`` (and a cut-in's ``model``): SUMO's Krauss or IDM."""
 
 
+MAX_TRAFFIC_FLOW = 7200.0
+"""Largest traffic flow, vehicles per hour per lane: one vehicle every 0.5 s, three times a
+motorway lane's capacity (about 2,200 veh/h). A larger flow cannot enter the road; SUMO would
+spend the run trying to insert the backlog."""
+
 @dataclass(frozen=True)
 class CutInSpec:
     """One ``[[traffic.cut_in]]`` entry: a SUMO vehicle that changes lanes into the platoon.
@@ -99,10 +104,11 @@ def _read_cut_in(r: Reader, traffic_model: str, n_followers: int, duration: floa
 
 
 def read(r: Reader, ctx: ReadContext) -> Fields:
-    """Read ``[traffic]``: ``model``, ``flow`` veh/h/lane >= 0, ``speed`` m/s > 0, ``length``
-    m > 0, and the ``[[traffic.cut_in]]`` entries (time in [0, duration) s, increasing)."""
+    """Read ``[traffic]``: ``model``, ``flow`` veh/h/lane in [0, :data:`MAX_TRAFFIC_FLOW`],
+    ``speed`` m/s > 0, ``length`` m > 0, and the ``[[traffic.cut_in]]`` entries (time in
+    [0, duration) s, increasing)."""
     model = r.string("model", _DEFAULT.model, choices=CAR_FOLLOWING_MODELS)
-    flow = r.number("flow", _DEFAULT.flow, minimum=0.0)
+    flow = r.number("flow", _DEFAULT.flow, minimum=0.0, maximum=MAX_TRAFFIC_FLOW)
     speed = r.number("speed", _DEFAULT.speed, positive=True)
     length = r.number("length", _DEFAULT.length, positive=True)
     cut_ins: list[CutInSpec] = []
