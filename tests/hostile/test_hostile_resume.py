@@ -252,3 +252,48 @@ def test_a_sweep_replaces_or_removes_only_the_figures_it_wrote(
     assert _sweep_cli(path, out, capsys, "--resume", "--plot-format", "svg")[0] == 0
     assert not (out / "stability_map.pdf").exists()  # the sweep's pdf of the last run
     assert (out / "stability_map.svg").read_text() == "my own svg"
+
+
+def test_resume_refuses_a_sweep_whose_grid_file_was_edited(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A grid over files (``leader.profile.file``): the sweep's identity holds what each file
+    made of the base, so a file edited between two runs is another sweep, never a mix."""
+    (tmp_path / "p1.csv").write_text("time,speed\n0,20\n0.2,20\n0.3,25\n")
+    (tmp_path / "p2.csv").write_text("time,speed\n0,20\n0.2,20\n0.3,15\n")
+    (tmp_path / "s.toml").write_text(SCENARIO + '[leader.profile]\nkind = "csv"\n'
+                                     'file = "p1.csv"\n')
+    path = tmp_path / "sweep.toml"
+    path.write_text('base = "s.toml"\n[grid]\n"leader.profile.file" = ["p1.csv", "p2.csv"]\n'
+                    '"controller.beta" = [1.0, 2.0]\n[options]\nbatch_size = 1\n'
+                    'output_step = 0.1\n')
+    out = tmp_path / "out"
+    assert _sweep_cli(path, out, capsys)[0] == 0
+    first = pd.read_parquet(out / "results.parquet")
+    sorted((out / "parts").glob("part-*.parquet"))[-1].unlink()
+    assert _sweep_cli(path, out, capsys, "--resume")[0] == 0  # unchanged files: resumed
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), first)
+    sorted((out / "parts").glob("part-*.parquet"))[-1].unlink()
+    (tmp_path / "p2.csv").write_text("time,speed\n0,20\n0.2,20\n0.3,5\n")
+    code, lines = _sweep_cli(path, out, capsys, "--resume")
+    assert_refused(code, lines, [str(out / "manifest.json"), "grid.contents", "edited"], None)
+
+
+def test_a_part_with_a_flipped_bit_is_refused_not_merged(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Parts are written with a CRC on every data page and read back against it: a bit flipped
+    on disk inside a column of numbers is one error line naming the part."""
+    (tmp_path / "s.toml").write_text(SCENARIO)
+    path = _sweep(tmp_path)
+    out = tmp_path / "out"
+    assert _sweep_cli(path, out, capsys)[0] == 0
+    part = sorted((out / "parts").glob("part-*.parquet"))[0]
+    meta = pq.ParquetFile(part).metadata
+    names = [meta.schema.column(k).name for k in range(meta.num_columns)]
+    column = meta.row_group(0).column(names.index("max_abs_spacing_error"))
+    data = bytearray(part.read_bytes())
+    data[column.data_page_offset + column.total_compressed_size - 3] ^= 0x40
+    part.write_bytes(bytes(data))
+    (out / "results.parquet").unlink()
+    code, lines = _sweep_cli(path, out, capsys, "--resume")
+    assert_refused(code, lines, [str(part), "not a readable Parquet part", "--resume"], None)
+    assert not (out / "results.parquet").exists()

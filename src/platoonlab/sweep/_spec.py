@@ -130,11 +130,16 @@ class SweepSpec:
         -------
         dict of str to str
             ``{"base", "grid", "random", "options.output_step"}`` to a hash (or the value),
-            and ``"law"`` to the law's source digest for a custom law.
+            ``"law"`` to the law's source digest for a custom law, and, when a grid key takes
+            text values (a file such as ``leader.profile.file`` or ``controller.law``, a
+            kind), ``"grid.contents"`` to a hash of what each such value makes of the base
+            (:attr:`_text_value_contents`): a file edited between two runs is another sweep.
         """
         law = getattr(self.base.controller, "law", None)
+        contents = self._text_value_contents
         return {"base": _hash(self.base.to_dict()),
                 "grid": _hash([[k, list(v)] for k, v in self.grid]),
+                **({"grid.contents": _hash(contents)} if contents else {}),
                 "random": _hash({"keys": [[k, d, list(a)] for k, d, a in self.random],
                                  "samples": self.samples, "seed": self.seed,
                                  "design": self.design, "draws": self._draw_columns}),
@@ -223,6 +228,28 @@ class SweepSpec:
         kept = [self._checked.pop(p.index, None) for p in points]
         built = iter(self.check([p for p, sc in zip(points, kept, strict=True) if sc is None]))
         return [sc if sc is not None else next(built) for sc in kept]
+
+    @cached_property
+    def _text_value_contents(self) -> list[list[Any]]:
+        """For each grid key with a text value, what each of its values makes of the base
+        scenario: the hash of the scenario with only that key changed (self-contained: a CSV
+        profile carries its table) and its custom law's source digest, or the value itself
+        if it does not apply to the base alone."""
+        out: list[list[Any]] = []
+        for key, values in self.grid:
+            if not any(isinstance(v, str) for v in values):
+                continue
+            row: list[Any] = [key]
+            for value in values:
+                try:
+                    changed = apply_overrides(self.base, {key: value})
+                except PlatoonlabInputError:
+                    row.append(["value", value])
+                    continue
+                law = getattr(changed.controller, "law", None)
+                row.append([_hash(changed.to_dict()), str(law.digest) if law is not None else ""])
+            out.append(row)
+        return out
 
     @cached_property
     def _draw_columns(self) -> tuple[tuple[Any, ...], ...]:

@@ -32,6 +32,11 @@ PARTS = "parts"
 SCRATCH = ".scratch"
 """Where parts are written before they are renamed into ``parts/`` (emptied on resume)."""
 RESULTS = "results.parquet"
+VERIFY_PAGES = {"page_checksum_verification": True}
+"""How parts are read: each data page against the CRC written with it, so that a part with a
+flipped bit is one error line naming it ("not a readable Parquet part … delete it and
+--resume"), not wrong numbers in ``results.parquet``; a part written without CRCs (by an
+older platoonlab) is read as before."""
 
 __all__ = ["MANIFEST", "PARTS", "RESULTS", "SCRATCH", "check_out", "done_indices",
            "prepare", "read_parts", "sweep_layout", "write_parquet", "write_part",
@@ -89,6 +94,10 @@ def _differences(spec: SweepSpec, old: dict[str, Any]) -> str:
             f"options.output_step ({shorten(str(identity.get('options.output_step')))} s in "
             f"the manifest, {spec.output_step!r} s here: the rows would mix two sample "
             "spacings)")
+    if "grid.contents" in changed:
+        changed[changed.index("grid.contents")] = (
+            "grid.contents (what a text value of the grid names, such as a file, was edited: "
+            "the rows would mix its two versions)")
     return "it differs in " + ", ".join(changed or ["its identity"])
 
 
@@ -250,7 +259,9 @@ def write_parquet(df: pd.DataFrame, path: Path, spec: SweepSpec, *,
     else:
         meta[SWEEP_KEY] = json.dumps(sweep_layout(spec) | {"digest": spec.digest},
                                      default=str).encode()
-    pq.write_table(table.replace_schema_metadata(meta), path)
+    # every data page with its CRC: a part damaged on disk is refused when read back, not
+    # merged into results.parquet (:data:`VERIFY_PAGES`)
+    pq.write_table(table.replace_schema_metadata(meta), path, write_page_checksum=True)
 
 
 def write_part(out_dir: Path, df: pd.DataFrame, spec: SweepSpec) -> None:
@@ -280,7 +291,7 @@ def _part_indices(path: Path, spec: SweepSpec) -> list[int]:
     import pyarrow.parquet as pq
 
     try:
-        file = pq.ParquetFile(path)
+        file = pq.ParquetFile(path, **VERIFY_PAGES)
         meta = file.schema_arrow.metadata or {}
         rows = file.read(columns=["index"]).column("index").to_pylist()
     except (OSError, ValueError, KeyError) as exc:
@@ -357,7 +368,7 @@ def read_parts(out_dir: str | Path, spec: SweepSpec | None = None) -> pd.DataFra
     frames = []
     for f in files:
         try:
-            frames.append(pd.read_parquet(f))
+            frames.append(pd.read_parquet(f, **VERIFY_PAGES))
         except (OSError, ValueError) as exc:
             raise _damaged(f, exc) from None
     df = pd.concat(frames, ignore_index=True)
