@@ -331,6 +331,8 @@ def test_a_consensus_gain_beyond_1e6_is_refused(key: str) -> None:
     """A gain of 1e200 overflowed the margin's arithmetic in certify and design (a
     traceback): the gains are bounded when read."""
     sc = platoonlab.load_scenario("paper-constant")
-    with pytest.raises(ScenarioError, match=rf"{key}: must be <= 1000000.0, got 1e\+200"):
-        sc.replace(**{key: 1e200})
+    with pytest.raises(ScenarioError, match=rf"{key}: must be <= 1000000.0, got 1000000000.0"):
+        sc.replace(**{key: 1e9})
+    with pytest.raises(ScenarioError, match=rf"{key}: must be at most 1e\+12 in magnitude"):
+        sc.replace(**{key: 1e200})  # beyond any number a scenario takes
     assert sc.replace(**{key: 1e6}).controller is not None

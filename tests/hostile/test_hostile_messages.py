@@ -121,7 +121,7 @@ def test_a_grid_step_over_an_overflowing_span_is_one_line(
         scenario: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "sweep.toml"
     path.write_text('base = "s.toml"\n[grid]\n'
-                    '"delay.value" = { start = -1e308, stop = 1e308, step = 1.0 }\n')
+                    '"delay.value" = { start = -1e12, stop = 1e12, step = 1e-3 }\n')
     out = tmp_path / "out"
     code, lines = run_cli(["sweep", str(path), "--out", str(out)], capsys)
     assert_refused(code, lines, [str(path), '"delay.value".step', "limit"], out)

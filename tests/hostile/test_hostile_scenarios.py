@@ -129,3 +129,62 @@ def test_the_memory_limit_is_read_from_the_environment(
     monkeypatch.setenv("PLATOONLAB_MAX_MEMORY", "lots")
     code, lines = run_cli(["simulate", str(path), "--out", str(tmp_path / "out")], capsys)
     assert_refused(code, lines, ["PLATOONLAB_MAX_MEMORY"], tmp_path / "out")
+
+
+ABSURD: dict[str, tuple[str, str, str]] = {
+    # name: (file text, the key the line must name, what it must say); each was a traceback
+    # (MemoryError, LinAlgError, OverflowError) in certify or compare
+    "subnormal lag": (FOLLOWERS + "[actuator]\nlag = 1e-320\n", "actuator.lag", "subnormal"),
+    "subnormal mass": (FOLLOWERS + "[vehicle]\nmass = 1e-320\n", "vehicle.mass", "subnormal"),
+    "huge speed": (FOLLOWERS + "[leader]\nspeed = 1e308\n", "leader.speed", "at most 1e+12"),
+    "huge weight": ('[followers]\ncount = 4\n[topology]\nkind = "matrix"\nadjacency = '
+                    "[[0,0,0,0],[1e308,0,0,0],[0,1,0,0],[0,0,1,0]]\npinning = [1,0,0,0]\n",
+                    "topology.adjacency[1]", "at most 1e+12"),
+    "delay over an hour": (FOLLOWERS + '[delay]\nkind = "constant"\nvalue = 7200.0\n',
+                           "delay.value", "<= 3600 s"),
+    "delay table over an hour": (FOLLOWERS + '[delay]\nkind = "table"\ntimes = [0.0]\n'
+                                 "values = [4000.0]\n", "delay.values", "<= 3600 s"),
+    "random delay draws": (FOLLOWERS + '[delay]\nkind = "random"\nhigh = 0.1\n'
+                           "interval = 1e-9\n", "delay.interval", "at most 10,000,000"),
+    "followers beyond memory": ("[followers]\ncount = 9223372036854775807\n",
+                                "followers.count", "4 GiB"),
+}
+
+
+@pytest.mark.parametrize("command", ["certify", "compare"])
+@pytest.mark.parametrize("case", sorted(ABSURD))
+def test_values_no_platoon_takes_are_refused_by_every_command(
+        case: str, command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text, key, reason = ABSURD[case]
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    code, lines = run_cli([command, str(path)], capsys)
+    assert_refused(code, lines, [str(path), key, reason], None)
+
+
+LAW_OFF_EQUILIBRIUM = {
+    "raises": "import math\n\ndef law(p, t, x, v, a, gap, v_ahead, pred, leader):\n"
+              "    return p.kp * math.sqrt(gap - 20.0) + p.kd * (v_ahead - v)\n",
+    "returns nan": "def law(p, t, x, v, a, gap, v_ahead, pred, leader):\n"
+                   "    if 20.5 < gap < 21.5:\n        return float('nan')\n"
+                   "    return p.kp * (gap - 20.0) + p.kd * (v_ahead - v)\n",
+}
+
+
+@pytest.mark.parametrize("case", sorted(LAW_OFF_EQUILIBRIUM))
+def test_a_law_failing_where_its_linearisation_probes_it_is_one_line(
+        case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Fine at the equilibrium, so the loader accepts it; raising or NaN at the central
+    differences of the linearisation is an error on controller.law naming the inputs."""
+    (tmp_path / "law.py").write_text(LAW_OFF_EQUILIBRIUM[case])
+    text = platoonlab.load_scenario("paper-varying").to_toml()
+    start = text.index("[controller]")
+    end = text.index("\n[", start + 1)
+    text = (text[:start] + '[controller]\nkind = "custom"\nlaw = "law.py:law"\n\n'
+            "[controller.parameters]\nkp = 0.2\nkd = 0.7\n" + text[end:])
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    code, lines = run_cli(["-q", "certify", str(path)], capsys)  # -q: no note of the work
+    what = "raised ValueError" if case == "raises" else "returned nan"
+    assert_refused(code, lines, [str(path), "controller.law", what,
+                                 "when linearised around the platoon's equilibrium"], None)

@@ -43,7 +43,7 @@ from platoonlab.cli._console import (
     warnings_as_lines,
 )
 from platoonlab.cli._signals import EXIT_TERMINATED, Termination, terminate_as_interrupt
-from platoonlab.errors import PlatoonlabInputError
+from platoonlab.errors import PlatoonlabInputError, ScenarioError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -182,13 +182,27 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK if result.status == "ok" else EXIT_RUN_FAILED
 
 
+STRING_LABEL = "frequency-domain string gain sup_ω |G(jω)| (the controller's)"
+
+
 def string_stability_line(scenario: platoonlab.Scenario) -> str:
     """The controller's frequency-domain string-stability figure for ``scenario``:
     sup_ω |G(jω)| of the spacing-error transfer between neighbours (``stability.string_stability``,
-    at the delay's largest value), or why it is not defined."""
+    at the delay's largest value), or why it is not defined.
+
+    It is printed after the run's output is written: a custom law that fails where its
+    linearisation probes it (it ran in the simulation) makes the figure n/a, with the reason,
+    and does not fail the command."""
+    try:
+        return _string_stability_line(scenario)
+    except ScenarioError as exc:
+        return f"{STRING_LABEL}: n/a ({exc.reason})"
+
+
+def _string_stability_line(scenario: platoonlab.Scenario) -> str:
     from platoonlab.stability import delay_bounds, string_stability
 
-    label = "frequency-domain string gain sup_ω |G(jω)| (the controller's)"
+    label = STRING_LABEL
     if scenario.spacing_headway > 0:
         return f"{label}: n/a (computed for constant spacing)"
     tau, _h, constant, _note = delay_bounds(scenario)

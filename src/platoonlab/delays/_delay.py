@@ -60,10 +60,21 @@ def _finite(name: str, value: float) -> float:
     return value
 
 
+MAX_DELAY = 3600.0
+"""Largest delay a form takes, s (an hour: far beyond any communication delay; a larger one
+overflows the frequency-domain certificates, e^{-jωτ} at the frequencies they scan)."""
+
+MAX_RANDOM_DRAWS = 10_000_000
+"""Most values a random delay draws over a run (80 MB of table)."""
+
+
 def _nonneg(name: str, value: float) -> float:
+    """A delay in s: finite, in [0, :data:`MAX_DELAY`]."""
     value = _finite(name, value)
     if value < 0:
         raise DelayError(name, f"must be >= 0, got {value}")
+    if value > MAX_DELAY:
+        raise DelayError(name, f"must be <= {MAX_DELAY:g} s (an hour), got {value:g}")
     return value
 
 
@@ -305,6 +316,8 @@ class TableDelay(Delay):
             raise DelayError("times", "must increase strictly")
         if np.any(values < 0):
             raise DelayError("values", "entries must be >= 0 s")
+        if np.any(values > MAX_DELAY):
+            raise DelayError("values", f"entries must be <= {MAX_DELAY:g} s (an hour)")
         if self.interpolation not in self.INTERPOLATIONS:
             raise DelayError("interpolation", f"must be one of {', '.join(self.INTERPOLATIONS)}; "
                                               f"got {self.interpolation!r}")
@@ -398,11 +411,27 @@ class RandomDelayForm:
         """The form's parameters by their ``[delay]`` names (``seed`` may be ``None``)."""
         return {name: getattr(self, name) for name in self.PARAMETERS}
 
+    def check_draws(self, duration: float) -> int:
+        """How many values :meth:`realise` draws over ``duration`` s; more than
+        :data:`MAX_RANDOM_DRAWS` is a :class:`DelayError` on ``interval``."""
+        count = math.ceil(max(duration, self.interval) / self.interval) + 1
+        if count > MAX_RANDOM_DRAWS:
+            raise DelayError("interval", f"draws {count:,} values over the run's {duration:g} "
+                                         f"s; at most {MAX_RANDOM_DRAWS:,}: give an interval "
+                                         f">= {duration / MAX_RANDOM_DRAWS:.3g} s")
+        return int(count)
+
     def realise(self, duration: float, seed: int = 0) -> TableDelay:
         """The step :class:`TableDelay` covering [0, ``duration``] s, drawn with
-        ``numpy.random.default_rng(self.seed)``, or ``seed`` if the form has none."""
+        ``numpy.random.default_rng(self.seed)``, or ``seed`` if the form has none.
+
+        Raises
+        ------
+        DelayError
+            On ``interval``, for more than :data:`MAX_RANDOM_DRAWS` values.
+        """
         own = seed if self.seed is None else self.seed
-        count = int(math.ceil(max(duration, self.interval) / self.interval)) + 1
+        count = self.check_draws(duration)
         rng = np.random.default_rng(int(own))
         times = np.arange(count) * self.interval
         values = np.asarray(rng.uniform(self.low, self.high, size=count), dtype=np.float64)

@@ -257,7 +257,8 @@ _LARGE_PLATOONS = contextvars.ContextVar("large_platoons", default=False)
 
 @contextlib.contextmanager
 def large_platoons() -> Iterator[None]:
-    """Within this context a scenario is read whatever its number of followers: for the
+    """Within this context a scenario is read whatever its topology's number of links (the
+    followers' own memory, :data:`VEHICLE_BYTES` each, is still bounded): for the
     certificates of a builder topology, which need no dense n × n matrix (its closed-form
     spectrum, ``platoonlab certify``). A run still refuses it (:func:`check_platoon_size` is
     called again where the dense topology is built)."""
@@ -305,7 +306,8 @@ def check_platoon_size(n: int, source: str, key: str, force: bool = False,
     source, key : str
         File and key (``followers.count``) named in the message.
     force : bool
-        Check even within :func:`large_platoons`.
+        Count the topology's links even within :func:`large_platoons` (which checks the
+        followers alone: reading them holds :data:`VEHICLE_BYTES` each in any case).
     kind : str, optional
         The topology (``[topology] kind``): its links are counted too (the complete graph
         has n² of them; the chain graphs O(n): :func:`topology_links`).
@@ -315,7 +317,7 @@ def check_platoon_size(n: int, source: str, key: str, force: bool = False,
     ScenarioError
     """
     if _LARGE_PLATOONS.get() and not force:
-        return
+        kind = None  # no dense topology is built: only the followers' own tuples count
     links = 0.0 if kind is None else topology_links(kind, n)
     need = VEHICLE_BYTES * float(n) + LINK_BYTES * links
     limit = memory_limit()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -11,6 +12,10 @@ from platoonlab._files import EMPTY_PATH
 from platoonlab.errors import ScenarioError, show_value
 
 INT64_MAX = 2**63 - 1
+LARGEST_NUMBER = 1e12
+"""Largest magnitude of a number a scenario takes (SI units: no position, mass, force, gain or
+time of a platoon comes near it; a larger one overflows float64 in the model's squares and
+the certificates' products). A key that means "no limit" takes ``inf``."""
 """Largest integer a scenario or sweep key may hold (a seed, a count): integers are stored
 (Parquet, NetCDF) and drawn (NumPy) as 64-bit integers."""
 INT64_MIN = -(2**63)
@@ -111,6 +116,8 @@ class Reader:
         value = float(value)
         if not math.isfinite(value) and not (infinite and value == math.inf):
             raise self.error(name, f"must be finite, got {value}")
+        if math.isfinite(value):
+            self._physical(name, value)
         if positive and value <= 0:
             raise self.error(name, f"must be > 0, got {value}")
         if minimum is not None and value < minimum:
@@ -120,6 +127,18 @@ class Reader:
         if below is not None and value >= below:
             raise self.error(name, f"must be < {below}, got {value}")
         return value
+
+    def _physical(self, name: str, value: float, which: str = "") -> None:
+        """Refuse a finite number no physical quantity in SI units takes: a magnitude above
+        :data:`LARGEST_NUMBER`, or a subnormal one (0 < |x| < 2.2e-308), whose reciprocal or
+        square overflows the model's and the certificates' arithmetic."""
+        if abs(value) > LARGEST_NUMBER:
+            raise self.error(name, f"{which}must be at most {LARGEST_NUMBER:g} in magnitude (a "
+                                   f"physical value in SI units; inf where a key takes it), "
+                                   f"got {value:g}")
+        if 0.0 < abs(value) < sys.float_info.min:
+            raise self.error(name, f"{which}is a subnormal number ({value:g}): not a physical "
+                                   "value; give 0 or a normal number")
 
     def optional_number(self, name: str, **bounds: Any) -> float | None:
         """A number, or ``None`` if absent."""
@@ -231,6 +250,7 @@ class Reader:
             item = float(item)
             if not math.isfinite(item):
                 raise self.error(name, f"entry {idx} must be finite, got {item}")
+            self._physical(name, item, f"entry {idx} ")
             if minimum is not None and item < minimum:
                 raise self.error(name, f"entry {idx} must be >= {minimum}, got {item}")
             out.append(item)

@@ -25,12 +25,14 @@ by :func:`~platoonlab.stability._linearised.linear_loop` exactly as for a built-
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
+from platoonlab.errors import ScenarioError
 from platoonlab.stability._law_gains import FloatArray, LawGains
 
 __all__ = ["Linearisation", "custom_law_gains"]
@@ -74,12 +76,45 @@ class Linearisation:
         return "exact" if self.exact else "local"
 
 
-def _evaluate(fn: Any, p: Any, z: FloatArray) -> float:
-    return float(fn(p, 0.0, z[0], z[1], z[2], z[3], z[4], (z[5], z[6], z[7]),
-                    (z[8], z[9], z[10])))
+Law = Callable[[FloatArray], float]
+"""The law as a function of its eleven inputs (:data:`INPUTS`), at t = 0."""
 
 
-def _central(fn: Any, p: Any, z0: FloatArray, used: FloatArray, relative: float,
+def probed_law(scenario: Any) -> Law:
+    """The custom law of ``scenario`` as a :data:`Law`; an exception it raises, or a value
+    that is not a finite number, at an input the linearisation probes is a
+    :class:`~platoonlab.errors.ScenarioError` on ``controller.law`` naming the input."""
+    from platoonlab.controllers._law_source import _error_line
+
+    c = scenario.controller
+    fn = c.law.function()
+    p = SimpleNamespace(**c.values)
+
+    def where(z: FloatArray) -> str:
+        shown = ", ".join(f"{name} = {value:.6g}" for name, value in zip(INPUTS, z, strict=True))
+        return f"when linearised around the platoon's equilibrium (at {shown})"
+
+    def law(z: FloatArray) -> float:
+        try:
+            value = fn(p, 0.0, z[0], z[1], z[2], z[3], z[4], (z[5], z[6], z[7]),
+                       (z[8], z[9], z[10]))
+            result = float(value)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # the user's code may raise anything
+            raise ScenarioError(scenario.source, "controller.law",
+                                f"{c.law.display} raised "
+                                f"{_error_line(exc, fn.__code__.co_filename)} {where(z)}"
+                                ) from None
+        if not math.isfinite(result):
+            raise ScenarioError(scenario.source, "controller.law",
+                                f"{c.law.display} returned {result} {where(z)}")
+        return result
+
+    return law
+
+
+def _central(law: Law, z0: FloatArray, used: FloatArray, relative: float,
              absolute: float) -> FloatArray:
     """∂law/∂z at ``z0`` by central differences of step ``absolute`` (used if > 0) or
     ``relative`` × max(1, |z_k|)."""
@@ -89,25 +124,25 @@ def _central(fn: Any, p: Any, z0: FloatArray, used: FloatArray, relative: float,
         up, down = z0.copy(), z0.copy()
         up[k] += h
         down[k] -= h
-        J[k] = (_evaluate(fn, p, up) - _evaluate(fn, p, down)) / (2.0 * h)
+        J[k] = (law(up) - law(down)) / (2.0 * h)
     return J
 
 
-def _jacobian(fn: Any, p: Any, z0: FloatArray, used: FloatArray) -> tuple[FloatArray, float]:
+def _jacobian(law: Law, z0: FloatArray, used: FloatArray) -> tuple[FloatArray, float]:
     """(∂law/∂z at ``z0``, the largest relative misfit of the linear prediction at unit
     deviations of the ``used`` inputs, one at a time and all together).
 
     The derivative is first taken with unit steps, exact for an affine law (and the most
     accurate in rounding); if the law is not affine, with small steps (the local slope)."""
-    f0 = _evaluate(fn, p, z0)
-    J = _central(fn, p, z0, used, 0.0, 1.0)
+    f0 = law(z0)
+    J = _central(law, z0, used, 0.0, 1.0)
     directions = [np.eye(z0.size)[k] * s for k in np.flatnonzero(used) for s in (1.0, -1.0)]
     directions.append(used.astype(float))
     scale = 1.0 + abs(f0) + float(np.sum(np.abs(J)))
-    misfit = max((abs(_evaluate(fn, p, z0 + d) - f0 - float(J @ d)) / scale
+    misfit = max((abs(law(z0 + d) - f0 - float(J @ d)) / scale
                   for d in directions), default=0.0)
     if misfit > AFFINE_TOLERANCE:
-        J = _central(fn, p, z0, used, _STEP, 0.0)
+        J = _central(law, z0, used, _STEP, 0.0)
     return J, misfit
 
 
@@ -168,8 +203,7 @@ def custom_law_gains(lm: Any) -> tuple[LawGains, Linearisation]:
     n = lm.n
     speed = lm.speed
     tau = float(delay_bounds(scenario)[0])
-    fn = c.law.function()
-    p = SimpleNamespace(**c.values)
+    law = probed_law(scenario)
     used = np.ones(len(INPUTS), dtype=bool)
     used[5:8] = "predecessor" in c.receives
     used[8:] = "leader" in c.receives
@@ -183,9 +217,9 @@ def custom_law_gains(lm: Any) -> tuple[LawGains, Linearisation]:
     for i, z0 in enumerate(_operating_points(scenario, model, speed, tau)):
         if i == 0:
             continue
-        J, err = _jacobian(fn, p, z0, used)
+        J, err = _jacobian(law, z0, used)
         misfit = max(misfit, err)
-        output = max(output, abs(_evaluate(fn, p, z0)))
+        output = max(output, abs(law(z0)))
         xi, vi, ai = i, n + i, 2 * n + i
         lag = 1.0 if jerk_output else float(model.law.lag[i])
         row = np.zeros((2, size))  # undelayed, delayed

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from platoonlab.delays import DELAY_FORMS, DELAY_KINDS, ConstantDelay, Delay, DelayError, DelayForm
+from platoonlab.delays._delay import RandomDelayForm
 from platoonlab.scenarios._reader import Reader
 from platoonlab.scenarios._tables._base import Fields, ReadContext, as_data, reset_kind
 
@@ -84,6 +85,8 @@ def read(r: Reader, ctx: ReadContext) -> Fields:
     kind = r.string("kind", "constant", choices=DELAY_KINDS)
     try:
         form = DELAY_FORMS[kind](*_PARAMETER_READERS[kind](r))
+        if isinstance(form, RandomDelayForm):  # refused here, naming the file, not when drawn
+            form.check_draws(ctx.duration)
         spec = DelaySpec(form, r.string("states", "all"))
     except DelayError as exc:
         raise r.error(exc.parameter, exc.reason) from None
