@@ -166,3 +166,29 @@ def test_traffic_and_lanes_beyond_their_bounds_are_refused_before_sumo_runs(  # 
         options, reason) -> None:
     with pytest.raises(SumoError, match=reason.replace(".", r"\.")):
         run_sumo("paper-varying", **options)  # a built-in name is accepted, as by simulate
+
+
+def test_a_kept_workdir_and_write_replace_only_platoonlabs_files(  # type: ignore[no-untyped-def]
+        sumo_run, tmp_path) -> None:
+    """``run_sumo(workdir=)`` and ``SumoRun.write`` refuse a directory holding a user's file of
+    a name they write, before anything is written; their own files they replace."""
+    from platoonlab.errors import ArgumentError
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "summary.json").write_text("mine")
+    with pytest.raises(ArgumentError, match="SumoRun.write: out: .*summary.json exists"):
+        sumo_run.write(mine)
+    assert (mine / "summary.json").read_text() == "mine"
+    assert not (mine / "trajectories.csv").exists()
+    short = platoonlab.load_scenario("paper-varying").replace(duration=1.0)
+    with pytest.raises(ArgumentError, match="run_sumo: workdir: .*summary.json exists"):
+        run_sumo(short, workdir=mine)
+    kept = tmp_path / "kept"
+    run_sumo(short, workdir=kept)
+    assert (kept / "highway.net.xml").is_file() and (kept / "platoon.rou.xml").is_file()
+    again = run_sumo(short, workdir=kept)  # the earlier run's files, unchanged: replaced
+    assert again.result.status == "ok"
+    (kept / "platoon.rou.xml").write_text("<routes/>")  # edited since: refused
+    with pytest.raises(ArgumentError, match="platoon.rou.xml exists .*changed since"):
+        run_sumo(short, workdir=kept)

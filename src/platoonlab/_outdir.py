@@ -31,7 +31,7 @@ import logging
 import os
 import secrets
 import shutil
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any
@@ -41,7 +41,8 @@ from platoonlab._io import write_json
 from platoonlab.errors import PlatoonlabInputError, shorten
 
 __all__ = ["IN_PLACE_RECORD", "RUN_MARKER", "InPlaceFiles", "OutputDir", "OutputDirError",
-           "check_replaceable", "claim_output", "clean_siblings", "output_lock", "remove_owned"]
+           "check_replaceable", "claim_output", "clean_siblings", "output_lock", "prepare_writes",
+           "remove_owned"]
 
 RUN_MARKER = ".platoonlab-run.json"
 """File in an output directory naming the command that wrote it, its version and its files
@@ -143,6 +144,39 @@ class InPlaceFiles:
 
     def _save(self) -> None:
         write_json(self.directory / IN_PLACE_RECORD, {"files": dict(sorted(self._files.items()))})
+
+
+def prepare_writes(directory: Any, names: Iterable[str], function: str,
+                   argument: str = "out_dir") -> InPlaceFiles:
+    """Check, before anything is written, that writing the files ``names`` into
+    ``directory`` (a Python API's ``write(out_dir)``) replaces nothing platoonlab did not
+    write there: ``directory`` is a directory, or absent with an existing parent (it is then
+    created), and each name is absent or as platoonlab recorded it (:class:`InPlaceFiles`).
+
+    Raises
+    ------
+    ArgumentError
+        Naming ``function``, ``argument`` and the file or directory.
+    """
+    from platoonlab._args import require_path
+    from platoonlab.errors import ArgumentError
+
+    out = Path(require_path(directory, function, argument))
+    if out.exists() and not out.is_dir():
+        raise ArgumentError(function, argument, f"{out} exists and is not a directory")
+    if not out.exists():
+        if not out.parent.is_dir():
+            raise ArgumentError(function, argument, f"{out}: its parent {out.parent} is not a "
+                                                    "directory")
+        out.mkdir()
+    owned = InPlaceFiles(out)
+    for name in names:
+        if not owned._ours(name):
+            raise ArgumentError(function, argument, f"{out / name} exists and was not written "
+                                                    "by platoonlab there (or was changed since): "
+                                                    "it is not replaced; move it or write "
+                                                    "elsewhere")
+    return owned
 
 
 def _listed(paths: Any) -> set[str] | None:

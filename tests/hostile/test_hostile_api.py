@@ -118,3 +118,29 @@ def test_certify_refuses_criteria_a_classic_law_would_ignore(
     acc = tiny.replace(controller={"kind": "acc"})
     with pytest.raises(ArgumentError, match="certify: criteria"):
         certify(acc, criteria=["wirtinger"])
+
+
+def test_design_write_replaces_only_its_own_files_and_checks_first(tmp_path: Path) -> None:
+    """``DesignResult.write``: a user's ``scenario.toml`` in the directory is refused before
+    anything is written; a bad ``plot_format`` too; a rewrite of its own files is fine."""
+    result = platoonlab.design("paper-constant", VARY, grid=5)
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "scenario.toml").write_text("# my own scenario\n")
+    with pytest.raises(ArgumentError, match=r"DesignResult.write: out_dir: .*scenario.toml "
+                                            "exists and was not written by platoonlab"):
+        result.write(mine)
+    assert sorted(p.name for p in mine.iterdir()) == ["scenario.toml"]
+    for bad, argument in (({"plot_format": "jpg"}, "plot_format"),
+                          ({"titles": "yes"}, "titles")):
+        with pytest.raises(ArgumentError, match=f"DesignResult.write: {argument}"):
+            result.write(tmp_path / "new", **bad)
+        assert not (tmp_path / "new").exists()
+    for bad in (None, 1):
+        with pytest.raises(ArgumentError, match="DesignResult.write: out_dir"):
+            result.write(bad)  # type: ignore[arg-type]
+    with pytest.raises(ArgumentError, match="is not a directory"):
+        result.write(mine / "scenario.toml")
+    first = result.write(tmp_path / "ours")
+    again = result.write(tmp_path / "ours")  # its own files, unchanged: replaced
+    assert first == again and all(p.is_file() for p in again)

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 from platoonlab._io import atomic_path, json_safe, write_json
 from platoonlab.design._spec import Bound, Requirement
+from platoonlab.errors import ArgumentError, shorten
 
 if TYPE_CHECKING:
     from platoonlab.scenarios import Scenario
@@ -221,10 +222,32 @@ class DesignResult:
               ) -> list[Path]:
         """Write ``scenario.toml`` (the designed scenario, loadable by every command),
         ``certificate.json``, ``design.json`` and the figure ``objective.<plot_format>``
-        (titled with ``titles``), each atomically. Returns the paths."""
-        from platoonlab import plotting
+        (titled with ``titles``), each atomically. Returns the paths.
 
-        out = Path(out_dir)
+        Everything is checked before a file is written: ``out_dir`` (a directory, or absent
+        and then created) must not hold a file of those names that platoonlab did not write
+        there (:func:`~platoonlab._outdir.prepare_writes`: a file it wrote, unchanged, is
+        replaced).
+
+        Raises
+        ------
+        ArgumentError
+            A ``plot_format`` not in png, pdf, svg; ``titles`` not a bool; ``out_dir`` not a
+            directory, or holding a file of those names that platoonlab did not write.
+        """
+        from platoonlab import plotting
+        from platoonlab._args import require_bool
+        from platoonlab._outdir import prepare_writes
+        from platoonlab.plotting._style import PLOT_FORMATS
+
+        if plot_format not in PLOT_FORMATS:
+            raise ArgumentError("DesignResult.write", "plot_format",
+                                f"must be one of {', '.join(PLOT_FORMATS)}, got "
+                                f"{shorten(repr(plot_format), 40)}")
+        require_bool(titles, "DesignResult.write", "titles")
+        names = ("scenario.toml", "certificate.json", "design.json", f"objective.{plot_format}")
+        owned = prepare_writes(out_dir, names, "DesignResult.write")
+        out = owned.directory
         toml = out / "scenario.toml"
         with atomic_path(toml) as tmp:
             tmp.write_text(self.scenario.to_toml(), encoding="utf-8")
@@ -234,4 +257,6 @@ class DesignResult:
         title = plotting.design_title(self) if titles else None
         paths.append(plotting.save_figure(self.plot(title=title), out / "objective.png",
                                           plot_format=plot_format))
+        for path in paths:
+            owned.wrote(path)
         return paths

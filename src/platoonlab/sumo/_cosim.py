@@ -404,10 +404,18 @@ class SumoRun:
         return out
 
     def write(self, out: str | Path) -> tuple[Path, Path]:
-        """Write ``summary.json`` and ``trajectories.csv`` into ``out``."""
-        out = Path(out)
-        a = write_json(out / "summary.json", self.summary())
-        b = self.result.to_csv(out / "trajectories.csv")
+        """Write ``summary.json`` and ``trajectories.csv`` into ``out`` (a directory, or absent
+        and then created); a file of those names that platoonlab did not write there is not
+        replaced: an :class:`~platoonlab.errors.ArgumentError` before anything is written
+        (:func:`~platoonlab._outdir.prepare_writes`)."""
+        from platoonlab._outdir import prepare_writes
+
+        owned = prepare_writes(out, ("summary.json", "trajectories.csv"), "SumoRun.write",
+                               "out")
+        a = write_json(owned.directory / "summary.json", self.summary())
+        b = self.result.to_csv(owned.directory / "trajectories.csv")
+        owned.wrote(a)
+        owned.wrote(b)
         return a, b
 
 

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from platoonlab._outdir import InPlaceFiles
 from platoonlab.errors import shorten
 from platoonlab.scenarios import Scenario, TrafficSpec
 from platoonlab.scenarios._load import require_scenario
@@ -88,7 +89,9 @@ def run_sumo(scenario: Scenario | str | Path, *, step: float = DEFAULT_STEP, tra
     net_file : path, optional
         The same as ``network=net_file``.
     workdir : path, optional
-        Keep the generated network and routes here (default: a temporary directory).
+        Keep the generated network and routes here (default: a temporary directory): a new
+        or empty directory, or one earlier runs kept theirs in (their files, unchanged, are
+        replaced; a file platoonlab did not write there is refused before the run).
     progress : callable, optional
         Called with the platoon time (s) every 1000 steps.
     native : bool
@@ -129,11 +132,27 @@ def run_sumo(scenario: Scenario | str | Path, *, step: float = DEFAULT_STEP, tra
         setup = plexe_setup(problem, layout.lanes)
     if gui:
         backend = "traci"
+    kept = None if workdir is None else _kept_workdir(workdir)
     with tempfile.TemporaryDirectory(prefix="platoonlab-sumo-") as tmp:
-        wd = Path(tmp if workdir is None else workdir)
-        wd.mkdir(parents=True, exist_ok=True)
-        return _run(problem, layout, wd, step, (spec, seed), backend, gui, binary, progress,
-                    setup, fcd)
+        wd = Path(tmp) if kept is None else kept.directory
+        try:
+            return _run(problem, layout, wd, step, (spec, seed), backend, gui, binary,
+                        progress, setup, fcd)
+        finally:
+            if kept is not None:  # what this run wrote there may be replaced by the next
+                for path in sorted(wd.iterdir()):
+                    kept.wrote(path)
+
+
+def _kept_workdir(workdir: Any) -> InPlaceFiles:
+    """``workdir`` of :func:`run_sumo`, checked before anything is written: new, empty, or
+    holding only the files earlier runs wrote there, unchanged (their record:
+    :class:`~platoonlab._outdir.InPlaceFiles`); a user's own file in it is refused."""
+    from platoonlab._outdir import IN_PLACE_RECORD, prepare_writes
+
+    owned = prepare_writes(workdir, (), "run_sumo", "workdir")
+    names = [p.name for p in owned.directory.iterdir() if p.name != IN_PLACE_RECORD]
+    return prepare_writes(workdir, names, "run_sumo", "workdir")
 
 
 def _layout(problem: Problem, road: str | Path | RingRoad, route: tuple[str, ...],
