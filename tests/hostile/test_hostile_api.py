@@ -144,3 +144,35 @@ def test_design_write_replaces_only_its_own_files_and_checks_first(tmp_path: Pat
     first = result.write(tmp_path / "ours")
     again = result.write(tmp_path / "ours")  # its own files, unchanged: replaced
     assert first == again and all(p.is_file() for p in again)
+
+
+def test_exporters_refuse_a_directory_name_and_write_through_a_link(tmp_path: Path) -> None:
+    result = platoonlab.simulate(platoonlab.load_scenario("paper-constant").replace(duration=1.0))
+    with pytest.raises(ArgumentError, match="ends with a separator"):
+        result.to_csv(f"{tmp_path / 'newdir'}/")
+    assert not (tmp_path / "newdir").exists()
+    target = tmp_path / "real.csv"
+    target.write_text("old")
+    link = tmp_path / "link.csv"
+    link.symlink_to(target)
+    assert result.to_csv(link) == target
+    assert link.is_symlink() and target.read_text().startswith("time,vehicle")
+
+
+def test_a_history_of_complex_numbers_is_refused() -> None:
+    sc = platoonlab.load_scenario("paper-constant").replace(duration=1.0)
+    n = sc.n_followers + 1
+    with pytest.raises(ArgumentError, match="simulate: history: .*complex"):
+        platoonlab.simulate(sc, history=lambda th: (np.zeros(n) + 1j, np.zeros(n), np.zeros(n)))
+
+
+def test_design_checks_its_time_limit_before_the_search(monkeypatch: pytest.MonkeyPatch) -> None:
+    from platoonlab.design import _design
+
+    def no_search(*_args: Any) -> None:
+        raise AssertionError("the search ran before time_limit was checked")
+
+    monkeypatch.setattr(_design, "search", no_search)
+    for bad in (0, -1.0, "x", float("nan")):
+        with pytest.raises(ArgumentError, match="design: time_limit"):
+            platoonlab.design("paper-constant", VARY, time_limit=bad)

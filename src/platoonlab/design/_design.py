@@ -345,6 +345,9 @@ def design(scenario: Scenario | str | Path,
         raise PlatoonlabInputError(f"--objective: must be one of {', '.join(OBJECTIVES)}; "
                                    f"got {show_value(objective)}")
     _check_settings(rate, criterion, solver, grid, seed)
+    from platoonlab.stability._scenario_certificate import _time_limit
+
+    time_limit = _time_limit(time_limit, "design")  # checked before the search, not after it
     bounds = _bounds(vary)
     obj = OBJECTIVES[objective]
     reqs = _requirements(constraints, min_margin)

@@ -285,6 +285,9 @@ def _history_array(value: Any, where: str, n: int, function: str) -> FloatArray:
     """One array a history returned, as floats (a string or an object is refused)."""
     if isinstance(value, str | bytes):
         raise _history_error(function, where, value, n)
+    if np.iscomplexobj(value):  # float() would drop the imaginary part with a warning only
+        raise ArgumentError(function, "history", f"{where} returned complex numbers; "
+                                                 f"{_HISTORY_SHAPE.format(n=n)} of reals")
     try:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError):

@@ -167,8 +167,10 @@ class _LazyField(_Lazy[T]):
 
 def output_file(value: Any, function: str) -> Path:
     """``value`` as the path of a file a writer may create or replace: a ``str`` or path,
-    not empty, without NUL, not an existing directory or non-regular file (a device, a FIFO,
-    a socket), in a directory that exists (none is created).
+    not empty, without NUL, not ending with a separator, not an existing directory or
+    non-regular file (a device, a FIFO, a socket), in a directory that exists (none is
+    created); a symbolic link stands for the file it points to (which is written: the link
+    stays).
 
     Raises
     ------
@@ -178,7 +180,12 @@ def output_file(value: Any, function: str) -> Path:
     text = os.fspath(require_path(value, function, "path"))
     if not text or "\0" in text:
         raise ArgumentError(function, "path", f"must be a file name, {got(value)}")
+    if text.endswith(os.sep) or (os.altsep is not None and text.endswith(os.altsep)):
+        raise ArgumentError(function, "path", f"{text} ends with a separator (a directory); "
+                                              "give the file's name")
     path = Path(text)
+    if path.is_symlink():  # the file it points to is written; the link stays a link
+        path = Path(os.path.realpath(path))
     problem = input_problem(path)  # what an existing path is, as input files are told apart
     if problem not in (None, "no such file"):
         raise ArgumentError(function, "path", f"{text} {problem}; refusing to replace it")
