@@ -19,7 +19,7 @@ from hostile_cli import TWO_FOLLOWERS as SCENARIO
 from hostile_cli import assert_refused, run_cli
 
 import platoonlab
-from platoonlab._outdir import RUN_MARKER, claim_output
+from platoonlab._outdir import IN_PLACE_RECORD, RUN_MARKER, claim_output
 from platoonlab.cli import main
 from platoonlab.cli._main import build_parser
 from platoonlab.design import DesignResult
@@ -114,7 +114,7 @@ def test_design_rerun_in_another_plot_format_leaves_no_stale_figure(
     assert _design(scenario, out, capsys)[0] == 0
     first = set(_tree(out))
     assert first == {"scenario.toml", "certificate.json", "design.json", "objective.png",
-                     RUN_MARKER}
+                     IN_PLACE_RECORD, RUN_MARKER}  # (the record: DesignResult.write's)
     marker = json.loads((out / RUN_MARKER).read_text())
     assert marker["command"] == "design" and set(marker["files"]) == first - {RUN_MARKER}
     assert _design(scenario, out, capsys, "--plot-format", "svg")[0] == 0

@@ -25,6 +25,7 @@ from platoonlab.errors import ArgumentError
 from platoonlab.simulation._energy import EnergyReport, energy_report
 from platoonlab.simulation._plausibility import Plausibility, check_plausibility
 from platoonlab.simulation._run_metrics import Metrics, compute_metrics
+from platoonlab.simulation._samples import read_only
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -133,6 +134,7 @@ class _Lazy(Generic[T]):
         if instance is None:
             return self
         value = self.func(instance)
+        read_only(value)
         instance.__dict__[self.name] = value
         return value
 
@@ -302,6 +304,10 @@ class SimulationResult:
     standstill_events: tuple[StandstillEvent, ...] = ()
     fallback_events: tuple[FallbackEvent, ...] = ()
     gap: _LazyField[FloatArray] = _LazyField(_gap)
+
+    def __post_init__(self) -> None:
+        read_only(self.time, self.position, self.speed, self.command, self.saturated,
+                  self.stopped, self.__dict__.get("gap"))
 
     @_Lazy
     def acceleration(self) -> FloatArray:

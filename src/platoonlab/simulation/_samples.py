@@ -54,6 +54,15 @@ def _vehicle_signal(true, nominal, Y, U, which, out):  # type: ignore[no-untyped
                 out[k, j] = throttle_for_jerk(nominal, j, speed, third, U[k, j])
 
 
+def read_only(*arrays: Any) -> None:
+    """Make the NumPy arrays among ``arrays`` read-only (views only: their bases are left
+    writable): a result's samples cannot be changed under the signals and metrics derived
+    from them."""
+    for array in arrays:
+        if isinstance(array, np.ndarray):
+            array.setflags(write=False)
+
+
 @dataclass(frozen=True, eq=False)
 class SampledSignals:
     """Every vehicle's samples as an integrator recorded them, and the vehicle model's signals
@@ -84,6 +93,9 @@ class SampledSignals:
     true: Any
     nominal: Any
     stopped: npt.NDArray[np.bool_] | None = None
+
+    def __post_init__(self) -> None:
+        read_only(self.states, self.commands, self.inputs, self.stopped)
 
     @property
     def n(self) -> int:
