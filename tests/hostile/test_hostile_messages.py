@@ -197,3 +197,14 @@ def test_control_characters_quoted_from_a_file_are_escaped_in_the_error_line(
     code, lines = run_cli(["sweep", str(path), "--out", str(tmp_path / "out")], capsys)
     assert_refused(code, lines, [str(path), "\\x1b[31mRED", "\\x07", "\\x00"], tmp_path / "out")
     assert not any(c in lines[0] for c in "\x1b\x07\x00\r")
+
+
+def test_a_grid_step_running_downwards_is_refused_not_one_value(
+        scenario: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "sweep.toml"
+    path.write_text('base = "s.toml"\n[grid]\n'
+                    '"controller.beta" = { start = 4.0, stop = 1.0, step = 0.5 }\n')
+    out = tmp_path / "out"
+    code, lines = run_cli(["sweep", str(path), "--out", str(out)], capsys)
+    assert_refused(code, lines, [str(path), '"controller.beta".stop', "must be >= start",
+                                 "give num"], out)

@@ -424,6 +424,10 @@ def _listed_values(r: Reader, key: str) -> tuple[Any, ...]:
             return decimal_range(start, stop, num=num)
         step = sub.number("step", positive=True)
         sub.finish()
+        if stop < start:  # with num the values run downwards; a step is a distance upwards
+            raise sub.error("stop", f"must be >= start ({start:g}) with a step (the values "
+                                    f"start, start + step, … up to stop), got {stop:g}; for "
+                                    "values running downwards give num")
         span = (stop - start) / step  # inf for start = -1e308, stop = 1e308
         _check_count(sub, "step", span + 1 if math.isfinite(span) else math.inf)
         count = math.floor(span + 1e-9) + 1
