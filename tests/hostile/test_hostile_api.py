@@ -176,3 +176,37 @@ def test_design_checks_its_time_limit_before_the_search(monkeypatch: pytest.Monk
     for bad in (0, -1.0, "x", float("nan")):
         with pytest.raises(ArgumentError, match="design: time_limit"):
             platoonlab.design("paper-constant", VARY, time_limit=bad)
+
+
+H3 = np.array([[1.0, 0.0, 0.0], [-1.0, 1.0, 0.0], [0.0, -1.0, 1.0]])
+
+
+@pytest.mark.parametrize("call, function, argument", [
+    (lambda s: s.platoon_margin(np.full((3, 3), np.nan), 1, 1, 1.5), "platoon_margin", "H"),
+    (lambda s: s.platoon_margin(H3, np.nan, 1, 1.5), "platoon_margin", "kx"),
+    (lambda s: s.platoon_margin(H3 + 1j, 1, 1, 1.5), "platoon_margin", "H"),
+    (lambda s: s.platoon_margin("abc", 1, 1, 1.5), "platoon_margin", "H"),
+    (lambda s: s.mode_delay_margins([]), "mode_delay_margins", "eigenvalues"),
+    (lambda s: s.mode_delay_margins([np.nan]), "mode_delay_margins", "eigenvalues"),
+    (lambda s: s.h_eigenvalues(H3, decimals="x"), "h_eigenvalues", "decimals"),
+    (lambda s: s.string_gain("predecessor", [1.0], -1), "string_gain", "tau"),
+    (lambda s: s.string_gain("predecessor", [1.0], np.nan), "string_gain", "tau"),
+    (lambda s: s.string_gain("predecessor", [np.nan], 0.1), "string_gain", "omega"),
+    (lambda s: s.spectral_abscissa(H3, 1, 1, 1.5, np.nan), "spectral_abscissa", "tau"),
+    (lambda s: s.rightmost_roots(np.eye(2), np.eye(3), 0.1), "rightmost_roots", "A1"),
+    (lambda s: s.rightmost_roots(np.eye(2), np.eye(2), 0.1, n_nodes=10**9),
+     "rightmost_roots", "n_nodes"),
+    (lambda s: s.closed_form_eigenvalues("predecessor", 10**12), "closed_form_eigenvalues",
+     "n"),
+    (lambda s: s.closed_form_eigenvalues("predecessor", 2.5), "closed_form_eigenvalues", "n"),
+    (lambda s: s.certify_platoon(None), "certify_platoon", "topology"),
+    (lambda s: s.certify_platoon(H3, tau=np.nan), "certify_platoon", "tau"),
+    (lambda s: s.string_stability(None, 0.1), "string_stability", "topology"),
+])
+def test_the_stability_functions_refuse_bad_arguments_naming_them(
+        call: Any, function: str, argument: str) -> None:
+    """Each was a LinAlgError, a MemoryError, a hang, or a number computed from garbage."""
+    from platoonlab import stability
+
+    with pytest.raises(ArgumentError, match=f"{function}: {argument}"):
+        call(stability)

@@ -11,6 +11,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from platoonlab._args import require_real
+from platoonlab.errors import ArgumentError
+from platoonlab.stability._checks import delay, gains, real_matrix
 from platoonlab.stability._graph import from_topology
 from platoonlab.stability._margin import DelayMargin, factorised_delay_margin, mode_delay_margins
 from platoonlab.stability._matrices import platoon_matrices
@@ -254,6 +257,9 @@ def platoon_margin(H: Any, kx: float, kv: float, ka: float, states: str = "all")
     -------
     DelayMargin
     """
+    kx, kv, ka = gains("platoon_margin", kx, kv, ka)
+    if not hasattr(H, "eigenvalues") and not hasattr(H, "H"):
+        H = real_matrix("platoon_margin", H)
     ev = getattr(H, "eigenvalues", None)
     if states == "all":
         if ev is not None:
@@ -379,6 +385,12 @@ def certify_platoon(topology: Any, kx: float = 1.0, kv: float = 1.0, ka: float =
     -------
     PlatoonCertificate
     """
+    if topology is None:
+        raise ArgumentError("certify_platoon", "topology", "must be a Topology, a PlatoonGraph "
+                                                           "or the matrix H, got None")
+    kx, kv, ka = gains("certify_platoon", kx, kv, ka)
+    tau = delay("certify_platoon", tau)
+    h = require_real(h, "certify_platoon", "h", minimum=0.0)
     stage = progress or (lambda _stage: None)
     if criteria is None:
         criteria = () if constant else TIME_VARYING_CRITERIA

@@ -114,7 +114,9 @@ def from_topology(topology: Any) -> PlatoonGraph:
     from platoonlab.stability._margin import h_eigenvalues, h_structure
 
     if not hasattr(topology, "H"):
-        topology = _Matrix(np.asarray(topology, dtype=float))
+        from platoonlab.stability._checks import real_matrix
+
+        topology = _Matrix(real_matrix("stability", topology, "topology (H)"))
     H = topology.H
     return PlatoonGraph(str(getattr(topology, "kind", "matrix")), int(H.shape[0]),
                         bool(np.array_equal(H, H.T)), h_eigenvalues(H), 1.0, 1.0, topology,

@@ -20,7 +20,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab.errors import PlatoonlabInputError
+from platoonlab._args import got
+from platoonlab.errors import ArgumentError, PlatoonlabInputError
+from platoonlab.stability._checks import count, gains, real_matrix
+from platoonlab.stability._checks import eigenvalues as _eigenvalues
 
 FloatArray = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]
@@ -133,9 +136,9 @@ def h_eigenvalues(H: npt.ArrayLike, decimals: int = 10) -> ComplexArray:
     otherwise :func:`numpy.linalg.eigvals`. Values equal after rounding to ``decimals`` are
     merged.
     """
-    M = np.asarray(H, dtype=float)
-    if M.ndim != 2 or M.shape[0] != M.shape[1] or M.shape[0] == 0:
-        raise PlatoonlabInputError(f"stability: H must be square, got shape {M.shape}")
+    M = real_matrix("h_eigenvalues", H)
+    if isinstance(decimals, bool) or not isinstance(decimals, int | np.integer):
+        raise ArgumentError("h_eigenvalues", "decimals", f"must be an integer, {got(decimals)}")
     kind = h_structure(M)
     if kind == "triangular":
         ev = np.diag(M).astype(complex)
@@ -195,7 +198,7 @@ def closed_form_eigenvalues(kind: str, n: int, weight: float = 1.0, pin: float =
     The path-Laplacian spectra are classical (e.g. Brouwer & Haemers, *Spectra of Graphs*,
     Springer 2012, §1.4.4); the tests compare each formula with a dense eigensolver.
     """
-    n = int(n)
+    n = count("closed_form_eigenvalues", n)
     if n < 1:
         raise PlatoonlabInputError("stability: n must be >= 1")
     w, p = float(weight), float(pin)
@@ -266,8 +269,8 @@ def mode_delay_margins(
     The characteristic roots depend continuously on ``tau`` and none can come from
     ``Re s = +inf`` (retarded type), so the first crossing ends the stability interval.
     """
-    kx, kv, ka = float(kx), float(kv), float(ka)
-    lam = _distinct(np.atleast_1d(np.asarray(eigenvalues, dtype=complex)).ravel())
+    kx, kv, ka = gains("mode_delay_margins", kx, kv, ka)
+    lam = _distinct(_eigenvalues("mode_delay_margins", eigenvalues))
     m = lam.size
     stable = _delay_free_stable(lam, kx, kv, ka)
     a2 = np.abs(lam) ** 2

@@ -16,6 +16,14 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from platoonlab.errors import ArgumentError
+from platoonlab.stability._checks import count as check_count
+from platoonlab.stability._checks import delay, real_matrix
+
+MAX_NODES = 400
+"""Largest Chebyshev degree ``n_nodes`` of :func:`rightmost_roots` (its eigenproblem has
+``n (n_nodes + 1)`` unknowns; the default is at most 60)."""
+
 FloatArray = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]
 
@@ -188,11 +196,15 @@ def rightmost_roots(
     -------
     CharacteristicRoots
     """
-    A0 = np.asarray(A0, dtype=float)
-    A1 = np.asarray(A1, dtype=float)
-    tau = float(tau)
-    if tau < 0 or not np.isfinite(tau):
-        raise ValueError(f"stability: tau must be finite and >= 0, got {tau}")
+    A0 = real_matrix("rightmost_roots", A0, "A0")
+    A1 = real_matrix("rightmost_roots", A1, "A1")
+    if A0.shape != A1.shape:
+        raise ArgumentError("rightmost_roots", "A1", f"must have the shape of A0 {A0.shape}, "
+                                                     f"got {A1.shape}")
+    tau = delay("rightmost_roots", tau)
+    k = check_count("rightmost_roots", k, "k", A0.shape[0] * 1000)
+    if n_nodes is not None:
+        n_nodes = check_count("rightmost_roots", n_nodes, "n_nodes", MAX_NODES)
     if tau == 0.0:
         ev = np.linalg.eigvals(A0 + A1).astype(complex)
         order = np.argsort(-ev.real, kind="stable")

@@ -28,6 +28,9 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import minimize_scalar
 
+from platoonlab._args import got
+from platoonlab.errors import ArgumentError
+from platoonlab.stability._checks import delay, gains
 from platoonlab.stability._margin import h_eigenvalues, mode_delay_margins
 
 FloatArray = npt.NDArray[np.float64]
@@ -72,7 +75,15 @@ def string_gain(kind: str, omega: npt.ArrayLike, tau: float, kx: float = 1.0, kv
                 ka: float = 1.5, weight: float = 1.0, pin: float = 1.0,
                 states: str = "all") -> FloatArray:
     """Per-vehicle spacing-error gain at frequencies ``omega`` (rad/s); see module docstring."""
-    w = np.asarray(omega, dtype=float)
+    kx, kv, ka = gains("string_gain", kx, kv, ka)
+    tau = delay("string_gain", tau)
+    try:
+        w = np.asarray(omega, dtype=float)
+    except (TypeError, ValueError):
+        raise ArgumentError("string_gain", "omega", "must be frequencies (rad/s), "
+                                                    f"{got(omega)}") from None
+    if not np.all(np.isfinite(w)):
+        raise ArgumentError("string_gain", "omega", "entries must be finite")
     s = 1j * w
     q = ka * s**2 + kv * s + kx
     e = np.exp(-s * tau)
@@ -112,6 +123,10 @@ def string_stability(topology: Any, tau: float, kx: float = 1.0, kv: float = 1.0
     :class:`StringInstabilityWarning` if the platoon is asymptotically stable (``tau`` below
     the exact margin, states="all") but string unstable.
     """
+    if topology is None:
+        raise ArgumentError("string_stability", "topology", "must be a Topology, got None")
+    tau = delay("string_stability", tau)
+    kx, kv, ka = gains("string_stability", kx, kv, ka)
     kind = getattr(topology, "kind", "")
     if kind not in STRING_KINDS:
         return StringStability(False, math.nan, math.nan, None, None,
