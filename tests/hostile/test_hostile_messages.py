@@ -117,14 +117,24 @@ def test_random_bounds_that_cannot_be_drawn_are_one_line(
     assert_refused(code, lines, [str(path), key, reason], out)
 
 
-def test_a_grid_step_over_an_overflowing_span_is_one_line(
-        scenario: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+GRID_RANGES = {
+    "a step over an overflowing span": ('"delay.value" = { start = -1e12, stop = 1e12, '
+                                        'step = 1e-3 }', ['"delay.value".step', "limit"]),
+    # it gave the single value start
+    "a step running downwards": ('"controller.beta" = { start = 4.0, stop = 1.0, step = 0.5 }',
+                                 ['"controller.beta".stop', "must be >= start", "give num"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(GRID_RANGES))
+def test_a_grid_range_that_cannot_be_made_is_one_line(
+        case: str, scenario: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text, names = GRID_RANGES[case]
     path = tmp_path / "sweep.toml"
-    path.write_text('base = "s.toml"\n[grid]\n'
-                    '"delay.value" = { start = -1e12, stop = 1e12, step = 1e-3 }\n')
+    path.write_text(f'base = "s.toml"\n[grid]\n{text}\n')
     out = tmp_path / "out"
     code, lines = run_cli(["sweep", str(path), "--out", str(out)], capsys)
-    assert_refused(code, lines, [str(path), '"delay.value".step', "limit"], out)
+    assert_refused(code, lines, [str(path), *names], out)
 
 
 def test_a_byte_order_mark_is_accepted(scenario: Path, tmp_path: Path) -> None:
@@ -197,14 +207,3 @@ def test_control_characters_quoted_from_a_file_are_escaped_in_the_error_line(
     code, lines = run_cli(["sweep", str(path), "--out", str(tmp_path / "out")], capsys)
     assert_refused(code, lines, [str(path), "\\x1b[31mRED", "\\x07", "\\x00"], tmp_path / "out")
     assert not any(c in lines[0] for c in "\x1b\x07\x00\r")
-
-
-def test_a_grid_step_running_downwards_is_refused_not_one_value(
-        scenario: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    path = tmp_path / "sweep.toml"
-    path.write_text('base = "s.toml"\n[grid]\n'
-                    '"controller.beta" = { start = 4.0, stop = 1.0, step = 0.5 }\n')
-    out = tmp_path / "out"
-    code, lines = run_cli(["sweep", str(path), "--out", str(out)], capsys)
-    assert_refused(code, lines, [str(path), '"controller.beta".stop', "must be >= start",
-                                 "give num"], out)

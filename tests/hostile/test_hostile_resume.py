@@ -214,14 +214,20 @@ def test_a_large_sweep_says_nothing_before_refusing_its_out(
     assert_refused(code, lines, [str(out), "no manifest.json"], None)
 
 
-def test_a_sweep_rerun_in_another_plot_format_leaves_no_stale_figure(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def _mapped_sweep(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> tuple[Path, Path]:
+    """A finished β × τ sweep with its figures: (the sweep file, its --out)."""
     (tmp_path / "s.toml").write_text(SCENARIO)
     path = tmp_path / "sweep.toml"
     path.write_text('base = "s.toml"\n[grid]\n"controller.beta" = [2.0, 3.0]\n'
                     '"delay.value" = [0.0, 0.05]\n[options]\noutput_step = 0.1\n')
     out = tmp_path / "out"
     assert _sweep_cli(path, out, capsys)[0] == 0
+    return path, out
+
+
+def test_a_sweep_rerun_in_another_plot_format_leaves_no_stale_figure(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path, out = _mapped_sweep(tmp_path, capsys)
     assert (out / "stability_map.png").is_file()
     assert _sweep_cli(path, out, capsys, "--resume", "--plot-format", "svg")[0] == 0
     figures = sorted(p.name for p in out.iterdir() if p.suffix in (".png", ".svg", ".pdf"))
@@ -233,12 +239,7 @@ def test_a_sweep_replaces_or_removes_only_the_figures_it_wrote(
         caplog: pytest.LogCaptureFixture) -> None:
     """Figures are recorded with their SHA-256 as they are written (``.platoonlab-files.json``):
     a rerun removes or replaces only those, unchanged; a user's file of the same name stays."""
-    (tmp_path / "s.toml").write_text(SCENARIO)
-    path = tmp_path / "sweep.toml"
-    path.write_text('base = "s.toml"\n[grid]\n"controller.beta" = [2.0, 3.0]\n'
-                    '"delay.value" = [0.0, 0.05]\n[options]\noutput_step = 0.1\n')
-    out = tmp_path / "out"
-    assert _sweep_cli(path, out, capsys)[0] == 0
+    path, out = _mapped_sweep(tmp_path, capsys)
     (out / "stability_map.svg").write_text("my own svg")
     (out / "heatmap_final_spacing_error.pdf").write_text("my pdf")
     (out / "heatmap_final_spacing_error.png").write_text("my edit of the png")
