@@ -188,3 +188,25 @@ def test_a_law_failing_where_its_linearisation_probes_it_is_one_line(
     what = "raised ValueError" if case == "raises" else "returned nan"
     assert_refused(code, lines, [str(path), "controller.law", what,
                                  "when linearised around the platoon's equilibrium"], None)
+
+
+def test_an_async_law_is_one_line_and_no_never_awaited_warning(tmp_path: Path) -> None:
+    import gc
+    import warnings
+
+    from platoonlab.errors import ScenarioError
+
+    (tmp_path / "law.py").write_text("async def law(p, t, x, v, a, gap, v_ahead, pred, leader):\n"
+                                     "    return 0.0\n")
+    text = platoonlab.load_scenario("paper-varying").to_toml()
+    start = text.index("[controller]")
+    end = text.index("\n[", start + 1)
+    path = tmp_path / "s.toml"
+    path.write_text(text[:start] + '[controller]\nkind = "custom"\nlaw = "law.py:law"\n'
+                    + text[end:])
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        with pytest.raises(ScenarioError, match="returned a coroutine, not a number"):
+            platoonlab.load_scenario(path)
+        gc.collect()
+    assert not [w for w in seen if "never awaited" in str(w.message)]

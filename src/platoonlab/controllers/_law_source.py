@@ -358,6 +358,8 @@ def check_law(ref: LawReference, parameters: Mapping[str, float],
         raise LawSourceError(f"{ref.display} raised {_error_line(exc, filename)} when run "
                              "at the platoon's equilibrium") from None
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        if inspect.iscoroutine(value):  # an async law: closed, so Python warns nothing more
+            value.close()
         raise LawSourceError(f"{ref.display} returned a {type(value).__name__}, not a number")
     if not math.isfinite(float(value)):
         raise LawSourceError(f"{ref.display} returned {float(value)} at the platoon's "
