@@ -210,3 +210,17 @@ def test_the_stability_functions_refuse_bad_arguments_naming_them(
 
     with pytest.raises(ArgumentError, match=f"{function}: {argument}"):
         call(stability)
+
+
+def test_plot_methods_check_their_options(tiny: platoonlab.Scenario) -> None:
+    result = platoonlab.simulate(tiny)
+    for options, argument in (({"title": 5}, "title"), ({"foo": 1}, "foo")):
+        with pytest.raises(ArgumentError, match=f"SimulationResult.plot: {argument}"):
+            result.plot(**options)
+    with pytest.raises(ArgumentError, match="SimulationResult.plot: ax"):
+        result.plot("gap", ax="x")
+    design = platoonlab.design("paper-constant", VARY, grid=5)
+    for options, argument in (({"marks": "x"}, "marks"), ({"marks": {"a": "b"}}, "marks"),
+                              ({"title": 5}, "title")):
+        with pytest.raises(ArgumentError, match=f"DesignResult.plot: {argument}"):
+            design.plot(**options)

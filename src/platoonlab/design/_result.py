@@ -215,7 +215,15 @@ class DesignResult:
         the search history), drawn by :mod:`platoonlab.plotting`; returns the figure
         (without a title unless ``title`` is given)."""
         from platoonlab import plotting
+        from platoonlab.simulation._result import check_plot_options
 
+        check_plot_options("DesignResult.plot", {"title": title})
+        if marks is not None and not (
+                isinstance(marks, dict) and all(isinstance(k, str) for k in marks)
+                and all(isinstance(v, int | float) and not isinstance(v, bool)
+                        for v in marks.values())):
+            raise ArgumentError("DesignResult.plot", "marks", "must be a mapping of labels to "
+                                f"numbers, or None, got {shorten(repr(marks), 60)}")
         return plotting.plot_design(self, marks=marks, title=title)
 
     def write(self, out_dir: str | Path, plot_format: str = "png", titles: bool = False

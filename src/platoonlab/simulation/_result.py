@@ -167,6 +167,17 @@ class _LazyField(_Lazy[T]):
             instance.__dict__[self.name] = value
 
 
+def check_plot_options(function: str, options: dict[str, Any]) -> None:
+    """Refuse a ``title`` that is not text and an ``ax`` that is not an axes (something to
+    ``.plot`` on), naming ``function``: they failed deep in matplotlib."""
+    title = options.get("title")
+    if title is not None and not isinstance(title, str):
+        raise ArgumentError(function, "title", f"must be text or None, {got(title)}")
+    ax = options.get("ax")
+    if ax is not None and not callable(getattr(ax, "plot", None)):
+        raise ArgumentError(function, "ax", f"must be a matplotlib Axes or None, {got(ax)}")
+
+
 def output_file(value: Any, function: str) -> Path:
     """``value`` as the path of a file a writer may create or replace: a ``str`` or path,
     not empty, without NUL, not ending with a separator, not an existing directory or
@@ -630,8 +641,12 @@ class SimulationResult:
         ``"position"``, ``"gap"``, ``"speed"``, ``"acceleration"``). Returns the figure."""
         from platoonlab import plotting
 
+        function = "SimulationResult.plot"
         kinds = ("overview", "space-time", *plotting.SIGNALS)
         if not isinstance(kind, str) or kind not in kinds:
-            raise ArgumentError("SimulationResult.plot", "kind",
-                                f"must be one of {', '.join(kinds)}, {got(kind)}")
+            raise ArgumentError(function, "kind", f"must be one of {', '.join(kinds)}, {got(kind)}")
+        check_plot_options(function, kwargs)
+        if kind == "overview" and set(kwargs) - {"title"}:
+            raise ArgumentError(function, sorted(set(kwargs) - {"title"})[0],
+                                "not an option of the overview (it takes title only)")
         return plotting.plot_result(self, kind=kind, **kwargs)
