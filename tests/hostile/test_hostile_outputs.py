@@ -276,3 +276,13 @@ def test_a_users_own_scratch_directory_is_neither_taken_nor_removed(
     code, _ = run_cli(["sweep", str(sweep_file), "--out", str(out), "--no-progress"], capsys)
     assert code == 0 and not (out / ".scratch").exists()
     assert len(pd.read_parquet(out / "results.parquet")) == 2
+
+
+def test_reproduce_names_a_file_that_takes_its_staging_name(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    staging = tmp_path / ".rq.reproduce-partial"
+    staging.write_text("mine")
+    out = tmp_path / "rq"
+    code, lines = run_cli(["reproduce", "--out", str(out), "--quick", "--no-progress"], capsys)
+    assert_refused(code, lines, [str(staging), "taken by a file", "move it away"], None)
+    assert staging.read_text() == "mine" and not out.exists()

@@ -408,6 +408,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         # parts cached) and the next one goes on from there; it replaces --out only when
         # complete
         stage = output.sibling("reproduce-partial")
+        if stage.is_symlink() or (stage.exists() and not stage.is_dir()):
+            raise PlatoonlabInputError(f"{stage}: reproduce's staging directory for --out "
+                                       f"{args.out} is taken by a file that is not its own; "
+                                       "move it away (it is kept) and run again")
         with output.writing(stage), _figure_style(args):
             report = reproduce(stage, quick=args.quick, progress=_progress_bar(args),
                                plot_format=args.plot_format, cache_dir=stage / ".cache",
