@@ -298,3 +298,14 @@ def test_a_part_with_a_flipped_bit_is_refused_not_merged(
     code, lines = _sweep_cli(path, out, capsys, "--resume")
     assert_refused(code, lines, [str(part), "not a readable Parquet part", "--resume"], None)
     assert not (out / "results.parquet").exists()
+
+
+def test_a_users_margin_curve_file_is_never_taken_for_the_sweeps(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A user's ``margin_curve.json`` in the sweep's directory is not the curves' cache: it is
+    not written, and not recorded as the sweep's (so a later rerun does not replace it)."""
+    path, out = _mapped_sweep(tmp_path, capsys)
+    (out / "margin_curve.json").write_text('{"mine": true}')
+    for _rerun in range(2):
+        assert _sweep_cli(path, out, capsys, "--resume")[0] == 0
+        assert (out / "margin_curve.json").read_text() == '{"mine": true}'

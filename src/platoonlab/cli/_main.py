@@ -514,9 +514,11 @@ def _sweep_figures(spec: object, results: object, out: Path, plot_format: str = 
     curves = None
     if platoon is not None:
         cache = out / "margin_curve.json"
+        ours = owned.writable(cache.name)
         curves = sweep.margin_curve(platoon, results[x].unique(),
-                                    cache=cache if owned.writable(cache.name) else None, job=job)
-        owned.wrote(cache)
+                                    cache=cache if ours else None, job=job)
+        if ours:  # a user's file of that name is neither written nor recorded as this run's
+            owned.wrote(cache)
         if owned.writable("margin_curve.csv"):
             curves.to_csv(out / "margin_curve.csv", index=False)
             owned.wrote(out / "margin_curve.csv")
