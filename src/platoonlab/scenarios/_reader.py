@@ -12,14 +12,14 @@ from platoonlab._files import EMPTY_PATH
 from platoonlab.errors import ScenarioError, show_value
 
 INT64_MAX = 2**63 - 1
-LARGEST_NUMBER = 1e12
-"""Largest magnitude of a number a scenario takes (SI units: no position, mass, force, gain or
-time of a platoon comes near it; a larger one overflows float64 in the model's squares and
-the certificates' products). A key that means "no limit" takes ``inf``."""
 """Largest integer a scenario or sweep key may hold (a seed, a count): integers are stored
 (Parquet, NetCDF) and drawn (NumPy) as 64-bit integers."""
 INT64_MIN = -(2**63)
 """Smallest integer a key may hold."""
+LARGEST_NUMBER = 1e12
+"""Largest magnitude of a number a scenario takes (SI units: no position, mass, force, gain or
+time of a platoon comes near it; a larger one overflows float64 in the model's squares and
+the certificates' products). A key that means "no limit" takes ``inf``."""
 
 CONTROL_CHARACTERS = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029]")
 """Characters no string value may hold: NUL (refused by file names, HDF5 strings and C
