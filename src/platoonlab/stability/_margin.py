@@ -199,8 +199,6 @@ def closed_form_eigenvalues(kind: str, n: int, weight: float = 1.0, pin: float =
     Springer 2012, §1.4.4); the tests compare each formula with a dense eigensolver.
     """
     n = count("closed_form_eigenvalues", n)
-    if n < 1:
-        raise PlatoonlabInputError("stability: n must be >= 1")
     w, p = float(weight), float(pin)
     if kind == "bidirectional-leader":
         k = np.arange(n)
