@@ -107,6 +107,17 @@ def require_names(value: Any, function: str, argument: str, known: Iterable[str]
     return names
 
 
+def check_plot_options(function: str, options: dict[str, Any]) -> None:
+    """Refuse a ``title`` that is not text and an ``ax`` that is not an axes (something to
+    ``.plot`` on), naming ``function``: they failed deep in matplotlib."""
+    title = options.get("title")
+    if title is not None and not isinstance(title, str):
+        raise ArgumentError(function, "title", f"must be text or None, {got(title)}")
+    ax = options.get("ax")
+    if ax is not None and not callable(getattr(ax, "plot", None)):
+        raise ArgumentError(function, "ax", f"must be a matplotlib Axes or None, {got(ax)}")
+
+
 def first_repeated(items: Sequence[Any]) -> Any:
     """The first item of ``items`` that an earlier one equals (None if they are distinct)."""
     return next((item for i, item in enumerate(items) if item in items[:i]), None)

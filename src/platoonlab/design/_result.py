@@ -215,7 +215,7 @@ class DesignResult:
         the search history), drawn by :mod:`platoonlab.plotting`; returns the figure
         (without a title unless ``title`` is given)."""
         from platoonlab import plotting
-        from platoonlab.simulation._result import check_plot_options
+        from platoonlab._args import check_plot_options
 
         check_plot_options("DesignResult.plot", {"title": title})
         if marks is not None and not (

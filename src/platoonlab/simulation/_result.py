@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any, Generic, Literal, TypeVar, overload
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab._args import got, require_path
+from platoonlab._args import check_plot_options, got, require_path
 from platoonlab._files import input_problem
 from platoonlab._io import atomic_path
 from platoonlab.errors import ArgumentError
@@ -165,17 +165,6 @@ class _LazyField(_Lazy[T]):
     def __set__(self, instance: object, value: T | _LazyField[T]) -> None:
         if value is not self:  # the field's default (left out): derived on first access
             instance.__dict__[self.name] = value
-
-
-def check_plot_options(function: str, options: dict[str, Any]) -> None:
-    """Refuse a ``title`` that is not text and an ``ax`` that is not an axes (something to
-    ``.plot`` on), naming ``function``: they failed deep in matplotlib."""
-    title = options.get("title")
-    if title is not None and not isinstance(title, str):
-        raise ArgumentError(function, "title", f"must be text or None, {got(title)}")
-    ax = options.get("ax")
-    if ax is not None and not callable(getattr(ax, "plot", None)):
-        raise ArgumentError(function, "ax", f"must be a matplotlib Axes or None, {got(ax)}")
 
 
 def output_file(value: Any, function: str) -> Path:
