@@ -330,6 +330,34 @@ class LawCheck:
     unsure: bool
 
 
+def law_value(ref: LawReference, fn: Any, parameters: Any, inputs: tuple[Any, ...],
+              where: str) -> float:
+    """``fn(parameters, *inputs)``, the law ``ref`` run once in Python, as a finite float.
+
+    Raises
+    ------
+    LawSourceError
+        On ``controller.law``: the law raised (the exception and its line, then ``where``),
+        returned what is not a number (an async law's coroutine is closed, so Python warns
+        nothing more), or returned NaN or ±inf (then ``where``). ``KeyboardInterrupt``
+        propagates, and so does a missing parameter of :func:`check_law`'s probe.
+    """
+    try:
+        value = fn(parameters, *inputs)
+    except (KeyboardInterrupt, _MissingParameter):
+        raise
+    except BaseException as exc:  # the user's code may raise anything, sys.exit() too
+        raise LawSourceError(f"{ref.display} raised "
+                             f"{_error_line(exc, fn.__code__.co_filename)} {where}") from None
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        if inspect.iscoroutine(value):
+            value.close()
+        raise LawSourceError(f"{ref.display} returned a {type(value).__name__}, not a number")
+    if not math.isfinite(float(value)):
+        raise LawSourceError(f"{ref.display} returned {float(value)} {where}")
+    return float(value)
+
+
 def check_law(ref: LawReference, parameters: Mapping[str, float],
               inputs: tuple[Any, ...]) -> LawCheck:
     """Run the law once in Python with ``parameters`` at ``inputs`` (``t, x, v, a, gap,
@@ -345,25 +373,12 @@ def check_law(ref: LawReference, parameters: Mapping[str, float],
     fn = ref.function()
     read, unsure = _attributes_of_first_argument(fn)
     probe = _RecordingParameters(parameters)
-    filename = fn.__code__.co_filename
     try:
-        value = fn(probe, *inputs)
+        value = law_value(ref, fn, probe, inputs, "when run at the platoon's equilibrium")
     except _MissingParameter as exc:
         given = ", ".join(parameters) or "none"
         raise LawSourceError(f"{ref.display} reads p.{exc.args[0]}, which is not given "
                              f"(given: {given})", "parameters") from None
-    except BaseException as exc:  # the user's code may raise anything, sys.exit() too
-        if isinstance(exc, KeyboardInterrupt):
-            raise
-        raise LawSourceError(f"{ref.display} raised {_error_line(exc, filename)} when run "
-                             "at the platoon's equilibrium") from None
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        if inspect.iscoroutine(value):  # an async law: closed, so Python warns nothing more
-            value.close()
-        raise LawSourceError(f"{ref.display} returned a {type(value).__name__}, not a number")
-    if not math.isfinite(float(value)):
-        raise LawSourceError(f"{ref.display} returned {float(value)} at the platoon's "
-                             "equilibrium")
     missing = sorted(read - set(parameters))
     if missing:
         raise LawSourceError(f"{ref.display} reads p.{missing[0]}, which is not given "
@@ -373,4 +388,4 @@ def check_law(ref: LawReference, parameters: Mapping[str, float],
     if unused and not unsure:
         raise LawSourceError(f"{ref.display} never reads p.{unused[0]}",
                              f"parameters.{unused[0]}")
-    return LawCheck(float(value), tuple(sorted(seen)), unsure)
+    return LawCheck(value, tuple(sorted(seen)), unsure)

@@ -83,33 +83,24 @@ Law = Callable[[FloatArray], float]
 def probed_law(scenario: Any) -> Law:
     """The custom law of ``scenario`` as a :data:`Law`; an exception it raises, or a value
     that is not a finite number, at an input the linearisation probes is a
-    :class:`~platoonlab.errors.ScenarioError` on ``controller.law`` naming the input."""
-    from platoonlab.controllers._law_source import _error_line
+    :class:`~platoonlab.errors.ScenarioError` on ``controller.law`` naming the input
+    (:func:`~platoonlab.controllers._law_source.law_value`)."""
+    from platoonlab.controllers._law_source import LawSourceError, law_value
 
     c = scenario.controller
     fn = c.law.function()
     p = SimpleNamespace(**c.values)
 
-    def where(z: FloatArray) -> str:
-        shown = ", ".join(f"{name} = {value:.6g}" for name, value in zip(INPUTS, z, strict=True))
-        return f"when linearised around the platoon's equilibrium (at {shown})"
-
     def law(z: FloatArray) -> float:
+        inputs = (0.0, z[0], z[1], z[2], z[3], z[4], (z[5], z[6], z[7]), (z[8], z[9], z[10]))
         try:
-            value = fn(p, 0.0, z[0], z[1], z[2], z[3], z[4], (z[5], z[6], z[7]),
-                       (z[8], z[9], z[10]))
-            result = float(value)
-        except KeyboardInterrupt:
-            raise
-        except BaseException as exc:  # the user's code may raise anything
+            return law_value(c.law, fn, p, inputs,
+                             "when linearised around the platoon's equilibrium")
+        except LawSourceError as exc:  # the inputs are named only then (not at every probe)
+            shown = ", ".join(f"{name} = {value:.6g}"
+                              for name, value in zip(INPUTS, z, strict=True))
             raise ScenarioError(scenario.source, "controller.law",
-                                f"{c.law.display} raised "
-                                f"{_error_line(exc, fn.__code__.co_filename)} {where(z)}"
-                                ) from None
-        if not math.isfinite(result):
-            raise ScenarioError(scenario.source, "controller.law",
-                                f"{c.law.display} returned {result} {where(z)}")
-        return result
+                                f"{exc.reason} (at {shown})") from None
 
     return law
 
