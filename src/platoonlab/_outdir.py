@@ -146,12 +146,14 @@ class InPlaceFiles:
         write_json(self.directory / IN_PLACE_RECORD, {"files": dict(sorted(self._files.items()))})
 
 
-def prepare_writes(directory: Any, names: Iterable[str], function: str,
+def prepare_writes(directory: Any, names: Iterable[str] | None, function: str,
                    argument: str = "out_dir") -> InPlaceFiles:
     """Check, before anything is written, that writing the files ``names`` into
     ``directory`` (a Python API's ``write(out_dir)``) replaces nothing platoonlab did not
     write there: ``directory`` is a directory, or absent with an existing parent (it is then
     created), and each name is absent or as platoonlab recorded it (:class:`InPlaceFiles`).
+    ``names=None``: every entry the directory holds (a writer whose names are not known
+    beforehand, :func:`~platoonlab.sumo.run_sumo`'s ``workdir``).
 
     Raises
     ------
@@ -170,6 +172,8 @@ def prepare_writes(directory: Any, names: Iterable[str], function: str,
                                                     "directory")
         out.mkdir()
     owned = InPlaceFiles(out)
+    if names is None:
+        names = [p.name for p in out.iterdir() if p.name != IN_PLACE_RECORD]
     for name in names:
         if not owned._ours(name):
             raise ArgumentError(function, argument, f"{out / name} exists and was not written "

@@ -148,11 +148,9 @@ def _kept_workdir(workdir: Any) -> InPlaceFiles:
     """``workdir`` of :func:`run_sumo`, checked before anything is written: new, empty, or
     holding only the files earlier runs wrote there, unchanged (their record:
     :class:`~platoonlab._outdir.InPlaceFiles`); a user's own file in it is refused."""
-    from platoonlab._outdir import IN_PLACE_RECORD, prepare_writes
+    from platoonlab._outdir import prepare_writes
 
-    owned = prepare_writes(workdir, (), "run_sumo", "workdir")
-    names = [p.name for p in owned.directory.iterdir() if p.name != IN_PLACE_RECORD]
-    return prepare_writes(workdir, names, "run_sumo", "workdir")
+    return prepare_writes(workdir, None, "run_sumo", "workdir")
 
 
 def _layout(problem: Problem, road: str | Path | RingRoad, route: tuple[str, ...],
