@@ -61,3 +61,16 @@ def test_the_command_can_be_given(result: platoonlab.SimulationResult, tmp_path:
         assert ds.attrs["history"].endswith("Z: platoonlab simulate x.toml --out r")
         assert ds.saturated.attrs["flag_meanings"] == "free at_limit"
     assert result.to_xarray(command="c").attrs["platoonlab_command"] == "c"
+
+
+@pytest.mark.parametrize("command", [object(), 3, b"platoonlab simulate"])
+def test_a_command_that_is_not_text_is_refused_before_a_file_is_written(
+        result: platoonlab.SimulationResult, tmp_path: Path, command: object) -> None:
+    from platoonlab.errors import ArgumentError
+
+    with pytest.raises(ArgumentError, match=r"SimulationResult.to_netcdf: command: must be "
+                                            r"text or None, got"):
+        result.to_netcdf(tmp_path / "t.nc", command=command)  # type: ignore[arg-type]
+    assert not list(tmp_path.iterdir())
+    with pytest.raises(ArgumentError, match=r"SimulationResult.to_xarray: command"):
+        result.to_xarray(command=command)  # type: ignore[arg-type]

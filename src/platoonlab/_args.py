@@ -17,7 +17,7 @@ from typing import Any
 from platoonlab.errors import ArgumentError, show_value
 
 __all__ = ["first_repeated", "got", "require_bool", "require_choice", "require_int",
-           "require_iterable", "require_names", "require_path", "require_real"]
+           "require_iterable", "require_names", "require_path", "require_real", "require_text"]
 
 
 def got(value: Any) -> str:
@@ -70,6 +70,13 @@ def require_iterable(value: Any, function: str, argument: str, what: str) -> lis
     return list(value)
 
 
+def require_text(value: Any, function: str, argument: str) -> str | None:
+    """``value`` if it is a ``str`` or ``None``."""
+    if value is not None and not isinstance(value, str):
+        raise ArgumentError(function, argument, f"must be text or None, {got(value)}")
+    return value
+
+
 def require_bool(value: Any, function: str, argument: str) -> bool:
     """``value`` if it is a ``bool`` (a NumPy bool accepted; 0, 1 or ``"yes"`` not)."""
     numpy_bool = type(value).__module__ == "numpy" and type(value).__name__ in ("bool", "bool_")
@@ -110,9 +117,7 @@ def require_names(value: Any, function: str, argument: str, known: Iterable[str]
 def check_plot_options(function: str, options: dict[str, Any]) -> None:
     """Refuse a ``title`` that is not text and an ``ax`` that is not an axes (something to
     ``.plot`` on), naming ``function``: they failed deep in matplotlib."""
-    title = options.get("title")
-    if title is not None and not isinstance(title, str):
-        raise ArgumentError(function, "title", f"must be text or None, {got(title)}")
+    require_text(options.get("title"), function, "title")
     ax = options.get("ax")
     if ax is not None and not callable(getattr(ax, "plot", None)):
         raise ArgumentError(function, "ax", f"must be a matplotlib Axes or None, {got(ax)}")

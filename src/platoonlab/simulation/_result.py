@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any, Generic, Literal, TypeVar, overload
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab._args import check_plot_options, got, require_path
+from platoonlab._args import check_plot_options, got, require_path, require_text
 from platoonlab._files import input_problem
 from platoonlab._io import atomic_path
 from platoonlab.errors import ArgumentError
@@ -478,6 +478,7 @@ class SimulationResult:
         -------
         xarray.Dataset
         """
+        require_text(command, "SimulationResult.to_xarray", "command")
         import datetime as _dt
         import sys
 
@@ -576,6 +577,7 @@ class SimulationResult:
         -------
         pathlib.Path
         """
+        require_text(command, "SimulationResult.to_netcdf", "command")
         path = output_file(path, "SimulationResult.to_netcdf")
         with atomic_path(path) as tmp:
             self.to_xarray(command).to_netcdf(tmp, engine="h5netcdf")

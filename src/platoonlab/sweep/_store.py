@@ -285,16 +285,25 @@ def _damaged(path: Path, exc: BaseException) -> PlatoonlabInputError:
                                 "delete it and --resume to run its points again")
 
 
-def _part_indices(path: Path, spec: SweepSpec) -> list[int]:
-    """The point indices of one part, checked to be this sweep's: its identity is the
-    sweep's digest, its rows are the indices it names, and those are points of the sweep."""
+def _read_part(path: Path, columns: list[str] | None = None) -> Any:
+    """One part as an Arrow table (``columns`` only, if given), every page read against its
+    CRC (:data:`VERIFY_PAGES`)."""
     import pyarrow.parquet as pq
 
     try:
-        file = pq.ParquetFile(path, **VERIFY_PAGES)
-        meta = file.schema_arrow.metadata or {}
-        rows = file.read(columns=["index"]).column("index").to_pylist()
+        return pq.read_table(path, columns=columns, **VERIFY_PAGES)
     except (OSError, ValueError, KeyError) as exc:
+        raise _damaged(path, exc) from None
+
+
+def _part_identity(path: Path, table: Any, spec: SweepSpec) -> list[int]:
+    """The point indices of the part ``table`` read from ``path``, checked to be this
+    sweep's: its identity is the sweep's digest, its rows are the indices it names, and
+    those are points of the sweep."""
+    meta = table.schema.metadata or {}
+    try:
+        rows = table.column("index").to_pylist()
+    except KeyError as exc:
         raise _damaged(path, exc) from None
     try:
         identity = json.loads(meta[PART_KEY])
@@ -313,6 +322,12 @@ def _part_indices(path: Path, spec: SweepSpec) -> list[int]:
             f"{path}: its rows are not the points it names (of the {spec.n_points} of this "
             "sweep): delete it and --resume to run its points again")
     return indices
+
+
+def _part_indices(path: Path, spec: SweepSpec) -> list[int]:
+    """The point indices of one part, checked to be this sweep's (its ``index`` column and
+    metadata only are read)."""
+    return _part_identity(path, _read_part(path, ["index"]), spec)
 
 
 def _part_files(out_dir: Path) -> list[Path]:
@@ -361,17 +376,15 @@ def read_parts(out_dir: str | Path, spec: SweepSpec | None = None) -> pd.DataFra
     """
     out = Path(out_dir)
     files = _part_files(out)
-    if spec is not None:
-        done_indices(out, spec)
     if not files:
         return pd.DataFrame()
-    frames = []
-    for f in files:
-        try:
-            frames.append(pd.read_parquet(f, **VERIFY_PAGES))
-        except (OSError, ValueError) as exc:
-            raise _damaged(f, exc) from None
-    df = pd.concat(frames, ignore_index=True)
+    tables, identities = [], []
+    for f in files:  # each part read once: its pages checked, then its identity
+        tables.append(_read_part(f))
+        if spec is not None:
+            identities.append((f, _part_identity(f, tables[-1], spec)))
+    _check_unique(identities)
+    df = pd.concat([t.to_pandas() for t in tables], ignore_index=True)
     if "index" not in df.columns or df["index"].duplicated().any():
         raise PlatoonlabInputError(f"{out / PARTS}: parts with duplicated or missing point "
                                    "indices (written by another sweep?)")
