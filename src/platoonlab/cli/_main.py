@@ -43,7 +43,7 @@ from platoonlab.cli._console import (
     warnings_as_lines,
 )
 from platoonlab.cli._signals import EXIT_TERMINATED, Termination, terminate_as_interrupt
-from platoonlab.errors import PlatoonlabInputError, ScenarioError
+from platoonlab.errors import PlatoonlabInputError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -195,12 +195,12 @@ def string_stability_line(scenario: platoonlab.Scenario) -> str:
     and does not fail the command."""
     try:
         return _string_stability_line(scenario)
-    except ScenarioError as exc:
-        return f"{STRING_LABEL}: n/a ({exc.reason})"
+    except PlatoonlabInputError as exc:  # a ScenarioError names its reason
+        return f"{STRING_LABEL}: n/a ({getattr(exc, 'reason', None) or exc})"
 
 
 def _string_stability_line(scenario: platoonlab.Scenario) -> str:
-    from platoonlab.stability import delay_bounds, string_stability
+    from platoonlab.stability import delay_bounds, scenario_string_stability
 
     label = STRING_LABEL
     if scenario.spacing_headway > 0:
@@ -214,9 +214,7 @@ def _string_stability_line(scenario: platoonlab.Scenario) -> str:
         verdict = "string stable" if peak.stable else "string UNSTABLE"
         return (f"{label}: {peak.peak:.4g} at {peak.frequency:.4g} rad/s, {at}: {verdict}"
                 if peak.stable is not None else f"{label}: n/a ({peak.note})")
-    c = scenario.consensus_controller
-    ss = string_stability(scenario.build_topology(), tau, c.position_gain, c.speed_gain,
-                          c.acceleration_gain, states=scenario.delay.states, warn=False)
+    ss = scenario_string_stability(scenario)  # the certificate's (lag, model mismatch)
     if not ss.applicable:
         return f"{label}: n/a ({ss.note})"
     verdict = "string stable" if ss.string_stable else "string UNSTABLE"
@@ -478,6 +476,13 @@ def _curve_platoon(spec: object) -> platoonlab.Scenario | None:
     if platoon is None:
         log.info("%s: the map's points are of different platoons (topology, gains or delayed "
                  "states): no margin curves drawn", spec.source)
+        return None
+    from platoonlab.stability import seed_model_reason
+
+    reason = seed_model_reason(platoon)
+    if reason is not None:  # the curves are the seed model's: they would not be this loop's
+        log.info("%s: %s: the margin curves are for the seed's model; none drawn (certify "
+                 "the loop's margin with 'platoonlab certify')", spec.source, reason)
         return None
     return platoon if platoon.delay.states == "all" else None
 

@@ -61,6 +61,7 @@ if TYPE_CHECKING:
         ScenarioCertificate,
         certify,
         certify_scenario,
+        seed_model_reason,
     )
     from platoonlab.stability._scenario_delay import delay_bounds
     from platoonlab.stability._scenario_measures import (
@@ -148,6 +149,7 @@ _LAZY = {
     "ScenarioCertificate": "platoonlab.stability._scenario_certificate",
     "certify": "platoonlab.stability._scenario_certificate",
     "certify_scenario": "platoonlab.stability._scenario_certificate",
+    "seed_model_reason": "platoonlab.stability._scenario_certificate",
     "delay_bounds": "platoonlab.stability._scenario_delay",
     "delay_free_decay_rate": "platoonlab.stability._scenario_measures",
     "scenario_decay_rate": "platoonlab.stability._scenario_measures",
@@ -259,6 +261,7 @@ __all__ = [
     "scenario_margin",
     "scenario_string_stability",
     "scenario_tv_delay",
+    "seed_model_reason",
     "single_link_failures",
     "spectral_abscissa",
     "steady_offset",

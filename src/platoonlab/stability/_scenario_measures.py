@@ -24,8 +24,8 @@ from platoonlab.stability._scenario_delay import delay_bounds, lmi_rate_bound
 from platoonlab.stability._string import StringInstabilityWarning, StringStability, string_stability
 from platoonlab.stability._system import DelaySystem
 
-__all__ = ["delay_free_decay_rate", "scenario_decay_rate", "scenario_gains", "scenario_margin",
-           "scenario_string_stability", "scenario_tv_delay"]
+__all__ = ["beyond_seed_loop", "delay_free_decay_rate", "scenario_decay_rate", "scenario_gains",
+           "scenario_margin", "scenario_string_stability", "scenario_tv_delay"]
 
 
 def scenario_gains(scenario: Any) -> tuple[float, float, float]:
@@ -40,11 +40,45 @@ def scenario_gains(scenario: Any) -> tuple[float, float, float]:
     return float(c.position_gain), float(c.speed_gain), float(c.acceleration_gain)
 
 
+def beyond_seed_loop(scenario: Any) -> Any:
+    """The consensus loop of a scenario outside the seed's linear model (actuator lag, a
+    wrong nominal model, time-headway spacing:
+    :func:`~platoonlab.stability._scenario_certificate.seed_model_reason`), linearised as
+    :func:`~platoonlab.stability.certify_scenario` reads it; None inside the seed's model.
+
+    Raises
+    ------
+    PlatoonlabInputError
+        For a platoon above :data:`~platoonlab.stability._linearised.LINEARISED_MAX_FOLLOWERS`
+        followers (as the certificate does).
+    """
+    from platoonlab.stability._linearised import LINEARISED_MAX_FOLLOWERS, linear_loop
+    from platoonlab.stability._scenario_certificate import seed_model_reason
+
+    reason = seed_model_reason(scenario)
+    if reason is None:
+        return None
+    n = scenario.n_followers
+    if n > LINEARISED_MAX_FOLLOWERS:
+        raise PlatoonlabInputError(
+            f"stability: {n} followers with {reason}: the loop is linearised for at most "
+            f"{LINEARISED_MAX_FOLLOWERS} followers")
+    return linear_loop(scenario)
+
+
 def scenario_margin(scenario: Any) -> DelayMargin:
     """Exact constant-delay margin (s) of the scenario's platoon: the certificate's
-    ``exact_margin`` (0 if unstable without delay)."""
+    ``exact_margin`` (0 if unstable without delay); outside the seed's model (actuator lag,
+    model mismatch, time headway) that of the linearised loop, as the certificate's."""
     kx, kv, ka = scenario_gains(scenario)
-    return platoon_margin(scenario.build_topology().H, kx, kv, ka, scenario.delay.states)
+    loop = beyond_seed_loop(scenario)
+    if loop is None:
+        return platoon_margin(scenario.build_topology().H, kx, kv, ka, scenario.delay.states)
+    from platoonlab.stability._classic_margin import classic_margin
+
+    m = classic_margin(loop)
+    return DelayMargin(m.tau, m.critical_frequency, None, None, m.delay_free_stable,
+                       method=f"linearised/{m.method}", verified=m.verified, note=m.note)
 
 
 def delay_free_decay_rate(H: Any, kx: float, kv: float, ka: float) -> float:
@@ -107,6 +141,13 @@ def scenario_string_stability(scenario: Any) -> StringStability:
     (``applicable`` is false for a topology that is not of predecessor type)."""
     kx, kv, ka = scenario_gains(scenario)
     tau = delay_bounds(scenario)[0]
+    loop = beyond_seed_loop(scenario)
+    if loop is not None:  # the certificate's string peak of the linearised loop
+        from platoonlab.stability._classic import string_peak
+
+        sp = string_peak(loop, tau)
+        applicable = sp.stable is not None
+        return StringStability(applicable, sp.peak, sp.frequency, sp.stable, note=sp.note)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", StringInstabilityWarning)
         return string_stability(scenario.build_topology(), tau, kx, kv, ka,

@@ -1,0 +1,107 @@
+"""One verdict per scenario: ``compare``, ``design``, ``simulate``'s string-gain line and the
+sweep's margin curves give the certificate's exact margin and string peak, also where the loop
+leaves the seed's model (actuator lag, model mismatch), where only the linearised loop is
+right. Before, they used the seed's model there: with a 0.3 s actuator lag ``compare`` said
+margin 0.254 s and string stable (peak 0.611) for a platoon that ``certify`` found unstable
+without delay (peak 1.72), and whose simulation grows."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import platoonlab
+from platoonlab.cli._main import string_stability_line
+from platoonlab.compare import compare_controllers
+from platoonlab.stability import (
+    certify_scenario,
+    scenario_margin,
+    scenario_string_stability,
+    seed_model_reason,
+)
+
+LAG = """duration = 40.0
+[leader]
+position = 70.0
+speed = 20.0
+[followers]
+count = 4
+speeds = [18.0, 20.0, 20.0, 21.0]
+[topology]
+kind = "predecessor-leader"
+[controller]
+kind = "consensus"
+beta = 3.0
+[delay]
+kind = "constant"
+value = 0.05
+[actuator]
+lag = 0.3
+"""
+
+
+@pytest.fixture(scope="module")
+def lagged(tmp_path_factory: pytest.TempPathFactory) -> platoonlab.Scenario:
+    path = tmp_path_factory.mktemp("lag") / "t-lag.toml"
+    path.write_text(LAG)
+    return platoonlab.load_scenario(path)
+
+
+def test_the_measures_are_the_certificates_outside_the_seed_model(
+        lagged: platoonlab.Scenario) -> None:
+    assert seed_model_reason(lagged) == "actuator lag"
+    cert = certify_scenario(lagged, stages=("exact", "string"))
+    margin = scenario_margin(lagged)
+    string = scenario_string_stability(lagged)
+    assert margin.tau == cert.exact_margin and margin.delay_free_stable == cert.delay_free_stable
+    assert string.peak_gain == cert.string_peak_gain
+    assert string.string_stable is cert.string_stable is False
+    # the lag makes this β unstable even without delay: the seed's model says otherwise
+    seed = platoonlab.stability.platoon_margin(lagged.build_topology().H,
+                                               *platoonlab.stability.scenario_gains(lagged))
+    assert seed.tau > 0.2 and margin.tau == 0.0 and not margin.delay_free_stable
+    # and the simulation agrees with the certificate: the error envelope grows
+    run = platoonlab.simulate(lagged)
+    assert run.status == "diverged" or (run.metrics.growth_rate or 0.0) > 0.0
+
+
+def test_compare_and_simulate_report_the_certificates_numbers(
+        lagged: platoonlab.Scenario) -> None:
+    cert = certify_scenario(lagged, stages=("exact", "string"))
+    row = compare_controllers(lagged, kinds=["acc"]).runs[0]
+    assert row.kind == "consensus"
+    assert row.exact_margin == cert.exact_margin
+    assert row.string_peak == cert.string_peak_gain and row.string_stable is False
+    line = string_stability_line(lagged)
+    assert f"{cert.string_peak_gain:.4g}" in line and "string UNSTABLE" in line
+
+
+def test_a_design_meets_its_requirements_under_actuator_lag(lagged: platoonlab.Scenario
+                                                            ) -> None:
+    result = platoonlab.design(lagged, {"controller.beta": (1.0, 6.0)}, grid=8)
+    assert result.feasible
+    assert result.certificate.delay_free_stable
+    assert math.isclose(result.value, result.certificate.exact_margin, rel_tol=1e-12)
+    # the designed gain is stable at 0.9 × its margin and not at 1.1 × (simulated)
+    for factor, stable in ((0.9, True), (1.1, False)):
+        sc = result.scenario.replace(**{"delay.value": factor * result.value,
+                                        "duration": 60.0})
+        growth = platoonlab.simulate(sc).metrics.growth_rate
+        assert growth is not None and (growth < 0.0) is stable, (factor, growth)
+
+
+def test_the_sweep_draws_no_seed_margin_curve_over_a_lagged_platoon(
+        lagged: platoonlab.Scenario, tmp_path: Path) -> None:
+    from platoonlab.cli._main import _curve_platoon
+    from platoonlab.sweep import load_sweep
+
+    base = tmp_path / "t-lag.toml"
+    base.write_text(LAG)
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(f'base = "{base}"\n[grid]\n"controller.beta" = [2.0, 3.0]\n'
+                     '"delay.value" = [0.0, 0.1]\n')
+    assert _curve_platoon(load_sweep(sweep)) is None
+    assert np.isfinite(scenario_margin(lagged).tau)
