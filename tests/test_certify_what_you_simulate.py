@@ -105,3 +105,23 @@ def test_the_sweep_draws_no_seed_margin_curve_over_a_lagged_platoon(
                      '"delay.value" = [0.0, 0.1]\n')
     assert _curve_platoon(load_sweep(sweep)) is None
     assert np.isfinite(scenario_margin(lagged).tau)
+
+
+@pytest.mark.parametrize("delay", [
+    '[delay]\nkind = "random"\nlow = 0.0\nhigh = 0.2\ninterval = 1.0\n',
+    '[delay]\nkind = "sawtooth"\namplitude = 0.2\nperiod = 1.0\n',
+])
+def test_a_jumping_delay_is_certified_without_theorem2(delay: str, tmp_path: Path) -> None:
+    # Theorem 2 needs τ̇ <= h < 1; a jump has no rate: it used to stop certify with "delay-rate
+    # bound h must be in [0, 1), got 1.0" (exit 2) instead of running the other criteria
+    path = tmp_path / "jumps.toml"
+    path.write_text(LAG.split("[delay]")[0].replace("count = 4", "count = 2")
+                    .replace("speeds = [18.0, 20.0, 20.0, 21.0]", "speeds = [18.0, 21.0]")
+                    + delay)
+    cert = certify_scenario(platoonlab.load_scenario(path), criteria=["jensen"])
+    assert cert.theorem2_tau is None and cert.covered.theorem2 is False
+    assert any(note.startswith("Theorem 2 skipped: it needs a delay rate h < 1")
+               for note in cert.notes)
+    (jensen,) = cert.criteria
+    assert jensen.h == 1.0 and jensen.tau is not None
+    assert 0.0 < jensen.tau <= cert.exact_margin  # a bound for every delay in [0, τ_max]

@@ -224,3 +224,17 @@ def test_plot_methods_check_their_options(tiny: platoonlab.Scenario) -> None:
                               ({"title": 5}, "title")):
         with pytest.raises(ArgumentError, match=f"DesignResult.plot: {argument}"):
             design.plot(**options)
+
+
+@pytest.mark.parametrize("call", [
+    lambda states: platoonlab.stability.spectral_abscissa(
+        platoonlab.topology.build("complete", 3).H, 1.0, 1.0, 1.5, 0.1, states=states),
+    lambda states: platoonlab.stability.string_stability(
+        platoonlab.topology.build("predecessor", 3), 0.1, 1.0, 1.0, 1.5, states=states),
+    lambda states: platoonlab.stability.string_gain("predecessor", [1.0], 0.1, states=states),
+])
+@pytest.mark.parametrize("states", ["ALL", "foo", 1])
+def test_an_unknown_states_mode_is_refused_not_read_as_received(call, states) -> None:  # type: ignore[no-untyped-def]
+    # before, any string but "all" silently computed the received-states mode
+    with pytest.raises(ArgumentError, match=r": states: must be one of all, received"):
+        call(states)

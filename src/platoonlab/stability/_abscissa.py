@@ -25,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab.stability._checks import delay, gains, real_matrix
+from platoonlab.stability._checks import states as check_states
 from platoonlab.stability._margin import factorised_delay_margin, h_eigenvalues
 from platoonlab.stability._matrices import mode_matrices, platoon_matrices
 from platoonlab.stability._spectral import CharacteristicRoots, rightmost_roots
@@ -129,6 +130,7 @@ def spectral_abscissa(H: npt.ArrayLike, kx: float, kv: float, ka: float, tau: fl
     Hm = real_matrix("spectral_abscissa", getattr(H, "H", H))
     kx, kv, ka = gains("spectral_abscissa", kx, kv, ka)
     tau = delay("spectral_abscissa", tau)
+    states = check_states("spectral_abscissa", states)
     if states != "all" and 3 * Hm.shape[0] > FULL_SYSTEM_MAX_STATES:
         return SpectralAbscissa(math.nan, math.nan, float(tau), False,
                                 f"received-states system of {3 * Hm.shape[0]} states: not "

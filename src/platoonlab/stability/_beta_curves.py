@@ -27,16 +27,16 @@ def lmi_picks(n_beta: int, n_lmi: int) -> set[int]:
 
 def beta_curves(H: npt.ArrayLike, kx: float, kv: float, beta: Sequence[float],
                 criteria: Sequence[str], n_lmi: int) -> dict[str, list[float]]:
-    """Exact constant-delay margin and modal LMI bounds (s) over the gains ``beta`` (1).
+    """Exact constant-delay margin and modal LMI bounds (s) over the gains ``beta`` (1/s).
 
     Parameters
     ----------
     H : array_like, shape (n, n)
         Pinned Laplacian of the communication graph (1).
     kx, kv : float
-        Position (1/s²) and speed (1/s) gains of the consensus law (eq. 13).
+        Position (1/s³) and speed (1/s²) gains of the consensus law (eq. 13).
     beta : sequence of float
-        Acceleration gains (1), sorted.
+        Acceleration gains (1/s), sorted.
     criteria : sequence of str
         LMI criteria of :meth:`DelaySystem.max_delay` (only for a symmetric ``H``).
     n_lmi : int

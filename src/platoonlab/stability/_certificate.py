@@ -428,6 +428,9 @@ def certify_platoon(topology: Any, kx: float = 1.0, kv: float = 1.0, ka: float =
         n_modes = int(np.unique(np.round(graph.eigenvalues.real, 9)).size) if symmetric else 0
         if budget is not None and budget.expired():
             notes.append("Theorem 2 skipped: " + budget.note)
+        elif not constant and h >= 1.0:  # (the theorem raises for h >= 1)
+            notes.append(f"Theorem 2 skipped: it needs a delay rate h < 1, got h = {h:g} (a "
+                         "delay that jumps); the other LMI criteria cover it")
         elif symmetric and n_modes > MODAL_MAX_MODES:
             notes.append(f"Theorem 2 skipped: {n_modes} distinct modes (the modal LMI is run "
                          f"for at most {MODAL_MAX_MODES})")

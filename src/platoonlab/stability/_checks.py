@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from platoonlab._args import got, require_real
+from platoonlab._args import got, require_choice, require_real
 from platoonlab.errors import ArgumentError
 
 MAX_MODES = 10_000_000
@@ -19,6 +19,15 @@ def gains(function: str, kx: Any, kv: Any, ka: Any) -> tuple[float, float, float
     """The consensus gains (1/s³, 1/s², 1/s) as finite floats."""
     return (require_real(kx, function, "kx"), require_real(kv, function, "kv"),
             require_real(ka, function, "ka"))
+
+
+STATES = ("all", "received")
+"""Which states the delay applies to: every state (seed eq. 17) or the received ones only."""
+
+
+def states(function: str, value: Any) -> str:
+    """``states``: ``"all"`` or ``"received"`` (any other string computed the received mode)."""
+    return require_choice(value, function, "states", STATES)
 
 
 def delay(function: str, value: Any, argument: str = "tau") -> float:

@@ -67,6 +67,11 @@ def crossings_kronecker(
     return out
 
 
+SCAN_UNIT_TOL = 1e-6
+"""Distance from the unit circle within which every generalised eigenvalue ``z`` at a crossing
+frequency of the scan gives a candidate delay."""
+
+
 def _count_inside(A0: FloatArray, A1: FloatArray, omega: float) -> int:
     n = A0.shape[0]
     alpha, beta = sla.eig(1j * omega * np.eye(n) - A0, A1, right=False, homogeneous_eigvals=True)
@@ -104,8 +109,11 @@ def crossings_scan(
         zs = zs[np.isfinite(zs)]
         if zs.size == 0:
             continue
-        zc = zs[int(np.argmin(np.abs(np.abs(zs) - 1.0)))]
-        out.append((omega, _tau_from(omega, zc / abs(zc))))
+        # every z on the unit circle there: a repeated mode puts several at one frequency,
+        # each its own delay (taking the closest one only missed a platoon's first crossing)
+        distance = np.abs(np.abs(zs) - 1.0)
+        for zc in zs[distance <= max(SCAN_UNIT_TOL, 10.0 * float(distance.min()))]:
+            out.append((omega, _tau_from(omega, zc / abs(zc))))
     return out
 
 
@@ -123,9 +131,8 @@ def refine_crossing(
         try:
             with np.errstate(all="ignore"):
                 T1, _T2, Tt = _traces(A0, A1, t, s)
-        except np.linalg.LinAlgError:
-            ok = True
-            break
+        except np.linalg.LinAlgError:  # M(s) exactly singular: s is a (repeated) root, which
+            break  # need not be on the axis (the check below decides; it was taken as a crossing)
         # ds/dtau = -F_tau / F_s = -Tt / T1 (valid for multiple roots: F = f^m)
         dsdt = -Tt / T1
         if not np.isfinite(dsdt) or dsdt.real == 0:

@@ -31,6 +31,7 @@ from scipy.optimize import minimize_scalar
 from platoonlab._args import got
 from platoonlab.errors import ArgumentError
 from platoonlab.stability._checks import delay, gains
+from platoonlab.stability._checks import states as check_states
 from platoonlab.stability._margin import h_eigenvalues, mode_delay_margins
 
 FloatArray = npt.NDArray[np.float64]
@@ -77,6 +78,7 @@ def string_gain(kind: str, omega: npt.ArrayLike, tau: float, kx: float = 1.0, kv
     """Per-vehicle spacing-error gain at frequencies ``omega`` (rad/s); see module docstring."""
     kx, kv, ka = gains("string_gain", kx, kv, ka)
     tau = delay("string_gain", tau)
+    states = check_states("string_gain", states)
     try:
         w = np.asarray(omega, dtype=float)
     except (TypeError, ValueError):
@@ -127,6 +129,7 @@ def string_stability(topology: Any, tau: float, kx: float = 1.0, kv: float = 1.0
         raise ArgumentError("string_stability", "topology", "must be a Topology, got None")
     tau = delay("string_stability", tau)
     kx, kv, ka = gains("string_stability", kx, kv, ka)
+    states = check_states("string_stability", states)
     kind = getattr(topology, "kind", "")
     if kind not in STRING_KINDS:
         return StringStability(False, math.nan, math.nan, None, None,
