@@ -61,17 +61,16 @@ if TYPE_CHECKING:
         ScenarioCertificate,
         certify,
         certify_scenario,
-        seed_model_reason,
     )
     from platoonlab.stability._scenario_delay import delay_bounds
     from platoonlab.stability._scenario_measures import (
         delay_free_decay_rate,
         scenario_decay_rate,
-        scenario_gains,
         scenario_margin,
         scenario_string_stability,
         scenario_tv_delay,
     )
+    from platoonlab.stability._scenario_model import scenario_gains, seed_model_reason
     from platoonlab.stability._spectral import CharacteristicRoots, rightmost_roots
     from platoonlab.stability._string import (
         StringInstabilityWarning,
@@ -149,11 +148,11 @@ _LAZY = {
     "ScenarioCertificate": "platoonlab.stability._scenario_certificate",
     "certify": "platoonlab.stability._scenario_certificate",
     "certify_scenario": "platoonlab.stability._scenario_certificate",
-    "seed_model_reason": "platoonlab.stability._scenario_certificate",
+    "seed_model_reason": "platoonlab.stability._scenario_model",
     "delay_bounds": "platoonlab.stability._scenario_delay",
     "delay_free_decay_rate": "platoonlab.stability._scenario_measures",
     "scenario_decay_rate": "platoonlab.stability._scenario_measures",
-    "scenario_gains": "platoonlab.stability._scenario_measures",
+    "scenario_gains": "platoonlab.stability._scenario_model",
     "scenario_margin": "platoonlab.stability._scenario_measures",
     "scenario_string_stability": "platoonlab.stability._scenario_measures",
     "scenario_tv_delay": "platoonlab.stability._scenario_measures",

@@ -122,7 +122,7 @@ def _string_tf(scenario: Any, tau: float, order: int) -> tuple[Any, str]:
     """Γ(s) of the consensus law in closed form (``stability/_string.py``), or why none."""
     import control
 
-    from platoonlab.stability._scenario_measures import scenario_gains
+    from platoonlab.stability._scenario_model import scenario_gains
     from platoonlab.stability._string import _uniform
 
     if scenario.controller.kind != "consensus":

@@ -56,6 +56,7 @@ from platoonlab.stability._loop_certificate import (
 )
 from platoonlab.stability._progress import Budget, Progress
 from platoonlab.stability._scenario_delay import MAX_RATE_BOUND, delay_bounds, has_switching
+from platoonlab.stability._scenario_model import scenario_gains, seed_model_reason
 from platoonlab.stability._switching import SwitchingCertificate, certify_switching
 
 __all__ = ["ScenarioCertificate", "certify", "certify_scenario", "seed_model_reason"]
@@ -111,21 +112,6 @@ class ScenarioCertificate(PlatoonCertificate):
         from platoonlab.stability._interchange import certificate_models
 
         return certificate_models(self, scenario, pade_order)
-
-
-def seed_model_reason(scenario: Any) -> str | None:
-    """Why the seed's linear model (ε̇ = C0 ε + C1 ε(t − τ), seed eq. 16) does not describe the
-    scenario's loop; None if it does. (Per-vehicle masses and engine time constants do not
-    matter while the feedback linearisation is exact.)"""
-    reasons = []
-    if scenario.actuator.lag > 0:
-        reasons.append("actuator lag")
-    vehicles = (scenario.vehicle, *scenario.followers.vehicles)
-    if scenario.nominal is not None and any(v != scenario.nominal for v in vehicles):
-        reasons.append("model mismatch ([nominal])")
-    if scenario.spacing_headway > 0:
-        reasons.append("time-headway spacing")
-    return ", ".join(reasons) or None
 
 
 OPTIONS = ("r", "switching", "criterion", "failure_modes", "criteria", "stages", "time_limit",
@@ -328,7 +314,6 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
         return certify_classic(scenario, solver=solver, stages=chosen, budget=budget, run=run)
     from platoonlab.stability._graph import platoon_graph
     from platoonlab.stability._linearised import LINEARISED_MAX_FOLLOWERS, linear_loop
-    from platoonlab.stability._scenario_measures import scenario_gains
 
     progress = Progress(f"certify {scenario.name}")
     tau, h, constant, note = delay_bounds(scenario)

@@ -21,23 +21,12 @@ from platoonlab.stability._margin import DelayMargin, h_eigenvalues
 from platoonlab.stability._matrices import platoon_matrices
 from platoonlab.stability._modal import modal_max_delay
 from platoonlab.stability._scenario_delay import delay_bounds, lmi_rate_bound
+from platoonlab.stability._scenario_model import scenario_gains, seed_model_reason
 from platoonlab.stability._string import StringInstabilityWarning, StringStability, string_stability
 from platoonlab.stability._system import DelaySystem
 
 __all__ = ["beyond_seed_loop", "delay_free_decay_rate", "scenario_decay_rate", "scenario_gains",
            "scenario_margin", "scenario_string_stability", "scenario_tv_delay"]
-
-
-def scenario_gains(scenario: Any) -> tuple[float, float, float]:
-    """(k_x 1/s³, k_v 1/s², k_a 1/s) of the scenario's consensus law (eq. 13).
-
-    Raises
-    ------
-    ScenarioError
-        Naming ``controller.kind`` for a classic controller (its certificates are its own).
-    """
-    c = scenario.consensus_controller
-    return float(c.position_gain), float(c.speed_gain), float(c.acceleration_gain)
 
 
 def beyond_seed_loop(scenario: Any) -> Any:
@@ -53,8 +42,6 @@ def beyond_seed_loop(scenario: Any) -> Any:
         followers (as the certificate does).
     """
     from platoonlab.stability._linearised import LINEARISED_MAX_FOLLOWERS, linear_loop
-    from platoonlab.stability._scenario_certificate import seed_model_reason
-
     reason = seed_model_reason(scenario)
     if reason is None:
         return None
