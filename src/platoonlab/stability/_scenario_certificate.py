@@ -34,7 +34,7 @@ from platoonlab._args import (
     require_names,
     require_real,
 )
-from platoonlab.errors import ArgumentError, PlatoonlabInputError
+from platoonlab.errors import ArgumentError
 from platoonlab.scenarios._load import require_scenario
 from platoonlab.stability._certificate import (
     STAGES,
@@ -56,7 +56,11 @@ from platoonlab.stability._loop_certificate import (
 )
 from platoonlab.stability._progress import Budget, Progress
 from platoonlab.stability._scenario_delay import MAX_RATE_BOUND, delay_bounds, has_switching
-from platoonlab.stability._scenario_model import scenario_gains, seed_model_reason
+from platoonlab.stability._scenario_model import (
+    beyond_seed_loop,
+    scenario_gains,
+    seed_model_reason,
+)
 from platoonlab.stability._switching import SwitchingCertificate, certify_switching
 
 __all__ = ["ScenarioCertificate", "certify", "certify_scenario", "seed_model_reason"]
@@ -323,14 +327,9 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
     reason = seed_model_reason(scenario)
     n = scenario.n_followers
     small = n <= LINEARISED_MAX_FOLLOWERS
-    loop = None
+    loop = beyond_seed_loop(scenario, "certify")
     extra_notes: list[str] = []
     if reason is not None:
-        if not small:
-            raise PlatoonlabInputError(
-                f"certify: {n} followers with {reason}: the loop is linearised for at most "
-                f"{LINEARISED_MAX_FOLLOWERS} followers")
-        loop = linear_loop(scenario)
         cert = _linearised_certificate(scenario, loop, tau, h, constant, rate, chosen, budget,
                                        solver, criteria, progress, reason)
         graph = None

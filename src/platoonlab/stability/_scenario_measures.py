@@ -21,36 +21,12 @@ from platoonlab.stability._margin import DelayMargin, h_eigenvalues
 from platoonlab.stability._matrices import platoon_matrices
 from platoonlab.stability._modal import modal_max_delay
 from platoonlab.stability._scenario_delay import delay_bounds, lmi_rate_bound
-from platoonlab.stability._scenario_model import scenario_gains, seed_model_reason
+from platoonlab.stability._scenario_model import beyond_seed_loop, scenario_gains
 from platoonlab.stability._string import StringInstabilityWarning, StringStability, string_stability
 from platoonlab.stability._system import DelaySystem
 
 __all__ = ["beyond_seed_loop", "delay_free_decay_rate", "scenario_decay_rate", "scenario_gains",
            "scenario_margin", "scenario_string_stability", "scenario_tv_delay"]
-
-
-def beyond_seed_loop(scenario: Any) -> Any:
-    """The consensus loop of a scenario outside the seed's linear model (actuator lag, a
-    wrong nominal model, time-headway spacing:
-    :func:`~platoonlab.stability._scenario_certificate.seed_model_reason`), linearised as
-    :func:`~platoonlab.stability.certify_scenario` reads it; None inside the seed's model.
-
-    Raises
-    ------
-    PlatoonlabInputError
-        For a platoon above :data:`~platoonlab.stability._linearised.LINEARISED_MAX_FOLLOWERS`
-        followers (as the certificate does).
-    """
-    from platoonlab.stability._linearised import LINEARISED_MAX_FOLLOWERS, linear_loop
-    reason = seed_model_reason(scenario)
-    if reason is None:
-        return None
-    n = scenario.n_followers
-    if n > LINEARISED_MAX_FOLLOWERS:
-        raise PlatoonlabInputError(
-            f"stability: {n} followers with {reason}: the loop is linearised for at most "
-            f"{LINEARISED_MAX_FOLLOWERS} followers")
-    return linear_loop(scenario)
 
 
 def scenario_margin(scenario: Any) -> DelayMargin:

@@ -6,7 +6,9 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["scenario_gains", "seed_model_reason"]
+from platoonlab.errors import PlatoonlabInputError
+
+__all__ = ["beyond_seed_loop", "scenario_gains", "seed_model_reason"]
 
 
 def scenario_gains(scenario: Any) -> tuple[float, float, float]:
@@ -34,3 +36,29 @@ def seed_model_reason(scenario: Any) -> str | None:
     if scenario.spacing_headway > 0:
         reasons.append("time-headway spacing")
     return ", ".join(reasons) or None
+
+
+def beyond_seed_loop(scenario: Any, function: str = "stability") -> Any:
+    """The consensus loop of a scenario outside the seed's linear model
+    (:func:`seed_model_reason`: actuator lag, a wrong nominal model, time-headway spacing),
+    linearised (:func:`~platoonlab.stability.linear_loop`); None inside the seed's model.
+    The certificate and the measures (:func:`~platoonlab.stability.scenario_margin`, …) read
+    it here, so that they describe the same loop.
+
+    Raises
+    ------
+    PlatoonlabInputError
+        Naming ``function``, for a platoon above
+        :data:`~platoonlab.stability._linearised.LINEARISED_MAX_FOLLOWERS` followers.
+    """
+    reason = seed_model_reason(scenario)
+    if reason is None:
+        return None
+    from platoonlab.stability._linearised import LINEARISED_MAX_FOLLOWERS, linear_loop
+
+    n = scenario.n_followers
+    if n > LINEARISED_MAX_FOLLOWERS:
+        raise PlatoonlabInputError(
+            f"{function}: {n} followers with {reason}: the loop is linearised for at most "
+            f"{LINEARISED_MAX_FOLLOWERS} followers")
+    return linear_loop(scenario)
