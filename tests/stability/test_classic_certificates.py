@@ -238,3 +238,43 @@ def test_certify_cli_json_for_a_classic_kind(tmp_path: Path,
     out = json.loads(capsys.readouterr().out)
     assert out["kind"] == "ploeg" and out["exact_margin"] is None
     assert out["min_string_stable_headway"] == pytest.approx(0.5038, abs=1e-3)
+
+
+def _two_lag_acc_gamma(omega: np.ndarray, h: float, lam: float, lags: tuple[float, float]
+                       ) -> np.ndarray:
+    """Rajamani's ACC through two first-order lags in series (the actuator's, the engine's)."""
+    s = 1j * omega
+    lagged = (lags[0] * s + 1.0) * (lags[1] * s + 1.0)
+    return np.asarray(np.abs((s + lam) / (h * s**2 * lagged + (1.0 + lam * h) * s + lam)))
+
+
+def test_acc_with_an_actuator_lag_is_not_decided_by_rounding() -> None:
+    """ACC, [actuator] lag 0.3 s and the engine's own time constant: the ratio tends to 1 as
+    ω → 0 from below for every headway above the bound. Its sampled value near 3e-4 rad/s
+    used to carry noise of ±2e-6 (the disturbance path, solved directly), which made
+    h = 1.5 and 1.7 s "string unstable" between stable 1.2 and 1.78 s."""
+    from platoonlab.model._vehicle import engine_time_constant
+    from platoonlab.vehicles._model import stack
+
+    lam = 0.4
+    sc = _classic("acc", spacing_gain=lam).replace(**{"actuator.lag": 0.3})
+    vehicles = stack((sc.vehicle, *sc.followers.vehicles))
+    engine = float(np.asarray(engine_time_constant(vehicles, np.arange(1, 2),
+                                                   np.full(1, sc.leader.speed)))[0])
+    lags = (0.3, engine)
+    omega = np.geomspace(1e-4, 1e3, 200_001)
+    for h in (1.0, 1.2, 1.5, 1.7, 1.78, 2.0, 3.0):
+        peak = string_peak(classic_loop(sc.replace(**{"controller.time_headway": h})), 0.0)
+        assert peak.stable and peak.peak <= 1.0
+    for h in (0.5, 0.8):  # below the bound: the closed form's peak (drag linearised: 1 %)
+        peak = string_peak(classic_loop(sc.replace(**{"controller.time_headway": h})), 0.0)
+        assert peak.peak == pytest.approx(_two_lag_acc_gamma(omega, h, lam, lags).max(),
+                                          rel=1e-2)
+    lo, hi = 0.5, 2.0  # the closed form's smallest string-stable headway, by bisection
+    while hi - lo > 1e-6:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if _two_lag_acc_gamma(omega, mid, lam, lags).max() <= 1.0 else (mid, hi)
+    bound = min_string_stable_headway(sc, 0.0)
+    assert bound.headway is not None
+    assert bound.headway == pytest.approx(hi, rel=2e-2)
+    assert bound.headway <= 1.2  # the law's own headway is string stable, as certified

@@ -57,6 +57,13 @@ LOW_FREQUENCIES = (1e-5, 1e-4)
 above 1 that grows by more than √10 from the second to the first (at least like ω^{-1/2};
 the growth of a rational ratio is an integer power)."""
 _NEGLIGIBLE = 1e-9
+DISTURBANCE_FLOOR = 1e-6
+"""Fraction of the largest spacing error at a frequency below which a pair's ratio under a
+disturbance is not formed. That response is solved directly (no error coordinates), so an
+error that nearly vanishes (at low frequencies, the followers behind the disturbed one return
+to their gaps) keeps only the digits above the rounding of the largest one: at 1e-9 of it,
+the ratio carried noise of ±1e-6, the size of :data:`STRING_TOLERANCE`, and decided the
+verdict (ACC with a 0.3 s lag at h = 1.5 s)."""
 _PROBE = np.geomspace(1e-2, 1.0, 9)
 
 
@@ -87,16 +94,16 @@ class StringPeak:
         return None if math.isnan(self.peak) else bool(self.peak <= 1.0 + STRING_TOLERANCE)
 
 
-def _negligible(E: FloatArray) -> npt.NDArray[np.bool_]:
-    """Where |E_i| (rows) is below :data:`_NEGLIGIBLE` of the largest |E_k| at that ω."""
-    return np.asarray(E < _NEGLIGIBLE * E.max(axis=0, keepdims=True))
+def _negligible(E: FloatArray, floor: float = _NEGLIGIBLE) -> npt.NDArray[np.bool_]:
+    """Where |E_i| (rows) is below ``floor`` of the largest |E_k| at that ω."""
+    return np.asarray(E < floor * E.max(axis=0, keepdims=True))
 
 
-def _quotients(E: FloatArray) -> FloatArray:
-    """|E_i/E_{i−1}| (rows i = 2..n); nan where E_{i−1} is negligible."""
+def _quotients(E: FloatArray, floor: float = _NEGLIGIBLE) -> FloatArray:
+    """|E_i/E_{i−1}| (rows i = 2..n); nan where E_{i−1} is below ``floor`` of the largest."""
     with np.errstate(divide="ignore", invalid="ignore"):
         r = E[1:] / E[:-1]
-    return np.where(_negligible(E)[:-1], np.nan, r)
+    return np.where(_negligible(E, floor)[:-1], np.nan, r)
 
 
 def _ratios(loop: ClassicLoop, omega: FloatArray, tau: float,
@@ -113,7 +120,8 @@ def _ratios(loop: ClassicLoop, omega: FloatArray, tau: float,
         assert limit is not None and response.delay_derivative is not None
         R[limit] = _quotients(np.abs(response.delay_derivative))[limit]
     if loop.commands is not None and loop.n >= 3:  # a disturbance at follower 1: the pairs
-        behind = _quotients(np.abs(loop.disturbance_response(omega, tau, 1)))  # behind it
+        behind = _quotients(np.abs(loop.disturbance_response(omega, tau, 1)),  # behind it
+                            DISTURBANCE_FLOOR)
         behind[0] = np.nan
         R = np.fmax(R, behind)
     return R
