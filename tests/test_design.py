@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -79,6 +80,14 @@ def test_optimum_margin_by_the_general_delay_system_method() -> None:
     a0, a1 = platoon_matrices(r.scenario.build_topology().H, 1.0, 1.0,
                               r.parameters["controller.beta"])
     assert DelaySystem(a0, a1).exact_margin(verify=False).tau == pytest.approx(r.value, rel=1e-6)
+    # the result is immutable, its designed values too, and it pickles (a sweep's workers)
+    with pytest.raises(TypeError):
+        r.parameters["controller.beta"] = 1.0  # type: ignore[index]
+    back = pickle.loads(pickle.dumps(r))
+    assert dict(back.parameters) == dict(r.parameters) and back.value == r.value
+    with pytest.raises(TypeError):
+        back.parameters["controller.beta"] = 1.0  # type: ignore[index]
+    assert json.loads(json.dumps(r.to_dict(history=False)))["parameters"] == dict(r.parameters)
 
 
 def test_two_gains_by_differential_evolution_match_a_brute_force_grid() -> None:

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 from platoonlab._io import atomic_path, json_safe, write_json
@@ -96,8 +98,8 @@ class DesignResult:
         Its name (``"delay-margin"``).
     value : float
         The objective at the design (its unit, :attr:`unit`).
-    parameters : dict
-        Dotted key to its designed value (the key's unit).
+    parameters : Mapping
+        Dotted key to its designed value (the key's unit); read-only.
     feasible : bool
         The design meets every requirement.
     certificate : ScenarioCertificate
@@ -127,7 +129,7 @@ class DesignResult:
 
     objective: str
     value: float
-    parameters: dict[str, float]
+    parameters: Mapping[str, float]
     feasible: bool
     certificate: ScenarioCertificate
     scenario: Scenario
@@ -140,6 +142,16 @@ class DesignResult:
     binding: Binding | None
     method: str
     runtime: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "parameters", MappingProxyType(dict(self.parameters)))
+
+    def __getstate__(self) -> dict[str, Any]:
+        # a read-only mapping does not pickle: the designed values travel as a dict
+        return {**self.__dict__, "parameters": dict(self.parameters)}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state, parameters=MappingProxyType(dict(state["parameters"])))
 
     @property
     def keys(self) -> list[str]:
