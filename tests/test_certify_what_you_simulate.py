@@ -57,8 +57,11 @@ def test_the_measures_are_the_certificates_outside_the_seed_model(
     margin = scenario_margin(lagged)
     string = scenario_string_stability(lagged)
     assert margin.tau == cert.exact_margin and margin.delay_free_stable == cert.delay_free_stable
-    assert string.peak_gain == cert.string_peak_gain
-    assert string.string_stable is cert.string_stable is False
+    # unstable at its delay: no string verdict (its errors grow whatever their ratio), in both
+    assert math.isnan(string.peak_gain) and cert.string_peak_gain is None
+    assert string.string_stable is cert.string_stable is None
+    assert "not asymptotically stable" in string.note
+    assert any("not asymptotically stable" in n for n in cert.notes)
     # the lag makes this β unstable even without delay: the seed's model says otherwise
     seed = platoonlab.stability.platoon_margin(lagged.build_topology().H,
                                                *platoonlab.stability.scenario_gains(lagged))
@@ -74,9 +77,10 @@ def test_compare_and_simulate_report_the_certificates_numbers(
     row = compare_controllers(lagged, kinds=["acc"]).runs[0]
     assert row.kind == "consensus"
     assert row.exact_margin == cert.exact_margin
-    assert row.string_peak == cert.string_peak_gain and row.string_stable is False
+    assert math.isnan(row.string_peak) and cert.string_peak_gain is None
+    assert row.string_stable is None is cert.string_stable
     line = string_stability_line(lagged)
-    assert f"{cert.string_peak_gain:.4g}" in line and "string UNSTABLE" in line
+    assert "n/a" in line and "not asymptotically stable" in line
 
 
 def test_a_design_meets_its_requirements_under_actuator_lag(lagged: platoonlab.Scenario
@@ -125,3 +129,25 @@ def test_a_jumping_delay_is_certified_without_theorem2(delay: str, tmp_path: Pat
     (jensen,) = cert.criteria
     assert jensen.h == 1.0 and jensen.tau is not None
     assert 0.0 < jensen.tau <= cert.exact_margin  # a bound for every delay in [0, τ_max]
+
+
+@pytest.mark.parametrize(("changes", "delay"), [
+    ({"topology.kind": "predecessor-leader"}, 0.6),  # the seed's law, margin 0.254 s
+    ({"controller.kind": "plexe-consensus", "topology.kind": "bidirectional"}, 2.5),  # 2.02 s
+])
+def test_no_string_verdict_for_a_loop_unstable_at_its_delay(changes: dict[str, object],
+                                                            delay: float) -> None:
+    """Above the exact margin the errors grow whatever their ratio: certify, compare and
+    simulate's line give no string verdict (they said "string stable" beside margin 0)."""
+    sc = platoonlab.load_scenario("paper-constant").replace(
+        **{**changes, "delay.value": delay})
+    cert = certify_scenario(sc, stages=("exact", "string"))
+    assert cert.exact_margin < delay
+    assert cert.string_stable is None and cert.to_dict()["string_peak_gain"] is None
+    row = compare_controllers(sc, kinds=["acc"]).runs[0]
+    assert row.exact_margin == cert.exact_margin
+    assert row.string_stable is None and math.isnan(row.string_peak)
+    assert "not asymptotically stable" in string_stability_line(sc)
+    # below the margin the verdict is back
+    below = sc.replace(**{"delay.value": 0.5 * cert.exact_margin})
+    assert certify_scenario(below, stages=("exact", "string")).string_stable is not None

@@ -200,22 +200,16 @@ def string_stability_line(scenario: platoonlab.Scenario) -> str:
 
 
 def _string_stability_line(scenario: platoonlab.Scenario) -> str:
-    from platoonlab.stability import delay_bounds, scenario_string_stability
+    from platoonlab.design import Candidate, Settings
+    from platoonlab.stability import delay_bounds
 
     label = STRING_LABEL
     if scenario.spacing_headway > 0:
         return f"{label}: n/a (computed for constant spacing)"
     tau, _h, constant, _note = delay_bounds(scenario)
     at = f"τ = {tau:.6g} s" + ("" if constant else " (the delay's maximum, held constant)")
-    if scenario.controller.kind != "consensus":
-        from platoonlab.stability import classic_loop, string_peak
-
-        peak = string_peak(classic_loop(scenario), tau)
-        verdict = "string stable" if peak.stable else "string UNSTABLE"
-        return (f"{label}: {peak.peak:.4g} at {peak.frequency:.4g} rad/s, {at}: {verdict}"
-                if peak.stable is not None else f"{label}: n/a ({peak.note})")
-    ss = scenario_string_stability(scenario)  # the certificate's (lag, model mismatch)
-    if not ss.applicable:
+    ss = Candidate(scenario, Settings()).string  # the certificate's (lag, model mismatch)
+    if not ss.applicable or ss.string_stable is None:
         return f"{label}: n/a ({ss.note})"
     verdict = "string stable" if ss.string_stable else "string UNSTABLE"
     return f"{label}: {ss.peak_gain:.4g} at {ss.peak_frequency:.4g} rad/s, {at}: {verdict}"

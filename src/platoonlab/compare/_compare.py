@@ -123,7 +123,8 @@ def _run(scenario: Scenario, label: str) -> ControllerRun:
     applicable = bool(string.applicable)
     return ControllerRun(label, scenario.controller.kind, simulate(scenario), margin,
                          float(string.peak_gain) if applicable else math.nan,
-                         bool(string.string_stable) if applicable else None)
+                         None if not applicable or string.string_stable is None
+                         else bool(string.string_stable))
 
 
 def _kinds(scenario: Scenario, kinds: Sequence[str] | None) -> list[str]:

@@ -140,17 +140,26 @@ class _ClassicString:
     """A classic law's string peak in the shape the design reads (as ``StringStability``)."""
 
     applicable: bool
-    string_stable: bool
+    string_stable: bool | None
     peak_gain: float
     note: str
+    peak_frequency: float = float("nan")
 
 
 def _classic_string(c: Candidate) -> _ClassicString:
+    """The law's string peak at the scenario's delay; ``None``/nan where the loop is not
+    asymptotically stable at that delay (:func:`~platoonlab.stability._string.where_stable`)."""
     from platoonlab.stability import string_peak
     from platoonlab.stability._scenario_delay import delay_bounds
+    from platoonlab.stability._string import where_stable
 
-    peak = string_peak(c.classic_loop, delay_bounds(c.scenario)[0])
-    return _ClassicString(True, bool(peak.stable), float(peak.peak), peak.note)
+    tau = delay_bounds(c.scenario)[0]
+    peak = string_peak(c.classic_loop, tau)
+    margin = c.margin
+    verdict, gain, why = where_stable(bool(margin.delay_free_stable and tau < margin.tau),
+                                      peak.stable, peak.peak, tau)
+    return _ClassicString(True, verdict, float("nan") if gain is None else float(gain),
+                          why or peak.note, float("nan") if why else peak.frequency)
 
 
 def _decay_rate(c: Candidate) -> float:

@@ -19,7 +19,11 @@ from platoonlab.stability._margin import DelayMargin, factorised_delay_margin, m
 from platoonlab.stability._matrices import platoon_matrices
 from platoonlab.stability._modal import modes_max_delay
 from platoonlab.stability._progress import Budget
-from platoonlab.stability._string import StringInstabilityWarning, string_stability
+from platoonlab.stability._string import (
+    StringInstabilityWarning,
+    string_stability,
+    where_stable,
+)
 from platoonlab.stability._system import DelaySystem
 from platoonlab.stability._theorem1 import theorem1_bound
 from platoonlab.stability._theorem2 import theorem2_platoon
@@ -461,7 +465,11 @@ def certify_platoon(topology: Any, kx: float = 1.0, kv: float = 1.0, ka: float =
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", StringInstabilityWarning)
             ss = string_stability(graph, tau, kx, kv, ka, states=states, warn=False)
-        string_ok, string_gain = ss.string_stable, (ss.peak_gain if ss.applicable else None)
+        string_ok, string_gain, why = where_stable(
+            None if math.isnan(dm.tau) else bool(tau < dm.tau), ss.string_stable,
+            ss.peak_gain if ss.applicable else None, tau)
+        if why and ss.applicable:
+            notes.append(f"string stability: {why}")
         if ss.applicable and ss.string_stable is False and tau < dm.tau:
             notes.append("asymptotically stable but string unstable")
     else:

@@ -41,6 +41,7 @@ from platoonlab.stability._extras import ScenarioExtras
 from platoonlab.stability._linearised import classic_loop
 from platoonlab.stability._progress import Budget
 from platoonlab.stability._scenario_delay import delay_bounds, has_switching
+from platoonlab.stability._string import where_stable
 
 __all__ = ["ClassicCertificate", "HeadwayBound", "StringPeak", "certify_classic", "classic_stable",
            "min_string_stable_headway", "string_peak"]
@@ -508,6 +509,10 @@ def certify_classic(scenario: Any, solver: str = "CLARABEL", *,
     headway = getattr(c, "time_headway", None)
     if "string" in chosen:
         peak = string_peak(loop, tau)
+        _verdict, _gain, why = where_stable(
+            bool(margin.delay_free_stable and tau < margin.tau), peak.stable, peak.peak, tau)
+        if why:
+            peak = StringPeak(math.nan, math.nan, None, why)
         hb = (_headway_bound(scenario, tau) if margin.delay_free_stable
               else HeadwayBound(None, "unstable without delay"))
     else:

@@ -206,6 +206,7 @@ def _linearised_certificate(scenario: Any, loop: Any, tau: float, h: float, cons
     """The consensus law beyond the seed's model, from its linearised loop."""
     from platoonlab.stability._classic import string_peak
     from platoonlab.stability._classic_margin import classic_margin
+    from platoonlab.stability._string import where_stable
 
     notes = [f"{reason}: the loop is read off the model's functions (linearised at "
              f"{scenario.leader.speed:g} m/s); the seed's Theorems 1-2 are for its own model "
@@ -216,9 +217,12 @@ def _linearised_certificate(scenario: Any, loop: Any, tau: float, h: float, cons
     if "string" in stages:
         stage("string stability (linearised loop)")
         sp = string_peak(loop, tau)
-        string_ok, gain = sp.stable, (None if math.isnan(sp.peak) else sp.peak)
-        if sp.note:
-            notes.append(f"string: {sp.note}")
+        string_ok, gain, why = where_stable(
+            bool(margin.delay_free_stable and tau < margin.tau), sp.stable,
+            None if math.isnan(sp.peak) else sp.peak, tau)
+        for text in (sp.note, why):
+            if text:
+                notes.append(f"string: {text}")
     names = list(dict.fromkeys(c for c in (criteria if criteria is not None else
                                            (() if constant else TIME_VARYING_CRITERIA[:1]))
                                if c != "theorem2"))

@@ -22,7 +22,12 @@ from platoonlab.stability._matrices import platoon_matrices
 from platoonlab.stability._modal import modal_max_delay
 from platoonlab.stability._scenario_delay import delay_bounds, lmi_rate_bound
 from platoonlab.stability._scenario_model import beyond_seed_loop, scenario_gains
-from platoonlab.stability._string import StringInstabilityWarning, StringStability, string_stability
+from platoonlab.stability._string import (
+    StringInstabilityWarning,
+    StringStability,
+    string_stability,
+    where_stable,
+)
 from platoonlab.stability._system import DelaySystem
 
 __all__ = ["beyond_seed_loop", "delay_free_decay_rate", "scenario_decay_rate", "scenario_gains",
@@ -101,7 +106,9 @@ def scenario_tv_delay(scenario: Any, rate: float | None = None, criterion: str =
 
 def scenario_string_stability(scenario: Any) -> StringStability:
     """String stability at the scenario's delay (its maximum), as the certificate reports it
-    (``applicable`` is false for a topology that is not of predecessor type)."""
+    (``applicable`` is false for a topology that is not of predecessor type; the verdict and
+    the peak are ``None``/nan for a loop not asymptotically stable at that delay, see
+    :func:`~platoonlab.stability._string.where_stable`)."""
     kx, kv, ka = scenario_gains(scenario)
     tau = delay_bounds(scenario)[0]
     loop = beyond_seed_loop(scenario)
@@ -109,9 +116,18 @@ def scenario_string_stability(scenario: Any) -> StringStability:
         from platoonlab.stability._classic import string_peak
 
         sp = string_peak(loop, tau)
-        applicable = sp.stable is not None
-        return StringStability(applicable, sp.peak, sp.frequency, sp.stable, note=sp.note)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", StringInstabilityWarning)
-        return string_stability(scenario.build_topology(), tau, kx, kv, ka,
-                                states=scenario.delay.states, warn=False)
+        ss = StringStability(sp.stable is not None, sp.peak, sp.frequency, sp.stable,
+                             note=sp.note)
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", StringInstabilityWarning)
+            ss = string_stability(scenario.build_topology(), tau, kx, kv, ka,
+                                  states=scenario.delay.states, warn=False)
+    if not ss.applicable:
+        return ss
+    margin = scenario_margin(scenario)
+    stable = None if np.isnan(margin.tau) else bool(tau < margin.tau)
+    verdict, _gain, why = where_stable(stable, ss.string_stable, ss.peak_gain, tau)
+    if not why:
+        return ss
+    return StringStability(True, float("nan"), float("nan"), verdict, False, why)

@@ -36,7 +36,8 @@ from platoonlab.stability._margin import h_eigenvalues, mode_delay_margins
 
 FloatArray = npt.NDArray[np.float64]
 
-__all__ = ["StringInstabilityWarning", "StringStability", "string_gain", "string_stability"]
+__all__ = ["StringInstabilityWarning", "StringStability", "string_gain", "string_stability",
+           "where_stable"]
 
 STRING_KINDS = ("predecessor", "predecessor-leader", "two-predecessor")
 
@@ -169,3 +170,34 @@ def string_stability(topology: Any, tau: float, kx: float = 1.0, kv: float = 1.0
                 f"(peak gain {peak:.6g} at {freq:.4g} rad/s)", StringInstabilityWarning,
                 stacklevel=2)
     return StringStability(True, peak, freq, stable_str, asym, note)
+
+
+def where_stable(stable_at_delay: bool | None, verdict: bool | None, gain: float | None,
+                 tau: float) -> tuple[bool | None, float | None, str]:
+    """A string verdict and its peak gain, kept only for a loop asymptotically stable at the
+    delay ``tau`` (s).
+
+    The ratio of two spacing errors' frequency responses says how a bounded disturbance
+    propagates in steady state; an unstable loop has no steady state (its errors grow
+    whatever their ratio), so the verdict does not apply there.
+
+    Parameters
+    ----------
+    stable_at_delay : bool or None
+        Whether the loop is asymptotically stable at ``tau`` (stable without delay and
+        ``tau`` below its exact margin); None: not known (the verdict is kept).
+    verdict, gain
+        The string verdict and the peak gain (dimensionless) computed for the loop.
+    tau : float
+        The delay they are computed at, s.
+
+    Returns
+    -------
+    tuple
+        ``(verdict, gain, "")``, or ``(None, None, note)`` for a loop not stable at ``tau``
+        that has a verdict.
+    """
+    if stable_at_delay is not False or verdict is None:  # (no verdict: nothing to withdraw)
+        return verdict, gain, ""
+    return None, None, (f"n/a: the loop is not asymptotically stable at τ = {tau:g} s (its "
+                        "errors grow whatever their ratio)")
