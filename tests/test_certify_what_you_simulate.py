@@ -151,3 +151,17 @@ def test_no_string_verdict_for_a_loop_unstable_at_its_delay(changes: dict[str, o
     # below the margin the verdict is back
     below = sc.replace(**{"delay.value": 0.5 * cert.exact_margin})
     assert certify_scenario(below, stages=("exact", "string")).string_stable is not None
+
+
+def test_compare_over_a_topology_schedule_runs_the_kinds_with_own_links_without_it() -> None:
+    """ACC never reads [topology]; a scenario of that kind refuses a schedule, and compare
+    stopped with exit 2 on the built-in 'switching' (after its own run)."""
+    sc = platoonlab.load_scenario("switching")
+    assert sc.topology.schedule
+    runs = compare_controllers(sc, kinds=["acc", "plexe-consensus"]).runs
+    assert [r.label for r in runs] == ["scenario (consensus)", "acc (own links)",
+                                       "plexe-consensus"]
+    alone = sc.replace(**{"controller.kind": "acc", "topology.schedule": []})
+    assert np.array_equal(runs[1].result.position, platoonlab.simulate(alone).position)
+    with pytest.raises(platoonlab.ScenarioError, match="topology.schedule"):
+        sc.replace(**{"controller.kind": "acc"})

@@ -166,7 +166,21 @@ def compare_controllers(scenario: Scenario, kinds: Sequence[str] | None = None
         :class:`~platoonlab.errors.ArgumentError` if ``kinds`` is a bare string or not a
         list.
     """
-    chosen = _kinds(scenario, kinds)
+    others = [_with_kind(scenario, kind) for kind in _kinds(scenario, kinds)]  # before any run
     runs = [_run(scenario, _label(scenario))]
-    runs += [_run(scenario.replace(**{"controller.kind": kind}), kind) for kind in chosen]
+    runs += [_run(other, label) for other, label in others]
     return ControllerComparison(scenario, tuple(runs))
+
+
+def _with_kind(scenario: Scenario, kind: str) -> tuple[Scenario, str]:
+    """``scenario`` with the built-in ``kind`` in its place, and its row's label. A kind with
+    links of its own (or none: ACC reads its radar) never reads ``[topology]``, so it runs
+    without the scenario's ``[[topology.schedule]]``, which a scenario of that kind refuses
+    (its label says so)."""
+    from platoonlab.controllers import CLASSIC_CONTROLLERS
+
+    law = CLASSIC_CONTROLLERS.get(kind)
+    if scenario.topology.schedule and law is not None and not law.follows_topology():
+        return (scenario.replace(**{"controller.kind": kind, "topology.schedule": []}),
+                f"{kind} (own links)")
+    return scenario.replace(**{"controller.kind": kind}), kind
