@@ -23,6 +23,7 @@ from platoonlab.stability import (
     common_max_delay,
     dwell_time_bound,
     factorised_delay_margin,
+    mode_delay_margins,
     single_link_failures,
 )
 
@@ -221,3 +222,55 @@ def test_final_mode_guarantee_without_a_common_functional(
     assert sw.modes[0].lmi_feasible is False and sw.common.exists is not True
     assert sw.guarantee == "final-mode"
     assert any("last mode" in n for n in sw.notes)
+
+
+SCHEDULE_TO_COMPLETE = """
+name = "to-complete"
+duration = 40.0
+[leader]
+speed = 20.0
+[followers]
+positions = [46.0, 21.0, -4.0, -28.0]
+speeds = [20.0, 20.0, 20.0, 20.0]
+[topology]
+kind = "predecessor-leader"
+[[topology.schedule]]
+time = 20.0
+kind = "complete"
+[controller]
+kind = "consensus"
+beta = 4.0
+[delay]
+kind = "constant"
+value = {tau}
+"""
+
+
+def _to_complete(tmp_path: object, tau: float) -> platoonlab.Scenario:
+    path = tmp_path / f"to-complete-{tau:g}.toml"  # type: ignore[operator]
+    path.write_text(SCHEDULE_TO_COMPLETE.format(tau=tau))
+    return platoonlab.load_scenario(path)
+
+
+def test_a_schedule_margin_is_the_smallest_of_its_topologies(tmp_path: object) -> None:
+    """Predecessor-leader, then the complete graph from 20 s: the headline margin, what it
+    covers and the stable intervals were those of t = 0 (0.193 s), and τ = 0.15 s diverged in
+    the complete graph (margin 0.078 s)."""
+    sc = _to_complete(tmp_path, 0.15)
+    lam = {kind: np.linalg.eigvals(T.build(kind, 4).H) for kind in ("predecessor-leader",
+                                                                     "complete")}
+    first, later = (float(mode_delay_margins(lam[k], 1.0, 1.0, 4.0).tau)
+                    for k in ("predecessor-leader", "complete"))
+    assert later < 0.15 < first  # the schedule's second topology is unstable at τ
+    cert = platoonlab.stability.certify_scenario(sc, stages=("exact", "string"))
+    assert cert.exact_margin == pytest.approx(later, rel=1e-9)
+    assert cert.covered.exact_margin is False and cert.string_stable is None
+    assert platoonlab.stability.scenario_margin(sc).tau == cert.exact_margin
+    assert cert.extras.intervals is not None
+    (lo, hi), = cert.extras.intervals.intervals
+    assert lo == 0.0 and hi == pytest.approx(later, rel=1e-6)
+    assert platoonlab.simulate(sc).status == "diverged"
+    # below the smallest margin both topologies are stable, and so is the run
+    below = _to_complete(tmp_path, round(0.9 * later, 4))
+    assert platoonlab.stability.certify_scenario(below, stages=("exact",)).covered.exact_margin
+    assert platoonlab.simulate(below).status == "ok"

@@ -43,6 +43,7 @@ from platoonlab.stability._certificate import (
     CriterionBound,
     PlatoonCertificate,
     certify_platoon,
+    margin_text,
 )
 from platoonlab.stability._extras import ScenarioExtras, feature_table, saturation_check
 from platoonlab.stability._interchange import remember_scenario
@@ -61,6 +62,8 @@ from platoonlab.stability._scenario_model import (
     scenario_gains,
     seed_model_reason,
 )
+from platoonlab.stability._schedule import ScheduledMode, schedule_modes, smallest_mode
+from platoonlab.stability._string import where_stable
 from platoonlab.stability._switching import SwitchingCertificate, certify_switching
 
 __all__ = ["ScenarioCertificate", "certify", "certify_scenario", "seed_model_reason"]
@@ -71,7 +74,9 @@ DEFAULT_TIME_LIMIT = 45.0
 
 @dataclass(frozen=True)
 class ScenarioCertificate(PlatoonCertificate):
-    """:class:`PlatoonCertificate` of the topology at t = 0, plus the switching certificate.
+    """:class:`PlatoonCertificate` of the topology at t = 0 (over a ``[[topology.schedule]]``
+    with the smallest margin of the schedule's topologies in its headline), plus the
+    switching certificate.
 
     Attributes
     ----------
@@ -353,6 +358,9 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
                                   "their functional does not involve τ(t), so a delay that "
                                   "jumps within [0, τ_max] is covered"))
     cert = _beyond_the_model(scenario, cert)
+    scheduled = schedule_modes(scenario) if has_switching(scenario)[0] and "exact" in chosen else ()
+    if scheduled:
+        cert = _over_the_schedule(cert, scheduled, tau, constant)
     sw = None
     modes: tuple[Any, ...] = ()
     if switching and any(has_switching(scenario)) and reason is not None:
@@ -380,7 +388,8 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
     intervals = None
     if "exact" in chosen and (scenario.delay.states == "all" or loop is not None):
         progress("stable delay intervals")
-        intervals = loop_intervals(graph, loop, cert.exact_margin, tau, kx, kv, ka)
+        intervals = _schedule_intervals(scheduled, cert.exact_margin, tau, kx, kv, ka) \
+            if scheduled else loop_intervals(graph, loop, cert.exact_margin, tau, kx, kv, ka)
     saturation = saturation_check(scenario, run) if scenario.actuator.limited else None
     tv = next((b.covers(tau) for b in cert.criteria if b.covers(tau) is not None), None)
     extras = ScenarioExtras(
@@ -391,6 +400,43 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
     fields = {k: getattr(cert, k) for k in PlatoonCertificate.__dataclass_fields__}
     return remember_scenario(ScenarioCertificate(**fields, switching=sw, extras=extras),
                              scenario)
+
+
+def _over_the_schedule(cert: PlatoonCertificate, modes: tuple[ScheduledMode, ...], tau: float,
+                       constant: bool) -> PlatoonCertificate:
+    """The certificate of the topology at t = 0 with the schedule's margin in its headline:
+    the smallest of its topologies' (:mod:`~platoonlab.stability._schedule`), what it covers,
+    and no string verdict where that topology is not stable at ``tau`` (s)."""
+    worst = smallest_mode(modes)
+    if worst.start == 0.0:
+        return cert
+    m = worst.margin
+    string_ok, gain, why = where_stable(None if math.isnan(m.tau) else bool(tau < m.tau),
+                                        cert.string_stable, cert.string_peak_gain, tau)
+    notes = [*cert.notes, f"exact margin: the smallest over the {len(modes)} topologies of the "
+             f"schedule, that of {worst.kind} from t = {worst.start:g} s (the topology at t = 0 "
+             f"alone: {margin_text(cert.exact_margin, cert.critical_frequency, cert.delay_free_stable)}"
+             "); string stability is that of the "
+             "topology at t = 0"]
+    if why:  # (a note that the topology at t = 0 is stable but string unstable is moot)
+        notes = [n for n in notes if n != "asymptotically stable but string unstable"]
+        notes.append(f"string stability: {why} in {worst.kind}")
+    return replace(cert, exact_margin=m.tau, critical_frequency=m.critical_frequency,
+                   critical_mode=None,
+                   delay_free_stable=all(mode.margin.delay_free_stable for mode in modes),
+                   covered=replace(cert.covered, exact_margin=bool(tau < m.tau)
+                                   if constant and not math.isnan(m.tau) else None),
+                   string_stable=string_ok, string_peak_gain=gain, notes=tuple(notes))
+
+
+def _schedule_intervals(modes: tuple[ScheduledMode, ...], margin: float, tau: float,
+                        kx: float, kv: float, ka: float) -> Any:
+    """The constant delays stable in every topology of the schedule (None if one topology's
+    intervals are not computed)."""
+    from platoonlab.stability._intervals import intersect
+
+    parts = [loop_intervals(m.graph, m.loop, margin, tau, kx, kv, ka) for m in modes]
+    return None if any(p is None for p in parts) else intersect(parts)
 
 
 def _beyond_the_model(scenario: Any, cert: PlatoonCertificate) -> PlatoonCertificate:

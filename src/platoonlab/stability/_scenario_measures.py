@@ -20,8 +20,9 @@ from platoonlab.stability._certificate import platoon_margin
 from platoonlab.stability._margin import DelayMargin, h_eigenvalues
 from platoonlab.stability._matrices import platoon_matrices
 from platoonlab.stability._modal import modal_max_delay
-from platoonlab.stability._scenario_delay import delay_bounds, lmi_rate_bound
+from platoonlab.stability._scenario_delay import delay_bounds, has_switching, lmi_rate_bound
 from platoonlab.stability._scenario_model import beyond_seed_loop, scenario_gains
+from platoonlab.stability._schedule import as_delay_margin, schedule_modes, smallest_mode
 from platoonlab.stability._string import (
     StringInstabilityWarning,
     StringStability,
@@ -37,16 +38,18 @@ __all__ = ["beyond_seed_loop", "delay_free_decay_rate", "scenario_decay_rate", "
 def scenario_margin(scenario: Any) -> DelayMargin:
     """Exact constant-delay margin (s) of the scenario's platoon: the certificate's
     ``exact_margin`` (0 if unstable without delay); outside the seed's model (actuator lag,
-    model mismatch, time headway) that of the linearised loop, as the certificate's."""
+    model mismatch, time headway) that of the linearised loop, as the certificate's; over a
+    ``[[topology.schedule]]`` the smallest of its topologies' margins
+    (:mod:`~platoonlab.stability._schedule`)."""
+    if has_switching(scenario)[0]:
+        return smallest_mode(schedule_modes(scenario)).margin
     kx, kv, ka = scenario_gains(scenario)
     loop = beyond_seed_loop(scenario)
     if loop is None:
         return platoon_margin(scenario.build_topology().H, kx, kv, ka, scenario.delay.states)
     from platoonlab.stability._classic_margin import classic_margin
 
-    m = classic_margin(loop)
-    return DelayMargin(m.tau, m.critical_frequency, None, None, m.delay_free_stable,
-                       method=f"linearised/{m.method}", verified=m.verified, note=m.note)
+    return as_delay_margin(classic_margin(loop))
 
 
 def delay_free_decay_rate(H: Any, kx: float, kv: float, ka: float) -> float:
