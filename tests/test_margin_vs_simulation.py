@@ -58,3 +58,70 @@ def test_received_mode_is_delay_independent_for_the_seed_platoon() -> None:
     offset = -sc.leader.speed * tau * np.linalg.solve(topology.H, d_plus_p)
     np.testing.assert_allclose(r.position_error[-1], offset, atol=1e-6)
     assert np.abs(r.speed[-1, 1:] - r.speed[-1, 0]).max() < 1e-6
+
+
+FALLBACK_OUTAGE = """
+name = "fallback-outage"
+duration = {duration}
+[leader]
+speed = 20.0
+[leader.profile]
+kind = "step"
+time = 25.0
+speed = 22.0
+[followers]
+positions = [46.0, 21.0, -4.0, -28.0]
+speeds = [20.0, 20.0, 20.0, 20.0]
+[topology]
+kind = "predecessor-leader"
+[controller]
+kind = "consensus"
+beta = 3.0
+fallback = "acc"
+fallback_after = 0.3
+[delay]
+kind = "constant"
+value = 0.05
+[communication]
+period = 0.1
+loss = {{ kind = "outage", start = 20.0 }}
+"""
+
+
+def test_a_platoon_settling_onto_other_gaps_is_not_diverged(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """An outage from 20 s hands the followers to ACC, whose gaps (r + h v) are not the
+    policy's: the gap errors rise towards a limit while the speed errors die out. The 40 s run
+    was 'diverged (error envelope growing at 0.114 1/s)'; run to 150 s it settles, every gap
+    at ACC's r + h v = 20 + 1.5 · 22 = 53 m. The 40 s run is now 'ok' too."""
+    runs = {}
+    for duration in (40.0, 150.0):
+        path = tmp_path / f"outage-{duration:g}.toml"
+        path.write_text(FALLBACK_OUTAGE.format(duration=duration))
+        runs[duration] = platoonlab.simulate(path)
+    long = runs[150.0]
+    assert long.status == "ok"
+    gaps = long.gap[-1]
+    np.testing.assert_allclose(gaps, 20.0 + 1.5 * 22.0, atol=1e-3)  # settled on ACC's gaps
+    np.testing.assert_allclose(long.speed[-1], 22.0, atol=1e-3)
+    short = runs[40.0]
+    assert short.status == "ok" and short.metrics.growth_rate > 1e-3  # the errors still rise
+    np.testing.assert_allclose(short.speed, long.speed[: short.time.size], atol=1e-6)
+
+
+def test_received_states_stable_in_a_window_of_delays_settle_onto_their_offset() -> None:
+    """Bidirectional, β = 3, only the received states delayed by 1.0 s: unstable without delay
+    and stable for τ in (0.155, 2.80) s (axis crossings; independently: rightmost root
+    −0.0788 1/s at 1.0 s). The run's gaps approach the offset of the delayed positions, and it
+    was 'diverged' (the spectrum was refused: root and margin 'disagreed')."""
+    sc = platoonlab.load_scenario("paper-constant").replace(
+        **{"topology.kind": "bidirectional", "controller.beta": 3.0, "delay.value": 1.0,
+           "delay.states": "received"})
+    spectrum = platoonlab.stability.spectral_abscissa(
+        sc.build_topology().H, 1.0, 1.0, 3.0, 1.0, states="received")
+    assert spectrum.stable is True and spectrum.abscissa == pytest.approx(-0.0788, abs=1e-3)
+    assert platoonlab.simulate(sc).status == "ok"
+    cert = platoonlab.stability.certify_scenario(sc, stages=("exact",))
+    assert not cert.delay_free_stable and cert.extras.intervals is not None
+    (lo, hi), = cert.extras.intervals.intervals
+    assert lo == pytest.approx(0.1547, abs=1e-3) and hi >= 2.0
+    assert cert.extras.intervals.contains(1.0) and not cert.extras.intervals.contains(0.1)

@@ -86,8 +86,16 @@ def _collisions(time: FloatArray, spacing: Spacing, pos: FloatArray
 
 def _envelope(spacing: Spacing, position: FloatArray, speed: FloatArray) -> FloatArray:
     """max_i |position error| (m) + max_i |speed error| (m/s × 1 s): the size of the error,
-    from samples of the positions and speeds (time, vehicle), a block of followers at a
-    time (maxima are exact: the same as over all followers at once)."""
+    from samples of the positions and speeds (time, vehicle)."""
+    worst_position, worst_speed = _worst_errors(spacing, position, speed)
+    return worst_position + worst_speed
+
+
+def _worst_errors(spacing: Spacing, position: FloatArray, speed: FloatArray
+                  ) -> tuple[FloatArray, FloatArray]:
+    """max_i |position error| (m) and max_i |speed error| against the leader (m/s) at each
+    sample, a block of followers at a time (maxima are exact: the same as over all followers
+    at once)."""
     worst_position = np.zeros(position.shape[0])
     worst_speed = np.zeros(position.shape[0])
     for first, stop in _blocks(position.shape[1] - 1):
@@ -96,7 +104,7 @@ def _envelope(spacing: Spacing, position: FloatArray, speed: FloatArray) -> Floa
                    out=worst_position)
         np.maximum(worst_speed, row_max_abs(speed[:, first + 1:stop + 1] - speed[:, :1]),
                    out=worst_speed)
-    return worst_position + worst_speed
+    return worst_position, worst_speed
 
 
 def _window_peaks(time: FloatArray, envelope: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -126,15 +134,28 @@ def _divergence(time: FloatArray, spacing: Spacing, position: FloatArray, speed:
         return float("nan"), None
     half = time.size // 2
     t = time[half:]
-    envelope = _envelope(spacing, position[half:], speed[half:])
-    centres, peaks = _window_peaks(t, envelope)
+    worst_position, worst_speed = _worst_errors(spacing, position[half:], speed[half:])
+    centres, peaks = _window_peaks(t, worst_position + worst_speed)
     growth = _growth_rate(centres, peaks)
     long_enough = time[-1] - time[0] >= GROWTH_MIN_DURATION
     # growing in every window of the second half: not a transient passing through
     sustained = bool(np.all(np.diff(peaks) >= 0)) and peaks[-1] > GROWTH_FLOOR
-    if long_enough and sustained and growth > GROWTH_RATE_THRESHOLD:
+    if long_enough and sustained and growth > GROWTH_RATE_THRESHOLD and not _settling(
+            centres, _window_peaks(t, worst_speed)[1]):
         return growth, f"error envelope growing at {growth:.3g} 1/s at the end of the run"
     return growth, None
+
+
+def _settling(centres: FloatArray, speed_peaks: FloatArray) -> bool:
+    """Whether the speed errors die out over the second half of the run (their window peaks
+    fall at least at :data:`GROWTH_RATE_THRESHOLD`, and the last is the smallest): the
+    position errors then approach a limit (each grows by at most the integral of a decaying
+    speed error), a platoon settling onto gaps other than the policy's (a fallback law's, or
+    the steady offset of delayed received states), not diverging."""
+    if not np.all(speed_peaks > 0.0):
+        return bool(speed_peaks[-1] == 0.0)
+    decaying = _growth_rate(centres, speed_peaks) < -GROWTH_RATE_THRESHOLD
+    return bool(decaying and speed_peaks[-1] <= speed_peaks.min())
 
 
 def spacing_of(problem: Problem) -> Spacing:

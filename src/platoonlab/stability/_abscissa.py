@@ -11,9 +11,10 @@ eigenvalues ``λ`` of ``H`` (Schur triangularisation, see :mod:`platoonlab.stabi
 the roots are those of the 3-state modes ``s³ + λ (ka s² + kv s + kx) e^{-sτ}``, found per mode
 with :func:`~platoonlab.stability.rightmost_roots` (a complex pair λ, λ̄ as one real 6-state
 system). With only the received states delayed the full ``3n`` system is used (up to
-:data:`FULL_SYSTEM_MAX_STATES` states). The verdict is cross-checked against the exact delay
-margin (an independent crossing computation); when the two disagree, or a root did not
-converge, no verdict is given.
+:data:`FULL_SYSTEM_MAX_STATES` states). The verdict is cross-checked against the delays where roots
+cross the imaginary axis (an independent computation: τ inside a stable interval, which also
+holds in a window of delays of a loop unstable without delay); when the two disagree, or a root
+did not converge, no verdict is given.
 """
 
 from __future__ import annotations
@@ -96,16 +97,22 @@ def _roots(H: FloatArray, kx: float, kv: float, ka: float, tau: float, states: s
     return [rightmost_roots(A0, A1, tau, k=4)]
 
 
-def _margin_stable(H: FloatArray, kx: float, kv: float, ka: float, tau: float, states: str
-                   ) -> bool:
-    if states == "all":
-        dm = factorised_delay_margin(H, kx, kv, ka)
-    else:
-        from platoonlab.stability._system import DelaySystem
+def _crossings_stable(H: FloatArray, kx: float, kv: float, ka: float, tau: float,
+                      states: str) -> bool:
+    """Stability at ``tau`` (s) from the delays where roots cross the axis: ``tau`` inside a
+    stable interval (a loop unstable without delay can be stable in a window of delays, so
+    the margin alone would not do)."""
+    from platoonlab.stability._intervals import mode_intervals, system_intervals
 
-        dm = DelaySystem(*platoon_matrices(H, kx, kv, ka, states="received")).exact_margin(
-            verify=False)
-    return bool(dm.delay_free_stable and tau < dm.tau)
+    bound = 2.0 * tau + 1.0
+    if states == "all":
+        intervals = mode_intervals(h_eigenvalues(H), kx, kv, ka, bound)
+        if intervals is None:  # (not computed: many modes unstable without delay) the margin
+            dm = factorised_delay_margin(H, kx, kv, ka)
+            return bool(dm.delay_free_stable and tau < dm.tau)
+        return intervals.contains(tau)
+    return system_intervals(*platoon_matrices(H, kx, kv, ka, states="received"),
+                            bound).contains(tau)
 
 
 def spectral_abscissa(H: npt.ArrayLike, kx: float, kv: float, ka: float, tau: float,
@@ -144,6 +151,6 @@ def spectral_abscissa(H: npt.ArrayLike, kx: float, kv: float, ka: float, tau: fl
         note = "the rightmost root did not converge"
     elif abs(s.real) < ROOT_TOLERANCE:
         note = f"rightmost root on the imaginary axis (Re s = {s.real:.2g} 1/s)"
-    elif (s.real < 0.0) != _margin_stable(Hm, kx, kv, ka, float(tau), states):
-        note = "rightmost root and exact delay margin disagree"
+    elif (s.real < 0.0) != _crossings_stable(Hm, kx, kv, ka, float(tau), states):
+        note = "rightmost root and the axis crossings disagree"
     return SpectralAbscissa(s.real, abs(s.imag), float(tau), not note, note)

@@ -70,11 +70,19 @@ def component_criterion(loop: Any, criterion: str, rate: float, solver: str,
 
 
 def loop_intervals(graph: Any, loop: Any, margin: float, tau: float, kx: float,
-               kv: float, ka: float) -> Any:
+               kv: float, ka: float, states: str = "all") -> Any:
+    """The stable constant delays of the seed's loop over ``graph`` (every state delayed: per
+    eigenvalue of H; only the received ones: the general delay system of its dense H) or of
+    the linearised ``loop`` (per decoupled component), up to a bound from ``tau`` and the
+    exact ``margin`` (s)."""
     from platoonlab.stability._intervals import intersect, mode_intervals, system_intervals
+    from platoonlab.stability._matrices import platoon_matrices
     from platoonlab.stability._structure import components
 
     bound = _interval_bound(tau, margin)
+    if loop is None and states != "all":
+        return system_intervals(*platoon_matrices(graph.H, kx, kv, ka, states="received"),
+                                bound)
     if loop is None:
         return mode_intervals(graph.eigenvalues, kx, kv, ka, bound)
     comps = [c for c in components(loop.A0, loop.A1, loop.m, loop.A1_age)]

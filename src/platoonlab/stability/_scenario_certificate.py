@@ -386,10 +386,13 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
             extra_notes.append(f"sampled links: certified for at most "
                                f"{LINEARISED_MAX_FOLLOWERS} followers")
     intervals = None
-    if "exact" in chosen and (scenario.delay.states == "all" or loop is not None):
+    states = scenario.delay.states
+    if "exact" in chosen and (states == "all" or loop is not None
+                              or n <= RECEIVED_INTERVALS_MAX_N):
         progress("stable delay intervals")
-        intervals = _schedule_intervals(scheduled, cert.exact_margin, tau, kx, kv, ka) \
-            if scheduled else loop_intervals(graph, loop, cert.exact_margin, tau, kx, kv, ka)
+        intervals = (_schedule_intervals(scheduled, cert.exact_margin, tau, kx, kv, ka, states)
+                     if scheduled else loop_intervals(graph, loop, cert.exact_margin, tau, kx,
+                                                      kv, ka, states))
     saturation = saturation_check(scenario, run) if scenario.actuator.limited else None
     tv = next((b.covers(tau) for b in cert.criteria if b.covers(tau) is not None), None)
     extras = ScenarioExtras(
@@ -400,6 +403,12 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
     fields = {k: getattr(cert, k) for k in PlatoonCertificate.__dataclass_fields__}
     return remember_scenario(ScenarioCertificate(**fields, switching=sw, extras=extras),
                              scenario)
+
+
+RECEIVED_INTERVALS_MAX_N = 16
+"""Largest platoon whose stable delay intervals are computed with only the received states
+delayed (the general delay system of 3n states, not factorised over the modes: its crossing
+search grows quickly with n)."""
 
 
 def _over_the_schedule(cert: PlatoonCertificate, modes: tuple[ScheduledMode, ...], tau: float,
@@ -430,12 +439,12 @@ def _over_the_schedule(cert: PlatoonCertificate, modes: tuple[ScheduledMode, ...
 
 
 def _schedule_intervals(modes: tuple[ScheduledMode, ...], margin: float, tau: float,
-                        kx: float, kv: float, ka: float) -> Any:
+                        kx: float, kv: float, ka: float, states: str) -> Any:
     """The constant delays stable in every topology of the schedule (None if one topology's
     intervals are not computed)."""
     from platoonlab.stability._intervals import intersect
 
-    parts = [loop_intervals(m.graph, m.loop, margin, tau, kx, kv, ka) for m in modes]
+    parts = [loop_intervals(m.graph, m.loop, margin, tau, kx, kv, ka, states) for m in modes]
     return None if any(p is None for p in parts) else intersect(parts)
 
 
