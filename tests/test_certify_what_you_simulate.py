@@ -165,3 +165,21 @@ def test_compare_over_a_topology_schedule_runs_the_kinds_with_own_links_without_
     assert np.array_equal(runs[1].result.position, platoonlab.simulate(alone).position)
     with pytest.raises(platoonlab.ScenarioError, match="topology.schedule"):
         sc.replace(**{"controller.kind": "acc"})
+
+
+def test_the_sweep_draws_no_margin_curve_of_one_topology_over_a_schedule(tmp_path: Path
+                                                                          ) -> None:
+    from platoonlab.cli._main import _curve_platoon
+    from platoonlab.sweep import load_sweep
+
+    def curve(name: str) -> object:
+        base = tmp_path / f"{name}-constant.toml"
+        base.write_text(platoonlab.load_scenario(name).replace(
+            **{"delay.kind": "constant", "delay.value": 0.05}).to_toml())
+        sweep = tmp_path / f"{name}.toml"
+        sweep.write_text(f'base = "{base}"\n[grid]\n"controller.beta" = [2.0, 3.0]\n'
+                         '"delay.value" = [0.0, 0.1]\n')
+        return _curve_platoon(load_sweep(sweep))
+
+    assert curve("switching") is None  # its margins are the schedule's, not one topology's
+    assert curve("paper-constant") is not None

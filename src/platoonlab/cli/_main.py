@@ -478,6 +478,10 @@ def _curve_platoon(spec: object) -> platoonlab.Scenario | None:
         log.info("%s: %s: the margin curves are for the seed's model; none drawn (certify "
                  "the loop's margin with 'platoonlab certify')", spec.source, reason)
         return None
+    if platoon.topology.schedule:  # the curves are of one topology: not of the schedule
+        log.info("%s: the topology follows a schedule: the margin curves would be those of "
+                 "t = 0 alone; none drawn (certify gives the schedule's margin)", spec.source)
+        return None
     return platoon if platoon.delay.states == "all" else None
 
 
