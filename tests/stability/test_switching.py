@@ -274,3 +274,24 @@ def test_a_schedule_margin_is_the_smallest_of_its_topologies(tmp_path: object) -
     below = _to_complete(tmp_path, round(0.9 * later, 4))
     assert platoonlab.stability.certify_scenario(below, stages=("exact",)).covered.exact_margin
     assert platoonlab.simulate(below).status == "ok"
+
+
+def test_a_schedule_string_verdict_covers_every_topology(tmp_path: object) -> None:
+    """Predecessor-leader (string stable, peak 0.58), then predecessor following from 20 s:
+    the verdict was the first topology's. Predecessor following's ratio is the closed form
+    Γ = q e^{−sτ} / (s³ + q e^{−sτ}), q = β s² + s + 1, all states delayed."""
+    text = SCHEDULE_TO_COMPLETE.format(tau=0.02).replace('kind = "complete"',
+                                                         'kind = "predecessor"')
+    path = tmp_path / "to-predecessor.toml"  # type: ignore[operator]
+    path.write_text(text)
+    sc = platoonlab.load_scenario(path)
+    cert = certify_scenario(sc, stages=("exact", "string"))
+    w = np.geomspace(1e-3, 1e2, 400_001)
+    s = 1j * w
+    qz = (4.0 * s**2 + s + 1.0) * np.exp(-0.02 * s)
+    peak = float(np.abs(qz / (s**3 + qz)).max())
+    assert peak > 1.3
+    assert cert.string_stable is False
+    assert cert.string_peak_gain == pytest.approx(peak, rel=1e-6)
+    alone = certify_scenario(sc.replace(**{"topology.schedule": []}), stages=("exact", "string"))
+    assert alone.string_stable is True and alone.string_peak_gain < 0.6

@@ -62,7 +62,12 @@ from platoonlab.stability._scenario_model import (
     scenario_gains,
     seed_model_reason,
 )
-from platoonlab.stability._schedule import ScheduledMode, schedule_modes, smallest_mode
+from platoonlab.stability._schedule import (
+    ScheduledMode,
+    mode_string,
+    schedule_modes,
+    smallest_mode,
+)
 from platoonlab.stability._string import where_stable
 from platoonlab.stability._switching import SwitchingCertificate, certify_switching
 
@@ -360,7 +365,7 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
     cert = _beyond_the_model(scenario, cert)
     scheduled = schedule_modes(scenario) if has_switching(scenario)[0] and "exact" in chosen else ()
     if scheduled:
-        cert = _over_the_schedule(cert, scheduled, tau, constant)
+        cert = _over_the_schedule(scenario, cert, scheduled, tau, constant, "string" in chosen)
     sw = None
     modes: tuple[Any, ...] = ()
     if switching and any(has_switching(scenario)) and reason is not None:
@@ -411,31 +416,46 @@ delayed (the general delay system of 3n states, not factorised over the modes: i
 search grows quickly with n)."""
 
 
-def _over_the_schedule(cert: PlatoonCertificate, modes: tuple[ScheduledMode, ...], tau: float,
-                       constant: bool) -> PlatoonCertificate:
-    """The certificate of the topology at t = 0 with the schedule's margin in its headline:
-    the smallest of its topologies' (:mod:`~platoonlab.stability._schedule`), what it covers,
-    and no string verdict where that topology is not stable at ``tau`` (s)."""
+def _over_the_schedule(scenario: Any, cert: PlatoonCertificate,
+                       modes: tuple[ScheduledMode, ...], tau: float, constant: bool,
+                       string: bool) -> PlatoonCertificate:
+    """The certificate of the topology at t = 0 with the schedule in its headline: the
+    smallest margin of its topologies (:mod:`~platoonlab.stability._schedule`) and what it
+    covers; with ``string``, the largest string peak of its topologies at ``tau`` (s) and
+    their verdict (withdrawn where a topology is not stable at ``tau``)."""
     worst = smallest_mode(modes)
-    if worst.start == 0.0:
-        return cert
+    notes = list(cert.notes)
     m = worst.margin
+    if worst.start > 0.0:
+        alone = margin_text(cert.exact_margin, cert.critical_frequency, cert.delay_free_stable)
+        notes.append(f"exact margin: the smallest over the {len(modes)} topologies of the "
+                     f"schedule, that of {worst.kind} from t = {worst.start:g} s (the topology "
+                     f"at t = 0 alone: {alone})")
+        cert = replace(cert, exact_margin=m.tau, critical_frequency=m.critical_frequency,
+                       critical_mode=None,
+                       delay_free_stable=all(mode.margin.delay_free_stable for mode in modes),
+                       covered=replace(cert.covered, exact_margin=bool(tau < m.tau)
+                                       if constant and not math.isnan(m.tau) else None))
+    string_ok, gain = cert.string_stable, cert.string_peak_gain
+    if string and string_ok is not None and gain is not None:
+        verdicts = [(cert.string_stable, gain, modes[0].kind)]
+        verdicts += [(*mode_string(scenario, mode, tau), mode.kind) for mode in modes[1:]]
+        if all(v is not None for v, _peak, _kind in verdicts):
+            peak, kind = max((p, k) for _v, p, k in verdicts)
+            string_ok, gain = all(bool(v) for v, _p, _k in verdicts), peak
+            notes.append(f"string stability: over the {len(modes)} topologies of the schedule "
+                         f"(largest peak {peak:.6g}, {kind})")
+        else:
+            string_ok = gain = None
+            notes.append("string stability: n/a (a topology of the schedule is not of "
+                         "predecessor type)")
     string_ok, gain, why = where_stable(None if math.isnan(m.tau) else bool(tau < m.tau),
-                                        cert.string_stable, cert.string_peak_gain, tau)
-    notes = [*cert.notes, f"exact margin: the smallest over the {len(modes)} topologies of the "
-             f"schedule, that of {worst.kind} from t = {worst.start:g} s (the topology at t = 0 "
-             f"alone: {margin_text(cert.exact_margin, cert.critical_frequency, cert.delay_free_stable)}"
-             "); string stability is that of the "
-             "topology at t = 0"]
-    if why:  # (a note that the topology at t = 0 is stable but string unstable is moot)
-        notes = [n for n in notes if n != "asymptotically stable but string unstable"]
+                                        string_ok, gain, tau)
+    if why:
         notes.append(f"string stability: {why} in {worst.kind}")
-    return replace(cert, exact_margin=m.tau, critical_frequency=m.critical_frequency,
-                   critical_mode=None,
-                   delay_free_stable=all(mode.margin.delay_free_stable for mode in modes),
-                   covered=replace(cert.covered, exact_margin=bool(tau < m.tau)
-                                   if constant and not math.isnan(m.tau) else None),
-                   string_stable=string_ok, string_peak_gain=gain, notes=tuple(notes))
+    if string_ok is None:  # (that the topology at t = 0 is string unstable is moot)
+        notes = [n for n in notes if n != "asymptotically stable but string unstable"]
+    return replace(cert, string_stable=string_ok, string_peak_gain=gain, notes=tuple(notes))
 
 
 def _schedule_intervals(modes: tuple[ScheduledMode, ...], margin: float, tau: float,

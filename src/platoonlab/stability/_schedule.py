@@ -24,7 +24,7 @@ from platoonlab.stability._certificate import platoon_margin
 from platoonlab.stability._margin import DelayMargin
 from platoonlab.stability._scenario_model import beyond_seed_loop, scenario_gains
 
-__all__ = ["ScheduledMode", "as_delay_margin", "schedule_modes", "smallest_mode"]
+__all__ = ["ScheduledMode", "as_delay_margin", "mode_string", "schedule_modes", "smallest_mode"]
 
 
 @dataclass(frozen=True)
@@ -93,3 +93,24 @@ def smallest_mode(modes: tuple[ScheduledMode, ...]) -> ScheduledMode:
     margin counts as the smallest)."""
     return min(modes, key=lambda m: (-np.inf if np.isnan(m.margin.tau) else m.margin.tau,
                                      m.start))
+
+
+def mode_string(scenario: Any, mode: ScheduledMode, tau: float) -> tuple[bool | None, float]:
+    """The string verdict and peak gain (dimensionless) of one topology of the schedule at
+    the delay ``tau`` (s), as the certificate computes that of t = 0 (None and nan where they
+    do not apply: a topology not of predecessor type, or no equilibrium of the gaps)."""
+    if mode.loop is not None:
+        from platoonlab.stability._classic import string_peak
+
+        sp = string_peak(mode.loop, tau)
+        return sp.stable, sp.peak
+    import warnings
+
+    from platoonlab.stability._string import StringInstabilityWarning, string_stability
+
+    kx, kv, ka = scenario_gains(scenario)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StringInstabilityWarning)
+        ss = string_stability(mode.graph, tau, kx, kv, ka, states=scenario.delay.states,
+                              warn=False)
+    return (ss.string_stable, ss.peak_gain) if ss.applicable else (None, float("nan"))
