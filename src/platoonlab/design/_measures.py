@@ -155,9 +155,7 @@ def _classic_string(c: Candidate) -> _ClassicString:
 
     tau = delay_bounds(c.scenario)[0]
     peak = string_peak(c.classic_loop, tau)
-    margin = c.margin
-    verdict, gain, why = where_stable(bool(margin.delay_free_stable and tau < margin.tau),
-                                      peak.stable, peak.peak, tau)
+    verdict, gain, why = where_stable(c.margin, peak.stable, peak.peak, tau)
     return _ClassicString(True, verdict, float("nan") if gain is None else float(gain),
                           why or peak.note, float("nan") if why else peak.frequency)
 

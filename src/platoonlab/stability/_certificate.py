@@ -20,6 +20,7 @@ from platoonlab.stability._matrices import platoon_matrices
 from platoonlab.stability._modal import modes_max_delay
 from platoonlab.stability._progress import Budget
 from platoonlab.stability._string import (
+    STABLE_BUT_STRING_UNSTABLE,
     StringInstabilityWarning,
     string_stability,
     where_stable,
@@ -466,12 +467,11 @@ def certify_platoon(topology: Any, kx: float = 1.0, kv: float = 1.0, ka: float =
             warnings.simplefilter("ignore", StringInstabilityWarning)
             ss = string_stability(graph, tau, kx, kv, ka, states=states, warn=False)
         string_ok, string_gain, why = where_stable(
-            None if math.isnan(dm.tau) else bool(tau < dm.tau), ss.string_stable,
-            ss.peak_gain if ss.applicable else None, tau)
+            dm, ss.string_stable, ss.peak_gain if ss.applicable else None, tau)
         if why and ss.applicable:
             notes.append(f"string stability: {why}")
         if ss.applicable and ss.string_stable is False and tau < dm.tau:
-            notes.append("asymptotically stable but string unstable")
+            notes.append(STABLE_BUT_STRING_UNSTABLE)
     else:
         notes.append("string stage not run (certify --criteria)")
     if not constant:

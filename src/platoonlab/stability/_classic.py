@@ -509,8 +509,7 @@ def certify_classic(scenario: Any, solver: str = "CLARABEL", *,
     headway = getattr(c, "time_headway", None)
     if "string" in chosen:
         peak = string_peak(loop, tau)
-        _verdict, _gain, why = where_stable(
-            bool(margin.delay_free_stable and tau < margin.tau), peak.stable, peak.peak, tau)
+        _verdict, _gain, why = where_stable(margin, peak.stable, peak.peak, tau)
         if why:
             peak = StringPeak(math.nan, math.nan, None, why)
         hb = (_headway_bound(scenario, tau) if margin.delay_free_stable

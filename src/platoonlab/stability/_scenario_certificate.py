@@ -68,7 +68,7 @@ from platoonlab.stability._schedule import (
     schedule_modes,
     smallest_mode,
 )
-from platoonlab.stability._string import where_stable
+from platoonlab.stability._string import STABLE_BUT_STRING_UNSTABLE, where_stable
 from platoonlab.stability._switching import SwitchingCertificate, certify_switching
 
 __all__ = ["ScenarioCertificate", "certify", "certify_scenario", "seed_model_reason"]
@@ -216,7 +216,6 @@ def _linearised_certificate(scenario: Any, loop: Any, tau: float, h: float, cons
     """The consensus law beyond the seed's model, from its linearised loop."""
     from platoonlab.stability._classic import string_peak
     from platoonlab.stability._classic_margin import classic_margin
-    from platoonlab.stability._string import where_stable
 
     notes = [f"{reason}: the loop is read off the model's functions (linearised at "
              f"{scenario.leader.speed:g} m/s); the seed's Theorems 1-2 are for its own model "
@@ -227,9 +226,8 @@ def _linearised_certificate(scenario: Any, loop: Any, tau: float, h: float, cons
     if "string" in stages:
         stage("string stability (linearised loop)")
         sp = string_peak(loop, tau)
-        string_ok, gain, why = where_stable(
-            bool(margin.delay_free_stable and tau < margin.tau), sp.stable,
-            None if math.isnan(sp.peak) else sp.peak, tau)
+        string_ok, gain, why = where_stable(margin, sp.stable,
+                                            None if math.isnan(sp.peak) else sp.peak, tau)
         for text in (sp.note, why):
             if text:
                 notes.append(f"string: {text}")
@@ -449,12 +447,11 @@ def _over_the_schedule(scenario: Any, cert: PlatoonCertificate,
             string_ok = gain = None
             notes.append("string stability: n/a (a topology of the schedule is not of "
                          "predecessor type)")
-    string_ok, gain, why = where_stable(None if math.isnan(m.tau) else bool(tau < m.tau),
-                                        string_ok, gain, tau)
+    string_ok, gain, why = where_stable(m, string_ok, gain, tau)
     if why:
         notes.append(f"string stability: {why} in {worst.kind}")
     if string_ok is None:  # (that the topology at t = 0 is string unstable is moot)
-        notes = [n for n in notes if n != "asymptotically stable but string unstable"]
+        notes = [n for n in notes if n != STABLE_BUT_STRING_UNSTABLE]
     return replace(cert, string_stable=string_ok, string_peak_gain=gain, notes=tuple(notes))
 
 

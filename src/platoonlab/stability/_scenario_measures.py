@@ -128,9 +128,8 @@ def scenario_string_stability(scenario: Any) -> StringStability:
                                   states=scenario.delay.states, warn=False)
     if not ss.applicable:
         return ss
-    margin = scenario_margin(scenario)
-    stable = None if np.isnan(margin.tau) else bool(tau < margin.tau)
-    verdict, _gain, why = where_stable(stable, ss.string_stable, ss.peak_gain, tau)
+    verdict, _gain, why = where_stable(scenario_margin(scenario), ss.string_stable,
+                                       ss.peak_gain, tau)
     if not why:
         return ss
     return StringStability(True, float("nan"), float("nan"), verdict, False, why)

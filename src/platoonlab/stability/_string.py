@@ -36,10 +36,13 @@ from platoonlab.stability._margin import h_eigenvalues, mode_delay_margins
 
 FloatArray = npt.NDArray[np.float64]
 
-__all__ = ["StringInstabilityWarning", "StringStability", "string_gain", "string_stability",
-           "where_stable"]
+__all__ = ["STABLE_BUT_STRING_UNSTABLE", "StringInstabilityWarning", "StringStability",
+           "string_gain", "string_stability", "where_stable"]
 
 STRING_KINDS = ("predecessor", "predecessor-leader", "two-predecessor")
+
+STABLE_BUT_STRING_UNSTABLE = "asymptotically stable but string unstable"
+"""The note of a loop stable at its delay whose string peak exceeds 1."""
 
 
 class StringInstabilityWarning(UserWarning):
@@ -163,7 +166,7 @@ def string_stability(topology: Any, tau: float, kx: float = 1.0, kv: float = 1.0
                                              kx, kv, ka).tau)
     note = ""
     if asym and not stable_str:
-        note = "asymptotically stable but string unstable"
+        note = STABLE_BUT_STRING_UNSTABLE
         if warn:
             warnings.warn(
                 f"{kind}: asymptotically stable at tau = {tau:g} s but string unstable "
@@ -172,8 +175,8 @@ def string_stability(topology: Any, tau: float, kx: float = 1.0, kv: float = 1.0
     return StringStability(True, peak, freq, stable_str, asym, note)
 
 
-def where_stable(stable_at_delay: bool | None, verdict: bool | None, gain: float | None,
-                 tau: float) -> tuple[bool | None, float | None, str]:
+def where_stable(margin: Any, verdict: bool | None, gain: float | None, tau: float
+                 ) -> tuple[bool | None, float | None, str]:
     """A string verdict and its peak gain, kept only for a loop asymptotically stable at the
     delay ``tau`` (s).
 
@@ -183,9 +186,9 @@ def where_stable(stable_at_delay: bool | None, verdict: bool | None, gain: float
 
     Parameters
     ----------
-    stable_at_delay : bool or None
-        Whether the loop is asymptotically stable at ``tau`` (stable without delay and
-        ``tau`` below its exact margin); None: not known (the verdict is kept).
+    margin : DelayMargin or ClassicMargin
+        The loop's exact margin: it is stable at ``tau`` if stable without delay and ``tau``
+        is below ``margin.tau`` (s); a NaN margin is not known, and the verdict is kept.
     verdict, gain
         The string verdict and the peak gain (dimensionless) computed for the loop.
     tau : float
@@ -197,7 +200,8 @@ def where_stable(stable_at_delay: bool | None, verdict: bool | None, gain: float
         ``(verdict, gain, "")``, or ``(None, None, note)`` for a loop not stable at ``tau``
         that has a verdict.
     """
-    if stable_at_delay is not False or verdict is None:  # (no verdict: nothing to withdraw)
+    unstable = not math.isnan(margin.tau) and not (margin.delay_free_stable and tau < margin.tau)
+    if not unstable or verdict is None:  # (no verdict: nothing to withdraw)
         return verdict, gain, ""
     return None, None, (f"n/a: the loop is not asymptotically stable at τ = {tau:g} s (its "
                         "errors grow whatever their ratio)")
