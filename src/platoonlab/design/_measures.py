@@ -92,7 +92,7 @@ class Candidate:
             return _classic_string(self)  # type: ignore[return-value]
         from platoonlab.stability import scenario_string_stability
 
-        return scenario_string_stability(self.scenario)
+        return scenario_string_stability(self.scenario, margin=self.margin)
 
     @cached_property
     def simulation(self) -> SimulationResult:

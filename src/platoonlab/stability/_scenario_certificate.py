@@ -361,7 +361,8 @@ def certify_scenario(scenario: Any, solver: str = "CLARABEL", r: float = 2.0, *,
                                   "their functional does not involve τ(t), so a delay that "
                                   "jumps within [0, τ_max] is covered"))
     cert = _beyond_the_model(scenario, cert)
-    scheduled = schedule_modes(scenario) if has_switching(scenario)[0] and "exact" in chosen else ()
+    scheduled = (schedule_modes(scenario, loop) if has_switching(scenario)[0]
+                 and "exact" in chosen else ())
     if scheduled:
         cert = _over_the_schedule(scenario, cert, scheduled, tau, constant, "string" in chosen)
     sw = None

@@ -10,7 +10,6 @@ certify_scenario(s).exact_margin``. A new controller kind adds its branch to
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import numpy as np
@@ -22,13 +21,13 @@ from platoonlab.stability._matrices import platoon_matrices
 from platoonlab.stability._modal import modal_max_delay
 from platoonlab.stability._scenario_delay import delay_bounds, has_switching, lmi_rate_bound
 from platoonlab.stability._scenario_model import beyond_seed_loop, scenario_gains
-from platoonlab.stability._schedule import as_delay_margin, schedule_modes, smallest_mode
-from platoonlab.stability._string import (
-    StringInstabilityWarning,
-    StringStability,
-    string_stability,
-    where_stable,
+from platoonlab.stability._schedule import (
+    as_delay_margin,
+    schedule_modes,
+    smallest_mode,
+    topology_string,
 )
+from platoonlab.stability._string import StringStability, where_stable
 from platoonlab.stability._system import DelaySystem
 
 __all__ = ["beyond_seed_loop", "delay_free_decay_rate", "scenario_decay_rate", "scenario_gains",
@@ -41,10 +40,16 @@ def scenario_margin(scenario: Any) -> DelayMargin:
     model mismatch, time headway) that of the linearised loop, as the certificate's; over a
     ``[[topology.schedule]]`` the smallest of its topologies' margins
     (:mod:`~platoonlab.stability._schedule`)."""
+    scenario_gains(scenario)  # a classic kind: refused, naming controller.kind
+    return _margin(scenario, beyond_seed_loop(scenario))
+
+
+def _margin(scenario: Any, loop: Any) -> DelayMargin:
+    """:func:`scenario_margin`, given the scenario's ``loop`` beyond the seed's model (None
+    within it)."""
     if has_switching(scenario)[0]:
-        return smallest_mode(schedule_modes(scenario)).margin
+        return smallest_mode(schedule_modes(scenario, loop)).margin
     kx, kv, ka = scenario_gains(scenario)
-    loop = beyond_seed_loop(scenario)
     if loop is None:
         return platoon_margin(scenario.build_topology().H, kx, kv, ka, scenario.delay.states)
     from platoonlab.stability._classic_margin import classic_margin
@@ -107,28 +112,20 @@ def scenario_tv_delay(scenario: Any, rate: float | None = None, criterion: str =
     return float(DelaySystem(A0, A1).max_delay(criterion, h=rate, solver=solver).tau)
 
 
-def scenario_string_stability(scenario: Any) -> StringStability:
+def scenario_string_stability(scenario: Any, *, margin: DelayMargin | None = None
+                              ) -> StringStability:
     """String stability at the scenario's delay (its maximum), as the certificate reports it
     (``applicable`` is false for a topology that is not of predecessor type; the verdict and
     the peak are ``None``/nan for a loop not asymptotically stable at that delay, see
-    :func:`~platoonlab.stability._string.where_stable`)."""
-    kx, kv, ka = scenario_gains(scenario)
+    :func:`~platoonlab.stability._string.where_stable`). ``margin``: the scenario's
+    :func:`scenario_margin`, when the caller has it already."""
+    scenario_gains(scenario)  # a classic kind: refused, naming controller.kind
     tau = delay_bounds(scenario)[0]
     loop = beyond_seed_loop(scenario)
-    if loop is not None:  # the certificate's string peak of the linearised loop
-        from platoonlab.stability._classic import string_peak
-
-        sp = string_peak(loop, tau)
-        ss = StringStability(sp.stable is not None, sp.peak, sp.frequency, sp.stable,
-                             note=sp.note)
-    else:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", StringInstabilityWarning)
-            ss = string_stability(scenario.build_topology(), tau, kx, kv, ka,
-                                  states=scenario.delay.states, warn=False)
+    ss = topology_string(scenario, tau, scenario.build_topology(), loop)
     if not ss.applicable:
         return ss
-    verdict, _gain, why = where_stable(scenario_margin(scenario), ss.string_stable,
+    verdict, _gain, why = where_stable(margin or _margin(scenario, loop), ss.string_stable,
                                        ss.peak_gain, tau)
     if not why:
         return ss

@@ -1,4 +1,5 @@
-"""The exact margin of a scenario whose topology follows a schedule (``[[topology.schedule]]``).
+"""The exact margin of a scenario whose topology follows a schedule (``[[topology.schedule]]``),
+and the string stability of one of its topologies (:func:`topology_string`).
 
 A run visits every topology of its schedule, each for a stretch of time, and its errors grow
 while it is in a topology that is unstable at its delay; after the last switch, the last
@@ -22,9 +23,10 @@ import numpy as np
 
 from platoonlab.stability._certificate import platoon_margin
 from platoonlab.stability._margin import DelayMargin
-from platoonlab.stability._scenario_model import beyond_seed_loop, scenario_gains
+from platoonlab.stability._scenario_model import scenario_gains
 
-__all__ = ["ScheduledMode", "as_delay_margin", "mode_string", "schedule_modes", "smallest_mode"]
+__all__ = ["ScheduledMode", "as_delay_margin", "mode_string", "schedule_modes", "smallest_mode",
+           "topology_string"]
 
 
 @dataclass(frozen=True)
@@ -59,15 +61,16 @@ def as_delay_margin(margin: Any) -> DelayMargin:
                        verified=margin.verified, note=margin.note)
 
 
-def schedule_modes(scenario: Any) -> tuple[ScheduledMode, ...]:
+def schedule_modes(scenario: Any, loop: Any) -> tuple[ScheduledMode, ...]:
     """Every distinct topology of ``scenario``'s schedule, the one at t = 0 first, with its
-    exact margin (module docstring); a topology the schedule returns to is listed once."""
+    exact margin (module docstring); a topology the schedule returns to is listed once.
+    ``loop`` is the scenario's loop at t = 0 beyond the seed's model
+    (:func:`~platoonlab.stability._scenario_model.beyond_seed_loop`), None within it."""
     from platoonlab.stability._classic_margin import classic_margin
     from platoonlab.stability._graph import from_topology
     from platoonlab.stability._linearised import linear_loop
 
     kx, kv, ka = scenario_gains(scenario)
-    beyond = beyond_seed_loop(scenario) is not None
     seen: set[bytes] = set()
     modes = []
     for start, topology in scenario.topology.timeline(scenario.n_followers):
@@ -76,10 +79,11 @@ def schedule_modes(scenario: Any) -> tuple[ScheduledMode, ...]:
             continue
         seen.add(key)
         kind = str(getattr(topology, "kind", ""))
-        if beyond:
-            loop = linear_loop(scenario, time=float(start))
-            modes.append(ScheduledMode(float(start), kind, as_delay_margin(classic_margin(loop)),
-                                       loop=loop))
+        if loop is not None:
+            mode_loop = loop if start == 0.0 else linear_loop(scenario, time=float(start))
+            modes.append(ScheduledMode(float(start), kind,
+                                       as_delay_margin(classic_margin(mode_loop)),
+                                       loop=mode_loop))
         else:
             graph = from_topology(topology)
             modes.append(ScheduledMode(float(start), kind,
@@ -99,18 +103,31 @@ def mode_string(scenario: Any, mode: ScheduledMode, tau: float) -> tuple[bool | 
     """The string verdict and peak gain (dimensionless) of one topology of the schedule at
     the delay ``tau`` (s), as the certificate computes that of t = 0 (None and nan where they
     do not apply: a topology not of predecessor type, or no equilibrium of the gaps)."""
-    if mode.loop is not None:
-        from platoonlab.stability._classic import string_peak
+    ss = topology_string(scenario, tau, mode.graph, mode.loop)
+    return (ss.string_stable, ss.peak_gain) if ss.applicable else (None, float("nan"))
 
-        sp = string_peak(mode.loop, tau)
-        return sp.stable, sp.peak
+
+def topology_string(scenario: Any, tau: float, topology: Any, loop: Any) -> Any:
+    """The :class:`~platoonlab.stability.StringStability` of the scenario's consensus law over
+    ``topology`` at the delay ``tau`` (s), as the certificate computes it: beyond the seed's
+    model the string peak of the linearised ``loop`` (None within it), else the seed's string
+    transfer functions over ``topology`` (a Topology or a PlatoonGraph)."""
     import warnings
 
-    from platoonlab.stability._string import StringInstabilityWarning, string_stability
+    from platoonlab.stability._string import (
+        StringInstabilityWarning,
+        StringStability,
+        string_stability,
+    )
 
+    if loop is not None:
+        from platoonlab.stability._classic import string_peak
+
+        sp = string_peak(loop, tau)
+        return StringStability(sp.stable is not None, sp.peak, sp.frequency, sp.stable,
+                               note=sp.note)
     kx, kv, ka = scenario_gains(scenario)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", StringInstabilityWarning)
-        ss = string_stability(mode.graph, tau, kx, kv, ka, states=scenario.delay.states,
-                              warn=False)
-    return (ss.string_stable, ss.peak_gain) if ss.applicable else (None, float("nan"))
+        return string_stability(topology, tau, kx, kv, ka, states=scenario.delay.states,
+                                warn=False)
