@@ -104,8 +104,13 @@ def intersect(parts: Sequence[StabilityIntervals]) -> StabilityIntervals:
     return StabilityIntervals(tuple(current), bound, crossings, notes)
 
 
-def system_intervals(A0: FloatArray, A1: FloatArray, bound: float) -> StabilityIntervals:
-    """Stable constant delays of ``ẋ = A0 x + A1 x(t − τ)`` up to ``bound`` (s)."""
+def system_intervals(A0: FloatArray, A1: FloatArray, bound: float, follow: float = 0.0
+                     ) -> StabilityIntervals:
+    """Stable constant delays of ``ẋ = A0 x + A1 x(t − τ)`` up to ``bound`` (s).
+
+    With ``follow`` > ``bound`` (s), a stable interval that reaches ``bound`` is followed past
+    it to its upper end (the crossing where stability is lost, searched up to ``follow``); the
+    bound searched is then the next crossing after that end (or ``follow``)."""
     from platoonlab.stability._argument import rhp_count
     from platoonlab.stability._crossing import (
         crossings_kronecker,
@@ -126,24 +131,36 @@ def system_intervals(A0: FloatArray, A1: FloatArray, bound: float) -> StabilityI
             if not any(abs(w2 - w) <= 1e-9 * w and abs(t2 - t) <= 1e-9 * max(1.0, t)
                        for w, t in bases):
                 bases.append((w2, t2))
+    cap = max(bound, follow)
     delays = sorted({t + k * 2.0 * math.pi / w for w, t in bases
-                     for k in range(int((bound - t) * w / (2.0 * math.pi)) + 1)
-                     if 0.0 < t + k * 2.0 * math.pi / w < bound})
+                     for k in range(int((cap - t) * w / (2.0 * math.pi)) + 1)
+                     if 0.0 < t + k * 2.0 * math.pi / w < cap})
     note = ""
     if len(delays) > MAX_SEGMENTS:
         delays = delays[:MAX_SEGMENTS]
-        bound = delays[-1]
-        note = f"{MAX_SEGMENTS} crossings: searched up to {bound:.6g} s only"
-    edges = [0.0, *delays, float(bound)]
-    stable = []
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        cap = delays[-1]
+        if cap < bound:
+            bound = cap
+            note = f"{MAX_SEGMENTS} crossings: searched up to {bound:.6g} s only"
+
+    def stable_between(a: float, b: float) -> bool:
         mid = 0.5 * (a + b) if b > a else a
         if mid <= 0.0:
-            stable.append(bool(np.max(np.linalg.eigvals(A0 + A1).real) < 0.0))
-        else:
-            stable.append(rhp_count(A0, A1, mid) == 0)
-    return StabilityIntervals(_union_from_segments(edges, stable), float(bound), tuple(delays),
-                              note)
+            return bool(np.max(np.linalg.eigvals(A0 + A1).real) < 0.0)
+        return bool(rhp_count(A0, A1, mid) == 0)
+
+    edges = [0.0, *(d for d in delays if d < bound), float(bound)]
+    stable = [stable_between(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    if stable[-1] and cap > bound:  # follow the last interval to the crossing that ends it
+        later = [*(d for d in delays if d >= bound), float(cap)]
+        edges[-1] = later[0]
+        for a, b in zip(later[:-1], later[1:], strict=True):
+            edges.append(b)
+            stable.append(stable_between(a, b))
+            if not stable[-1]:
+                break
+    return StabilityIntervals(_union_from_segments(edges, stable), float(edges[-1]),
+                              tuple(edges[1:-1]), note)
 
 
 def _cubic_rhp(lam: complex, kx: float, kv: float, ka: float) -> int:
@@ -152,12 +169,43 @@ def _cubic_rhp(lam: complex, kx: float, kv: float, ka: float) -> int:
     return int(np.sum(roots.real > 0.0))
 
 
-def mode_intervals(eigenvalues: npt.ArrayLike, kx: float, kv: float, ka: float, bound: float
-                   ) -> StabilityIntervals | None:
+def mode_intervals(eigenvalues: npt.ArrayLike, kx: float, kv: float, ka: float, bound: float,
+                   follow: float = 0.0) -> StabilityIntervals | None:
     """Stable constant delays up to ``bound`` (s) of the seed's platoon with every state
     delayed: per distinct eigenvalue λ of H the scalar s³ + λq(s)e^{−sτ} (module docstring).
     None (not computed) if more than :data:`MAX_GENERAL_MODES` modes are unstable without delay
-    or have several crossing frequencies."""
+    or have several crossing frequencies.
+
+    With ``follow`` > ``bound`` (s), a stable interval that reaches ``bound`` is followed to its
+    upper end, as :func:`system_intervals` follows it."""
+    result = _mode_intervals(eigenvalues, kx, kv, ka, bound)
+    reach = bound
+    while (result is not None and follow > result.bound and not result.note
+           and result.intervals and result.intervals[-1][1] >= result.bound):
+        start = result.intervals[-1][0]
+        reach = min(follow, 2.0 * reach)
+        wider = _mode_intervals(eigenvalues, kx, kv, ka, reach)
+        if wider is None:
+            break
+        result = _up_to_end_of(wider, start)
+    return result
+
+
+def _up_to_end_of(result: StabilityIntervals, start: float) -> StabilityIntervals:
+    """``result`` up to the first crossing after the end of its interval that begins at
+    ``start`` (s): the bound searched past that interval, as :func:`system_intervals` stops."""
+    end = next((b for a, b in result.intervals if abs(a - start) <= 1e-12 * max(1.0, a)),
+               result.bound)
+    after = [c for c in result.crossings if c > end]
+    if end >= result.bound or not after:
+        return result
+    bound = after[0]
+    return StabilityIntervals(tuple(iv for iv in result.intervals if iv[0] < bound), bound,
+                              tuple(c for c in result.crossings if c < bound), result.note)
+
+
+def _mode_intervals(eigenvalues: npt.ArrayLike, kx: float, kv: float, ka: float, bound: float
+                    ) -> StabilityIntervals | None:
     from platoonlab.stability._margin import _delay_free_stable, _distinct, mode_delay_margins
 
     lams = _distinct(np.atleast_1d(np.asarray(eigenvalues, dtype=complex)).ravel())
@@ -179,41 +227,67 @@ def mode_intervals(eigenvalues: npt.ArrayLike, kx: float, kv: float, ka: float, 
     rest = lams[~simple]
     if rest.size > MAX_GENERAL_MODES:  # None: not computed
         return None
-    for lam in rest:
-        a2 = abs(lam) ** 2
-        c2, c1, c0 = -a2 * ka**2, -a2 * (kv**2 - 2.0 * kx * ka), -a2 * kx**2
-        u = np.roots([1.0, c2, c1, c0])
-        u = np.real(u[(np.abs(u.imag) <= 1e-9 * (1.0 + np.abs(u))) & (u.real > 0)])
-        real = lam.imag == 0.0  # real coefficients: roots cross in conjugate pairs
-        events: list[tuple[float, int]] = []
-        for uk in u:
-            for omega in ((math.sqrt(float(uk)),) if real else
-                          (math.sqrt(float(uk)), -math.sqrt(float(uk)))):
-                jw = 1j * omega
-                q = ka * jw**2 + kv * jw + kx
-                z = jw**3 / (-lam * q)  # e^{−jωτ} at the crossing
-                period = 2.0 * math.pi / abs(omega)
-                theta = float(np.mod(-np.angle(z) / omega, period))
-                k = 0
-                while theta + k * period < bound and len(events) < MAX_SEGMENTS:
-                    t = theta + k * period
-                    if t > 0.0:
-                        e = np.exp(-jw * t)
-                        F_s = 3.0 * jw**2 + lam * (2.0 * ka * jw + kv) * e - t * lam * q * e
-                        F_t = -jw * lam * q * e
-                        direction = 1 if (-F_t / F_s).real > 0 else -1
-                        events.append((t, (2 if real else 1) * direction))
-                    k += 1
-        events.sort()
-        count = _cubic_rhp(complex(lam), kx, kv, ka)
-        edges = [0.0]
-        stable = []
-        for t, d in events:
-            stable.append(count == 0)
-            edges.append(t)
-            count = max(count + d, 0)
-        stable.append(count == 0)
-        edges.append(float(bound))
-        parts.append(StabilityIntervals(_union_from_segments(edges, stable), float(bound),
-                                        tuple(t for t, _d in events)))
+    parts.extend(_general_mode(complex(lam), kx, kv, ka, bound) for lam in rest)
     return intersect(parts)
+
+
+def _general_mode(lam: complex, kx: float, kv: float, ka: float, bound: float
+                  ) -> StabilityIntervals:
+    """Stable constant delays up to ``bound`` (s) of one mode s³ + λq(s)e^{−sτ}: its crossings
+    counted in order from the delay-free count (module docstring). With more than
+    :data:`MAX_SEGMENTS` crossings the search stops at the last one (said in the note)."""
+    events, complete = _mode_crossings(lam, kx, kv, ka, bound)
+    count = _cubic_rhp(lam, kx, kv, ka)
+    edges = [0.0]
+    stable = []
+    for t, d in events:
+        stable.append(count == 0)
+        edges.append(t)
+        count = max(count + d, 0)
+    stable.append(count == 0)
+    edges.append(complete)
+    note = (f"{MAX_SEGMENTS} crossings: searched up to {complete:.6g} s only"
+            if complete < bound else "")
+    return StabilityIntervals(_union_from_segments(edges, stable), complete,
+                              tuple(t for t, _d in events), note)
+
+
+def _mode_crossings(lam: complex, kx: float, kv: float, ka: float, bound: float
+                    ) -> tuple[list[tuple[float, int]], float]:
+    """The crossing delays (s) of mode λ below ``bound`` in order, each with the change of the
+    number of roots in Re s > 0 it makes, and the delay (s) up to which they are all there:
+    ``bound``, or less when the crossings are more than :data:`MAX_SEGMENTS` (then the list
+    stops before it)."""
+    a2 = abs(lam) ** 2
+    c2, c1, c0 = -a2 * ka**2, -a2 * (kv**2 - 2.0 * kx * ka), -a2 * kx**2
+    u = np.roots([1.0, c2, c1, c0])
+    u = np.real(u[(np.abs(u.imag) <= 1e-9 * (1.0 + np.abs(u))) & (u.real > 0)])
+    real = lam.imag == 0.0  # real coefficients: roots cross in conjugate pairs
+    complete = float(bound)
+    events: list[tuple[float, int]] = []
+    for uk in u:
+        for omega in ((math.sqrt(float(uk)),) if real else
+                      (math.sqrt(float(uk)), -math.sqrt(float(uk)))):
+            jw = 1j * omega
+            q = ka * jw**2 + kv * jw + kx
+            z = jw**3 / (-lam * q)  # e^{−jωτ} at the crossing
+            period = 2.0 * math.pi / abs(omega)
+            theta = float(np.mod(-np.angle(z) / omega, period))
+            for k in range(MAX_SEGMENTS + 1):
+                t = theta + k * period
+                if t >= complete:
+                    break
+                if k == MAX_SEGMENTS:  # this crossing's images are complete only up to t
+                    complete = t
+                    break
+                if t > 0.0:
+                    e = np.exp(-jw * t)
+                    F_s = 3.0 * jw**2 + lam * (2.0 * ka * jw + kv) * e - t * lam * q * e
+                    F_t = -jw * lam * q * e
+                    direction = 1 if (-F_t / F_s).real > 0 else -1
+                    events.append((t, (2 if real else 1) * direction))
+    events = sorted(e for e in events if e[0] < complete)
+    if len(events) > MAX_SEGMENTS:
+        complete = events[MAX_SEGMENTS][0]
+        events = events[:MAX_SEGMENTS]
+    return events, complete

@@ -74,7 +74,8 @@ def loop_intervals(graph: Any, loop: Any, margin: float, tau: float, kx: float,
     """The stable constant delays of the seed's loop over ``graph`` (every state delayed: per
     eigenvalue of H; only the received ones: the general delay system of its dense H) or of
     the linearised ``loop`` (per decoupled component), up to a bound from ``tau`` and the
-    exact ``margin`` (s)."""
+    exact ``margin`` (s); an interval that reaches the bound is followed to its upper end (up
+    to :data:`INTERVAL_BOUND_MAX`)."""
     from platoonlab.stability._intervals import intersect, mode_intervals, system_intervals
     from platoonlab.stability._matrices import platoon_matrices
     from platoonlab.stability._structure import components
@@ -82,13 +83,14 @@ def loop_intervals(graph: Any, loop: Any, margin: float, tau: float, kx: float,
     bound = _interval_bound(tau, margin)
     if loop is None and states != "all":
         return system_intervals(*platoon_matrices(graph.H, kx, kv, ka, states="received"),
-                                bound)
+                                bound, follow=INTERVAL_BOUND_MAX)
     if loop is None:
-        return mode_intervals(graph.eigenvalues, kx, kv, ka, bound)
+        return mode_intervals(graph.eigenvalues, kx, kv, ka, bound, follow=INTERVAL_BOUND_MAX)
     comps = [c for c in components(loop.A0, loop.A1, loop.m, loop.A1_age)]
     if any(c.A1_age.any() for c in comps):
         return None
-    parts = [system_intervals(c.A0, c.A1, bound) for c in comps if c.delayed]
+    parts = [system_intervals(c.A0, c.A1, bound, follow=INTERVAL_BOUND_MAX)
+             for c in comps if c.delayed]
     return intersect(parts) if parts else None
 
 
