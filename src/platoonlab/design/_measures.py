@@ -164,8 +164,14 @@ def _decay_rate(c: Candidate) -> float:
     if c.classic:  # -max Re of the delay-free closed loop's roots: eig(A0 + A1(0))
         import numpy as np
 
+        from platoonlab.stability._structure import components
+
         loop = c.classic_loop
-        return float(-np.max(np.linalg.eigvals(loop.A0 + loop.delayed(0.0)[0]).real))
+        # per decoupled component: a cascade of identical vehicles is a Jordan block of the
+        # whole matrix, whose eigenvalues lose digits (about eps^(1/k) for a block of k)
+        comps = components(loop.A0, loop.delayed(0.0)[0], loop.m)
+        return float(-max(np.max(np.linalg.eigvals(comp.A0 + comp.A1).real)
+                          for comp in comps))
     from platoonlab.stability import scenario_decay_rate
 
     return scenario_decay_rate(c.scenario)

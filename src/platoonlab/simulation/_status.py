@@ -36,7 +36,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -125,25 +125,46 @@ eigenvalue of H, and H dense: beyond, the status is decided by the error's growt
 
 def loop_spectrum(problem: Problem) -> SpectralAbscissa | None:
     """Rightmost characteristic root of the run's closed loop, when that loop is linear and
-    time-invariant (exact feedback linearisation, constant delay, fixed topology, constant
-    spacing) and has at most :data:`SPECTRUM_MAX_FOLLOWERS` followers; ``None`` otherwise."""
+    time-invariant (exact feedback linearisation, constant delay, fixed topology; a custom law
+    affine and independent of time) and has at most :data:`SPECTRUM_MAX_FOLLOWERS` followers;
+    ``None`` otherwise. The seed's law with constant spacing per mode of H
+    (:func:`~platoonlab.stability._abscissa.spectral_abscissa`), any other law from its
+    linearised loop (:func:`~platoonlab.stability._abscissa.loop_abscissa`)."""
     # deferred: the stability package loads the SDP solvers, which a run rarely needs
-    from platoonlab.stability._abscissa import spectral_abscissa
+    from platoonlab.stability._abscissa import loop_abscissa, spectral_abscissa
     from platoonlab.stability._scenario_delay import has_switching
 
     sc = problem.scenario
-    if sc.controller.kind != "consensus":  # a classic law: decided by persistent growth
-        return None
     if sc.n_followers > SPECTRUM_MAX_FOLLOWERS:  # a root search per eigenvalue of H: by growth
         return None
-    if linear_reason(problem) is not None or sc.spacing_headway > 0:
+    if linear_reason(problem) is not None:
         return None
     if not problem.delay.is_constant or any(has_switching(sc)):
         return None
-    c = sc.consensus_controller
-    return spectral_abscissa(problem.topology.H, c.position_gain, c.speed_gain,
-                             c.acceleration_gain, float(problem.delay.max_value),
-                             states=sc.delay.states)
+    tau = float(problem.delay.max_value)
+    if sc.controller.kind == "consensus" and sc.spacing_headway == 0:
+        c = sc.consensus_controller
+        return spectral_abscissa(problem.topology.H, c.position_gain, c.speed_gain,
+                                 c.acceleration_gain, tau, states=sc.delay.states)
+    from platoonlab.stability._linearised import linear_loop
+
+    if sc.controller.kind == "custom" and not _custom_law_lti(sc):
+        return None
+    return loop_abscissa(linear_loop(sc), tau)
+
+
+def _custom_law_lti(scenario: Any) -> bool:
+    """Whether a custom law is affine in its inputs and independent of time (its linearised
+    loop is then the run's loop); a law that fails when probed is not (the run reports its
+    own failure)."""
+    from platoonlab.errors import ScenarioError
+    from platoonlab.stability._custom_loop import custom_law_gains
+    from platoonlab.stability._linearised import loop_model
+
+    try:
+        return bool(custom_law_gains(loop_model(scenario))[1].exact)
+    except ScenarioError:
+        return False
 
 
 def _root(spectrum: SpectralAbscissa) -> str:

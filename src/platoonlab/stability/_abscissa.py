@@ -33,7 +33,7 @@ from platoonlab.stability._spectral import CharacteristicRoots, rightmost_roots
 
 FloatArray = npt.NDArray[np.float64]
 
-__all__ = ["FULL_SYSTEM_MAX_STATES", "SpectralAbscissa", "spectral_abscissa"]
+__all__ = ["FULL_SYSTEM_MAX_STATES", "SpectralAbscissa", "loop_abscissa", "spectral_abscissa"]
 
 FULL_SYSTEM_MAX_STATES = 48
 """Largest state dimension (3n) for which the unfactorised (received-states) system is solved."""
@@ -153,4 +153,53 @@ def spectral_abscissa(H: npt.ArrayLike, kx: float, kv: float, ka: float, tau: fl
         note = f"rightmost root on the imaginary axis (Re s = {s.real:.2g} 1/s)"
     elif (s.real < 0.0) != _crossings_stable(Hm, kx, kv, ka, float(tau), states):
         note = "rightmost root and the axis crossings disagree"
+    return SpectralAbscissa(s.real, abs(s.imag), float(tau), not note, note)
+
+
+def _component_root(comp: object, tau: float) -> tuple[complex, str]:
+    """Rightmost root (1/s) of one decoupled component of a loop at the delay ``tau`` (s), and
+    why its sign is not trusted (empty when it is): as :func:`spectral_abscissa` decides."""
+    from platoonlab.stability._intervals import system_intervals
+
+    A0, A1 = comp.A0, comp.A1  # type: ignore[attr-defined]
+    if not comp.delayed:  # type: ignore[attr-defined]
+        eig = np.linalg.eigvals(A0 + A1)
+        s = complex(eig[int(np.argmax(eig.real))])
+        return s, ("" if abs(s.real) >= ROOT_TOLERANCE else
+                   f"rightmost root on the imaginary axis (Re s = {s.real:.2g} 1/s)")
+    found = rightmost_roots(A0, A1, tau, k=2)
+    top = int(np.argmax(found.roots.real))
+    s = complex(found.roots[top])
+    if not bool(found.converged[top]):
+        return s, "the rightmost root did not converge"
+    if abs(s.real) < ROOT_TOLERANCE:
+        return s, f"rightmost root on the imaginary axis (Re s = {s.real:.2g} 1/s)"
+    if (s.real < 0.0) != system_intervals(A0, A1, 2.0 * tau + 1.0).contains(tau):
+        return s, "rightmost root and the axis crossings disagree"
+    return s, ""
+
+
+def loop_abscissa(loop: object, tau: float) -> SpectralAbscissa:
+    """Rightmost characteristic root of a linearised closed loop (any controller kind:
+    :func:`~platoonlab.stability._linearised.linear_loop`) at the constant delay ``tau`` (s).
+
+    Solved per decoupled component (:func:`~platoonlab.stability._structure.components`), each
+    of at most :data:`FULL_SYSTEM_MAX_STATES` states, and cross-checked as
+    :func:`spectral_abscissa` is (no verdict if a component's root did not converge, lies on
+    the axis or disagrees with its axis crossings). No verdict either for received data
+    extrapolated by their age.
+    """
+    from platoonlab.stability._structure import components
+
+    comps = components(loop.A0, loop.A1, loop.m, loop.A1_age)  # type: ignore[attr-defined]
+    refused = ""
+    if any(c.A1_age.any() for c in comps):
+        refused = "received data extrapolated by their age: not solved"
+    elif any(c.A0.shape[0] > FULL_SYSTEM_MAX_STATES for c in comps):
+        refused = f"a coupled part of more than {FULL_SYSTEM_MAX_STATES} states: not solved"
+    if refused:
+        return SpectralAbscissa(math.nan, math.nan, float(tau), False, refused)
+    roots = [_component_root(c, float(tau)) for c in comps]
+    s, _ = max(roots, key=lambda r: r[0].real)
+    note = next((why for _, why in roots if why), "")
     return SpectralAbscissa(s.real, abs(s.imag), float(tau), not note, note)

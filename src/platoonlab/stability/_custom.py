@@ -112,8 +112,9 @@ def certify_custom(scenario: Any, solver: str = "CLARABEL", *,
     base = certify_classic(scenario, solver, stages=stages, budget=budget, run=run)
     notes = list(base.notes)
     if not lin.exact:
-        notes.append("the law is nonlinear: the margin and the string peak are those of its "
-                     "linearisation at the equilibrium (a local result)")
+        notes.append("the law is nonlinear or depends on time: the margin and the string peak "
+                     "are those of its linearisation at the equilibrium, at t = 0 (a local "
+                     "result)")
     values = {f.name: getattr(base, f.name) for f in fields(ClassicCertificate)}
     values["notes"] = tuple(notes)
     from platoonlab.stability._interchange import remember_scenario

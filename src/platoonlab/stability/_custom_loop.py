@@ -6,10 +6,14 @@ the leader's initial speed v*, zero acceleration, the gaps the ``[spacing]`` pol
 (R + h v*), the received data as old as the scenario's delay τ (a position received is
 x − v*τ). Its derivatives by its eleven inputs (own x, v, a; gap; v_ahead; the predecessor's
 and the leader's x, v, a) are central differences; then the law is checked for being affine:
-its value at unit deviations (1 m, 1 m/s, 1 m/s², one input at a time and all at once) must
-equal the linear prediction to 1e-9. If it does, the linearisation is **exact** (as for the
+its value at deviations of ±1, 0.5 and −2 units (1 m, 1 m/s, 1 m/s²; one input at a time and
+all at once) must equal the linear prediction to 1e-9 (the symmetric unit steps alone pass an
+odd nonlinearity such as k e³: its values at ±1 lie on the secant), and the law must not
+depend on time (its value at the equilibrium and at the unit deviations the same at t = 0,
+half the run and its end). If it does, the linearisation is **exact** (as for the
 built-in laws, which are affine); if not, it is **local**: the certificate holds for small
-deviations from that equilibrium only.
+deviations from that equilibrium only (for a law that depends on time: for the law frozen at
+t = 0).
 
 The derivatives are the law's gains (:class:`~platoonlab.stability._law_gains.LawGains`):
 the jerk command u_i = law (``output = "jerk"``) or u_i = (a_des,i − a_i)/T_i
@@ -76,8 +80,13 @@ class Linearisation:
         return "exact" if self.exact else "local"
 
 
-Law = Callable[[FloatArray], float]
-"""The law as a function of its eleven inputs (:data:`INPUTS`), at t = 0."""
+Law = Callable[..., float]
+"""The law as a function of its eleven inputs (:data:`INPUTS`) and of the time ``t`` (s;
+keyword, default 0)."""
+
+PROBE_SCALES = (1.0, -1.0, 0.5, -2.0)
+"""Deviations (units of each input) at which an affine law must equal its linear prediction:
+asymmetric, so that an odd nonlinearity is not taken for its secant."""
 
 
 def probed_law(scenario: Any) -> Law:
@@ -91,8 +100,8 @@ def probed_law(scenario: Any) -> Law:
     fn = c.law.function()
     p = SimpleNamespace(**c.values)
 
-    def law(z: FloatArray) -> float:
-        inputs = (0.0, z[0], z[1], z[2], z[3], z[4], (z[5], z[6], z[7]), (z[8], z[9], z[10]))
+    def law(z: FloatArray, t: float = 0.0) -> float:
+        inputs = (t, z[0], z[1], z[2], z[3], z[4], (z[5], z[6], z[7]), (z[8], z[9], z[10]))
         try:
             return law_value(c.law, fn, p, inputs,
                              "when linearised around the platoon's equilibrium")
@@ -119,22 +128,29 @@ def _central(law: Law, z0: FloatArray, used: FloatArray, relative: float,
     return J
 
 
-def _jacobian(law: Law, z0: FloatArray, used: FloatArray) -> tuple[FloatArray, float]:
-    """(∂law/∂z at ``z0``, the largest relative misfit of the linear prediction at unit
-    deviations of the ``used`` inputs, one at a time and all together).
+def _jacobian(law: Law, z0: FloatArray, used: FloatArray, times: tuple[float, ...] = ()
+              ) -> tuple[FloatArray, float, float]:
+    """(∂law/∂z at ``z0``, the largest relative misfit of the linear prediction at the
+    deviations :data:`PROBE_SCALES` of the ``used`` inputs, one at a time and all together,
+    and the largest relative change of the law's value there at the ``times`` (s) against
+    t = 0).
 
     The derivative is first taken with unit steps, exact for an affine law (and the most
     accurate in rounding); if the law is not affine, with small steps (the local slope)."""
     f0 = law(z0)
     J = _central(law, z0, used, 0.0, 1.0)
-    directions = [np.eye(z0.size)[k] * s for k in np.flatnonzero(used) for s in (1.0, -1.0)]
-    directions.append(used.astype(float))
+    units = [np.eye(z0.size)[k] for k in np.flatnonzero(used)] + [used.astype(float)]
+    directions = [u * s for u in units for s in PROBE_SCALES]
     scale = 1.0 + abs(f0) + float(np.sum(np.abs(J)))
-    misfit = max((abs(law(z0 + d) - f0 - float(J @ d)) / scale
-                  for d in directions), default=0.0)
-    if misfit > AFFINE_TOLERANCE:
+    values = {0.0: [law(z0 + d) for d in directions]}
+    misfit = max((abs(f - f0 - float(J @ d)) / scale
+                  for f, d in zip(values[0.0], directions, strict=True)), default=0.0)
+    drift = max((abs(law(z0 + d, t=t) - f) / scale for t in times
+                 for f, d in zip([f0, *values[0.0]], [0.0 * z0, *directions], strict=True)),
+                default=0.0)
+    if misfit > AFFINE_TOLERANCE or drift > AFFINE_TOLERANCE:
         J = _central(law, z0, used, _STEP, 0.0)
-    return J, misfit
+    return J, misfit, drift
 
 
 def _operating_points(scenario: Any, model: Any, speed: float, tau: float) -> FloatArray:
@@ -159,10 +175,20 @@ def _operating_points(scenario: Any, model: Any, speed: float, tau: float) -> Fl
     return rows
 
 
-def _note(exact: bool, misfit: float, output: float, speed: float) -> str:
-    note = ("the law is affine in its inputs: the linear loop is exact" if exact else
-            f"the law is not affine (misfit {misfit:.3g} at unit deviations): the certificate "
-            f"is local, for small deviations from the equilibrium at v* = {speed:g} m/s")
+def _note(exact: bool, misfit: float, output: float, speed: float, drift: float = 0.0) -> str:
+    if exact:
+        note = "the law is affine in its inputs: the linear loop is exact"
+    elif misfit > AFFINE_TOLERANCE:
+        note = (f"the law is not affine (misfit {misfit:.3g} at deviations of 0.5 to 2 units): "
+                "the certificate is local, for small deviations from the equilibrium at "
+                f"v* = {speed:g} m/s")
+    else:
+        note = ""
+    if drift > AFFINE_TOLERANCE:
+        note += ("; " if note else "") + (
+            f"the law depends on the time t (its value changes by {drift:.3g} of its scale "
+            "over the run): the certificate is for the law frozen at t = 0 only, not for the "
+            "run")
     if output > 1e-9 * (1.0 + speed):
         note += (f"; the law's output at the [spacing] equilibrium is {output:.3g}, not 0: "
                  "the platoon at these gaps is not at rest under this law (check [spacing] "
@@ -203,13 +229,15 @@ def custom_law_gains(lm: Any) -> tuple[LawGains, Linearisation]:
     size = 3 * n
     K0 = np.zeros((size, size))
     K1 = np.zeros((size, size))
-    misfit = 0.0
+    misfit = drift = 0.0
     output = 0.0
+    times = (0.5 * float(scenario.duration), float(scenario.duration))
     for i, z0 in enumerate(_operating_points(scenario, model, speed, tau)):
         if i == 0:
             continue
-        J, err = _jacobian(law, z0, used)
+        J, err, moved = _jacobian(law, z0, used, times)
         misfit = max(misfit, err)
+        drift = max(drift, moved)
         output = max(output, abs(law(z0)))
         xi, vi, ai = i, n + i, 2 * n + i
         lag = 1.0 if jerk_output else float(model.law.lag[i])
@@ -226,7 +254,7 @@ def custom_law_gains(lm: Any) -> tuple[LawGains, Linearisation]:
             K0[ai, ai] -= 1.0 / lag
     jerk = np.zeros(size)
     jerk[2 * n] = 1.0  # the leader's command is the loop's input
-    exact = misfit <= AFFINE_TOLERANCE
+    exact = misfit <= AFFINE_TOLERANCE and drift <= AFFINE_TOLERANCE
     lin = Linearisation(exact, speed, misfit if math.isfinite(misfit) else math.inf, output,
-                        _note(exact, misfit, output, speed))
+                        _note(exact, misfit, output, speed, drift))
     return LawGains(K0, K1, np.zeros((size, size)), jerk), lin

@@ -145,6 +145,7 @@ def _over_components(loop: Any, solve: Callable[[Any], Any], name: str) -> Compo
                               "compensate): the delayed gains vary with the age, not covered")
     best: float = math.inf
     notes = []
+    undecided = False
     own_only = True
     for comp in comps:
         if np.max(np.linalg.eigvals(comp.A0 + comp.A1).real) >= 0.0:
@@ -155,12 +156,16 @@ def _over_components(loop: Any, solve: Callable[[Any], Any], name: str) -> Compo
         res = solve(comp)
         if res.note:
             notes.append(res.note)
+        undecided = undecided or (res.status == "inconclusive" and float(res.tau) <= 0.0)
         best = min(best, float(res.tau))
     if math.isinf(best):
         return ComponentBound(name, math.inf, "unbounded",
                               "no delay in any component's own loop (a cascade): every age "
                               "is covered")
-    status = "ok" if best > 0 else "infeasible"
+    status = "ok" if best > 0 else "inconclusive" if undecided else "infeasible"
+    if status == "inconclusive":  # e.g. the time limit passed before any delay was solved
+        notes.insert(0, "not decided: its LMIs were not solved (time limit) or the solver "
+                        "could not decide them, which is not infeasibility")
     return ComponentBound(name, best, status, "; ".join(dict.fromkeys(notes)), own_only)
 
 
