@@ -181,3 +181,19 @@ def test_the_decay_rate_of_a_cascade_is_exact(tmp_path: Path) -> None:
     exact = -max(np.roots([LAG, 1.0, kd, 0.5]).real)
     assert measure_value(Candidate(scenario, Settings()), "decay_rate") == pytest.approx(
         exact, rel=1e-12)
+
+
+def test_a_short_run_still_beyond_the_blow_up_threshold_at_its_end_is_diverged(
+        tmp_path: Path) -> None:
+    """A run too short for the end-of-run growth test (15 s < 20 s), over the blow-up
+    threshold at 10 s and still beyond it at its end (errors of 1.2e5 m), was "collision"
+    (an outside review's 8 s run of 400 cars ended at 1e122 m)."""
+    path = tmp_path / "unstable.toml"
+    path.write_text('name = "unstable-short"\nduration = 15.0\n[followers]\ncount = 4\n'
+                    '[topology]\nkind = "complete"\n[controller]\nbeta = 8.0\n[delay]\n'
+                    'kind = "sine"\namplitude = 0.6\nomega = 1.0\n')
+    result = platoonlab.simulate(path)
+    assert result.status == "diverged"
+    assert "still beyond it at the end of the run" in result.divergence_reason
+    # reported from the crossing, as diverged runs are
+    assert result.diverged_time is not None and result.diverged_time < 15.0

@@ -139,8 +139,10 @@ def test_cli_hook(tmp_path) -> None:  # type: ignore[no-untyped-def]
 
 @pytest.mark.parametrize(("options", "expected"), [
     (["--route", "a", "b"], "sumo: --route applies to a network file"),
-    (["--step", "0"], "sumo: --step must be a positive number of seconds, got 0.0"),
-    (["--step", "nan"], "sumo: --step must be a positive number of seconds, got nan"),
+    (["--step", "0"], "sumo: --step must be in 0.001 … 0.1 s"),
+    (["--step", "1e-4"], "sumo: --step must be in 0.001 … 0.1 s"),
+    (["--step", "5"], "sumo: --step must be in 0.001 … 0.1 s"),
+    (["--step", "nan"], "sumo: --step must be a number of seconds, got nan"),
     (["--seed", str(2**31)], f"sumo: --seed must be in 0..{2**31 - 1}"),
     (["--seed", "-1"], "sumo: --seed must be in 0..2147483647 (SUMO's range), got -1"),
     (["--traffic", "-5"], "sumo: --traffic must be in 0..7200 vehicles/h/lane, got -5.0"),
@@ -161,7 +163,8 @@ def test_an_option_sumo_cannot_take_is_refused_naming_it(tmp_path, capsys, optio
 @pytest.mark.parametrize("options, reason", [
     ({"traffic": 1e12}, "traffic must be in 0..7200"), ({"traffic": float("nan")}, "traffic"),
     ({"lanes": 1_000_000}, "lanes must be an integer in 1..12"), ({"lanes": 2.5}, "lanes"),
-    ({"step": "x"}, "step must be > 0 s")])
+    ({"step": "x"}, "step must be a number of seconds"),
+    ({"step": 5.0}, "step must be in 0.001 … 0.1 s"), ({"step": 1e-4}, "step must be in")])
 def test_traffic_and_lanes_beyond_their_bounds_are_refused_before_sumo_runs(  # type: ignore[no-untyped-def]
         options, reason) -> None:
     with pytest.raises(SumoError, match=reason.replace(".", r"\.")):

@@ -52,7 +52,10 @@ def atomic_path(path: Path, scratch: Path | None = None) -> Iterator[Path]:
     path.parent.mkdir(parents=True, exist_ok=True)
     where = path.parent if scratch is None else scratch
     where.mkdir(parents=True, exist_ok=True)
-    tmp = _create_exclusive(where, f".{path.name}.", ".part")
+    try:
+        tmp = _create_exclusive(where, f".{path.name}.", ".part")
+    except OSError as exc:  # (a read-only directory) name the file asked for
+        raise OSError(exc.errno or errno.EIO, exc.strerror or str(exc), str(path)) from None
     try:
         yield tmp
         os.replace(tmp, path)

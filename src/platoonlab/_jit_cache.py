@@ -20,6 +20,8 @@ import ast
 import functools
 import hashlib
 import importlib.util
+import logging
+import pickle
 import sys
 import warnings
 from collections.abc import Iterator
@@ -259,12 +261,49 @@ def defer_cffi_setup() -> None:
         cffi.FFI = real  # type: ignore[misc]
 
 
+DAMAGED = (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError,
+           ImportError, IndexError, KeyError)
+"""What unpickling a truncated or overwritten cache file raises."""
+_WARNED: list[str] = []
+
+
+def _tolerant(load: Any, miss: Any, what: str) -> Any:
+    """numba's ``load`` of a cache file, a damaged file (truncated, overwritten: numba let
+    the unpickling error through, a traceback and exit 1) read as a miss: the part is
+    compiled again and its file rewritten, with one warning."""
+
+    @functools.wraps(load)
+    def wrapper(self: Any, *args: Any) -> Any:
+        try:
+            return load(self, *args)
+        except DAMAGED as exc:
+            path = getattr(self, "_index_path", "") if what == "index" else ""
+            # once per process: a damaged cache has many damaged files
+            level = logging.DEBUG if _WARNED else logging.WARNING
+            _WARNED.append(path)
+            logging.getLogger("platoonlab").log(
+                level, "numba's cache %s %s is damaged (%s): compiling again (about a minute "
+                "for the whole cache), its files are rewritten", what,
+                path or f"of {getattr(self, '_index_name', 'a function')}",
+                type(exc).__name__)
+            return miss
+
+    wrapper._platoonlab_tolerant = True  # type: ignore[attr-defined]
+    return wrapper
+
+
 def install() -> None:
-    """Put the dependency-stamped locators first in numba's list of cache locators."""
+    """Put the dependency-stamped locators first in numba's list of cache locators, and read
+    a damaged cache file as a miss (:func:`_tolerant`)."""
     impl = caching.CacheImpl
     ours = [UserDirectoryLocator, InTreeLocator, UserWideLocator]
     if impl._locator_classes[:len(ours)] != ours:
         impl._locator_classes = [*ours, *(c for c in impl._locator_classes if c not in ours)]
+    files = caching.IndexDataCacheFile
+    if not getattr(files._load_index, "_platoonlab_tolerant", False):
+        files._load_index = _tolerant(files._load_index, {}, "index")  # type: ignore[method-assign]
+    if not getattr(files.load, "_platoonlab_tolerant", False):
+        files.load = _tolerant(files.load, None, "file")  # type: ignore[method-assign]
 
 
 install()

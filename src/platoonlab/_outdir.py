@@ -46,7 +46,9 @@ __all__ = ["IN_PLACE_RECORD", "RUN_MARKER", "InPlaceFiles", "OutputDir", "Output
 
 RUN_MARKER = ".platoonlab-run.json"
 """File in an output directory naming the command that wrote it, its version and its files
-(``{"command": ..., "version": ..., "files": [relative paths]}``), written last."""
+(``{"command": ..., "version": ..., "files": [relative paths], "sha256": {path: digest}}``),
+written last. A listed file whose digest no longer matches was changed by the user since: it
+is neither replaced nor deleted."""
 
 log = logging.getLogger("platoonlab")
 
@@ -210,6 +212,28 @@ def read_marker(directory: Path) -> tuple[str | None, set[str] | None]:
     return (command if isinstance(command, str) else None), _listed(data.get("files"))
 
 
+def changed_entries(directory: Path, limit: int = 4) -> list[str]:
+    """Up to ``limit`` files ``directory``'s run marker lists with a SHA-256 that no longer
+    matches (the user edited or replaced them since; markers without digests: none)."""
+    try:
+        data = read_input_json(directory / RUN_MARKER, "a run marker")
+    except PlatoonlabInputError:
+        return []
+    digests = data.get("sha256") if isinstance(data, dict) else None
+    if not isinstance(digests, dict):
+        return []
+    out = []
+    for rel, digest in sorted(digests.items()):
+        if not isinstance(rel, str) or rel not in (_listed(data.get("files")) or set()):
+            continue
+        path = directory / rel
+        if (path.exists() or path.is_symlink()) and _sha256(path) != digest:
+            out.append(rel)
+            if len(out) >= limit:
+                break
+    return out
+
+
 def _walk(root: Path) -> Iterator[tuple[str, bool]]:
     """Every entry under ``root`` as (relative POSIX path, is a real directory); links are
     entries, never followed."""
@@ -282,6 +306,12 @@ def check_replaceable(target: Path, command: str, shown: str | None = None) -> N
         raise OutputDirError(
             f"{name}: --out holds {_listing(foreign)}, which platoonlab {command} did not "
             f"write; {command} replaces only its own output: move it or give another --out")
+    changed = changed_entries(target)
+    if changed:
+        raise OutputDirError(
+            f"{name}: --out holds {_listing(changed)}, changed since platoonlab {command} "
+            f"wrote it; {command} replaces only its own output unchanged: move it or give "
+            "another --out")
 
 
 def _listing(entries: list[str]) -> str:
@@ -297,7 +327,7 @@ def remove_owned(directory: Path) -> list[str]:
     never reaches outside it.
     """
     _owner, owned = read_marker(directory)
-    owned = owned or set()
+    owned = (owned or set()) - set(changed_entries(directory, limit=len(owned or ())))
     for rel, is_dir in list(_walk(directory)):
         if not is_dir and (rel in owned or rel == RUN_MARKER):
             with contextlib.suppress(FileNotFoundError):
@@ -314,8 +344,13 @@ def clean_siblings(target: Path) -> None:
     """Remove what processes that no longer run left beside ``target``: their staging
     directories (``.<name>.staging-<pid>-<token>``, all theirs) and the old copies they had
     renamed aside (``.<name>.old-<pid>-<token>``: only the files its marker lists)."""
-    for stale in target.parent.glob(f".{target.name}.*-*-*"):
-        kind, _, rest = stale.name[len(target.name) + 2:].partition("-")
+    import glob
+
+    prefix = f".{target.name}."
+    for stale in target.parent.glob(f"{glob.escape(prefix)}*-*-*"):  # "a*" matches no "abc"
+        if not stale.name.startswith(prefix):
+            continue
+        kind, _, rest = stale.name[len(prefix):].partition("-")
         pid = rest.partition("-")[0]
         if not pid.isdigit() or _pid_alive(int(pid)) or stale.is_symlink():
             continue
@@ -354,12 +389,44 @@ def _holder(fd: int) -> str:
         return "another platoonlab process"
 
 
+def _ours(fd: int) -> bool:
+    """Whether the open file ``fd`` can be a lock file: a regular file, empty or holding the
+    ``{"command": …, "pid": …}`` a platoonlab process writes (a user's file of that name, a
+    symbolic link's target or a FIFO is not, and is never truncated or removed)."""
+    import stat
+
+    info = os.fstat(fd)
+    if not stat.S_ISREG(info.st_mode):
+        return False
+    if info.st_size == 0:
+        return True
+    try:
+        data = json.loads(os.pread(fd, 4096, 0).decode("utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and set(data) == {"command", "pid"}
+
+
 def _acquire(lock: Path, command: str, shown: str) -> int:
-    """Open and lock ``lock`` (non-blocking); refuse at once if another process holds it."""
+    """Open and lock ``lock`` (non-blocking); refuse at once if another process holds it, or
+    if ``lock`` is not a lock file platoonlab wrote (a symbolic link is never followed)."""
+    import errno
     import fcntl
 
+    flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOFOLLOW", 0)
     while True:
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o666)
+        try:
+            fd = os.open(lock, flags | os.O_NONBLOCK, 0o666)
+        except OSError as exc:
+            if exc.errno != errno.ELOOP:
+                raise
+            fd = -1
+        if fd < 0 or not _ours(fd):
+            if fd >= 0:
+                os.close(fd)
+            raise OutputDirError(f"{shown}: {lock} is in the way of --out's lock file (it is "
+                                 "a symbolic link or a file platoonlab did not write: it is "
+                                 "kept); move it away and run again")
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -415,7 +482,10 @@ def output_lock(target: Path, command: str, shown: str | None = None) -> Iterato
         for d in reversed(created):
             with contextlib.suppress(OSError):
                 d.rmdir()
-        raise OutputDirError(f"{name}: cannot write --out ({exc.strerror or exc})") from None
+        where = exc.filename if isinstance(exc.filename, str) else str(lock.parent)
+        raise OutputDirError(f"{name}: cannot write --out: {where}: "
+                             f"{exc.strerror or exc} (its lock file {lock.name} and staging "
+                             "directory go beside it)") from None
     _HELD[lock] = 1
     try:
         yield
@@ -477,16 +547,22 @@ class OutputDir:
         """
         from platoonlab._version import __version__
 
+        files = _files_of(stage)
         write_json(stage / RUN_MARKER, {"command": self.command, "version": __version__,
-                                        "files": _files_of(stage)})
+                                        "files": files,
+                                        "sha256": {rel: _sha256(stage / rel) for rel in files}})
         if not self.path.exists():
             os.rename(stage, self.path)
             return
         # not refused now (the new output is complete and would be lost): a file the user
         # put into --out since the claim is kept in the old copy, below
+        from platoonlab._interrupts import deferred_interrupts
+
         old = self.sibling(f"old-{os.getpid()}-{secrets.token_hex(4)}")
-        os.rename(self.path, old)
-        os.rename(stage, self.path)
+        with deferred_interrupts() as check_interrupt:  # never cut between the two renames
+            os.rename(self.path, old)
+            os.rename(stage, self.path)
+            check_interrupt()  # the new output is in place; the old copy is left to clean
         kept = remove_owned(old)
         if kept:
             log.warning("%s: kept %s (put there during the run, not written by platoonlab "

@@ -210,3 +210,19 @@ def test_an_async_law_is_one_line_and_no_never_awaited_warning(tmp_path: Path) -
             platoonlab.load_scenario(path)
         gc.collect()
     assert not [w for w in seen if "never awaited" in str(w.message)]
+
+
+def test_a_csv_speed_table_is_held_to_the_same_magnitudes_as_a_toml_one(tmp_path: Path) -> None:
+    """``[leader.profile] kind = "csv"`` with a speed of 1e300 ran (step_underflow, NaN
+    metrics, output written) where the same table inline is refused."""
+    from platoonlab.errors import ScenarioError
+    from platoonlab.scenarios import load_scenario
+
+    (tmp_path / "huge.csv").write_text("time,speed\n0,20\n5,1e300\n")
+    (tmp_path / "tiny.csv").write_text("time,speed\n0,20\n5,1e-320\n")
+    for name in ("huge", "tiny"):
+        path = tmp_path / f"{name}.toml"
+        path.write_text(f'name = "{name}"\n[leader.profile]\nkind = "csv"\n'
+                        f'file = "{name}.csv"\n')
+        with pytest.raises(ScenarioError, match=f"leader.profile.file: {name}.csv line 3"):
+            load_scenario(path)

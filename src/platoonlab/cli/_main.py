@@ -23,7 +23,7 @@ import math
 import shutil
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import platoonlab
@@ -127,7 +127,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         scenario = _load(args.scenario, run=True)
         _announce(scenario)
         start = time.perf_counter()
-        result = platoonlab.simulate(scenario)
+        with _run_bar(args, f"{scenario.name}"):
+            result = platoonlab.simulate(scenario)
         log.debug("simulated in %.2f s (%s, %d steps)", time.perf_counter() - start,
                   result.stats.method, result.stats.n_steps)
         with output.staged() as stage:
@@ -177,6 +178,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"  fuel estimate {result.energy.platoon_fuel:.3f} L for the platoon "
               f"({result.energy.platoon_fuel_per_100km:.2f} L per 100 vehicle-km)")
     print(f"  wrote {out / 'summary.json'}, {out / 'trajectories.csv'}"
+          + (f", {out / 'trajectories.nc'}" if args.netcdf else "")
           + (f", {out / 'trajectories.mat'}" if args.mat else "")
           + (" and figures" if args.plot or args.plot_format is not None else ""))
     return EXIT_OK if result.status == "ok" else EXIT_RUN_FAILED
@@ -734,6 +736,31 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+RUN_BAR_DELAY = 2.0
+"""Seconds a run goes on before ``simulate`` shows its progress bar (a short run shows none)."""
+
+
+@contextlib.contextmanager
+def _run_bar(args: argparse.Namespace, label: str) -> Iterator[None]:
+    """A progress bar on stderr of the simulated time of a run that takes more than
+    :data:`RUN_BAR_DELAY` s (not with ``-q``)."""
+    if _verbosity(args)[1]:
+        yield
+        return
+    from tqdm import tqdm
+
+    from platoonlab.simulation._progress import reporting_progress
+
+    with tqdm(total=1000, desc=label, unit="‰", delay=RUN_BAR_DELAY, leave=False,
+              bar_format="{desc}: {percentage:3.0f}% of the run |{bar}| {elapsed}<{remaining}"
+              ) as bar:
+        def report(fraction: float) -> None:
+            bar.update(max(0, round(1000 * fraction) - bar.n))
+
+        with reporting_progress(report):
+            yield
+
+
 def _progress_bar(args: argparse.Namespace) -> bool:
     """Whether a command shows its progress bar: not with ``--no-progress`` nor ``-q`` (only
     warnings and errors on stderr)."""
@@ -804,6 +831,21 @@ def _completion_stamp(args: argparse.Namespace) -> tuple[int, int] | None:
     return stat.st_ino, stat.st_mtime_ns
 
 
+def _what_is_left(args: argparse.Namespace, before: tuple[int, int] | None,
+                  left: str | None) -> str | None:
+    """``left`` (what a failed or interrupted command leaves in ``--out``) as it is for this
+    run: an ``--out`` that held no earlier output was not written (not "the earlier output is
+    intact"); one this run completed before the failure holds its complete output."""
+    if left is None or not left.startswith("--out is unchanged"):
+        return left
+    rest = left.split(";", 1)[1] if ";" in left else ""
+    if _completion_stamp(args) not in (None, before):
+        return "--out holds this run's complete output" + (f";{rest}" if rest else "")
+    if before is None:
+        return "--out was not written" + (f";{rest}" if rest else "")
+    return left
+
+
 def _stdout_failed(args: argparse.Namespace, exc: StdoutError,
                    before: tuple[int, int] | None) -> str:
     """The error line of a command whose stdout failed: what ``--out`` holds, complete if
@@ -818,10 +860,32 @@ def _stdout_failed(args: argparse.Namespace, exc: StdoutError,
     return f"{line}; {left}" if left else line
 
 
+def _parse(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> argparse.Namespace:
+    """``parser.parse_args(argv)``; the text of ``--help`` and ``--version`` that cannot be
+    written (stdout a full disk, a closed pipe) is one error line and exit 2, not a silent
+    exit 0 (argparse drops a failed write)."""
+    import io
+
+    shown = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(shown):
+            return parser.parse_args(argv)
+    except SystemExit:
+        if shown.getvalue():
+            try:
+                with guarded_stdout():
+                    sys.stdout.write(shown.getvalue())
+            except StdoutError as exc:
+                print("platoonlab: error: cannot write to stdout: "
+                      f"{_one_line(str(exc.strerror or exc))}", file=sys.stderr)
+                raise SystemExit(EXIT_BAD_INPUT) from None
+        raise
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = _parse(parser, argv)
     if all(_verbosity(args)):
         parser.error("argument -q/--quiet: not allowed with argument -v/--verbose")
     func: Callable[[argparse.Namespace], int] = args.func
@@ -842,12 +906,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except OSError as exc:
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
-        left = _WRITE_FAILED.get(args.command)
+        left = _what_is_left(args, before, _WRITE_FAILED.get(args.command))
         print(f"platoonlab: error: cannot write{where}: {_one_line(str(exc.strerror or exc))}"
               + (f"; {left}" if left else ""), file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        left = (_INTERRUPTED.get(args.command, _KEPT) if getattr(args, "out", "") is not None
+        left = (_what_is_left(args, before, _INTERRUPTED.get(args.command, _KEPT))
+                if getattr(args, "out", "") is not None
                 else "nothing was written")  # design without --out
         if termination.received:
             print(f"platoonlab: terminated (SIGTERM); {left}", file=sys.stderr)

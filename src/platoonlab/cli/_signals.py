@@ -5,7 +5,7 @@ A batch system ending a job at its time limit (SLURM, ``timeout``) sends SIGTERM
 default for it ends the process at once, so no clean-up runs: a staging directory, a
 temporary SUMO directory, a Dask cluster's workers were left behind. Here SIGTERM is turned
 into SIGINT, so the command ends as an interrupt does (every ``finally`` runs, a compiled
-loop hands it over between steps, :func:`platoonlab.simulation._integrator.deferred_interrupts`),
+loop hands it over between steps, :func:`platoonlab._interrupts.deferred_interrupts`),
 and the exit status is :data:`EXIT_TERMINATED`.
 """
 

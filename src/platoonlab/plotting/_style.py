@@ -92,6 +92,14 @@ _FONT_RC: dict[str, dict[str, Any]] = {
               "mathtext.fontset": "stix"},
 }
 
+def current_font() -> str:
+    """The font settings in force (the keys :func:`paper_style`'s ``font`` sets), as text: a
+    cache of figures drawn in one font is not reused for another."""
+    keys = sorted({k for rc in _FONT_RC.values() for k in rc})
+    rc: Any = plt.rcParams
+    return "; ".join(f"{k}={rc[k]}" for k in keys)
+
+
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
 

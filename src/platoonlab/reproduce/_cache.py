@@ -86,10 +86,13 @@ def foreign_entries(out_dir: Path, cache_dir: Path | None) -> list[str]:
                   and not (cache is not None and p.resolve() == cache and p.is_dir()))
 
 
-def run_key(quick: bool, plot_format: str, *scenarios: Scenario, titles: bool = False) -> str:
-    """Hash of what a reproduction's results depend on: version, options, scenarios."""
+def run_key(quick: bool, plot_format: str, *scenarios: Scenario, titles: bool = False,
+            font: str = "") -> str:
+    """Hash of what a reproduction's results depend on: version, options (the figures' font
+    settings ``font`` included: a resumed run drew figures 2–9 in one font and the rest in
+    another), scenarios."""
     options: dict[str, object] = {"version": __version__, "quick": quick,
-                                  "plot_format": plot_format,
+                                  "plot_format": plot_format, "font": font,
                                   "scenarios": [s.to_dict() for s in scenarios]}
     if titles:  # (absent when False: the key of a run without titles is unchanged)
         options["titles"] = True

@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 import platoonlab
 from platoonlab.errors import PlatoonlabInputError, shorten
-from platoonlab.plotting._style import PLOT_FORMATS
+from platoonlab.plotting._style import PLOT_FORMATS, current_font
 from platoonlab.reproduce import _constant_delay, _varying_delay
 from platoonlab.reproduce._baselines import baseline_section
 from platoonlab.reproduce._beyond import compute_beyond
@@ -177,7 +177,8 @@ def reproduce(out_dir: Path, quick: bool = False, progress: bool = True,
         ("discrepancies", discrepancies)]
     cache = (None if cache_dir is None else
              StepCache(Path(cache_dir), out_dir,
-                       run_key(quick, plot_format, sc51, sc52, titles=titles)))
+                       run_key(quick, plot_format, sc51, sc52, titles=titles,
+                               font=current_font())))
     state = {"rep": rep, "runs": runs, "certs": certs}
     bar = tqdm(steps, desc="reproduce", unit="part", disable=not progress)
     for k, (label, fn) in enumerate(bar):

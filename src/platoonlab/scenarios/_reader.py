@@ -21,6 +21,17 @@ LARGEST_NUMBER = 1e12
 time of a platoon comes near it; a larger one overflows float64 in the model's squares and
 the certificates' products). A key that means "no limit" takes ``inf``."""
 
+def physical_problem(value: float) -> str | None:
+    """Why a finite number is no physical quantity in SI units (a magnitude above
+    :data:`LARGEST_NUMBER`, or subnormal), or ``None``."""
+    if abs(value) > LARGEST_NUMBER:
+        return (f"must be at most {LARGEST_NUMBER:g} in magnitude (a physical value in SI "
+                f"units; inf where a key takes it), got {value:g}")
+    if 0.0 < abs(value) < sys.float_info.min:
+        return f"is a subnormal number ({value:g}): not a physical value; give 0 or a normal number"
+    return None
+
+
 CONTROL_CHARACTERS = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029]")
 """Characters no string value may hold: NUL (refused by file names, HDF5 strings and C
 libraries), the other C0/C1 controls, newline and tab included, and the Unicode line and
@@ -132,13 +143,9 @@ class Reader:
         """Refuse a finite number no physical quantity in SI units takes: a magnitude above
         :data:`LARGEST_NUMBER`, or a subnormal one (0 < |x| < 2.2e-308), whose reciprocal or
         square overflows the model's and the certificates' arithmetic."""
-        if abs(value) > LARGEST_NUMBER:
-            raise self.error(name, f"{which}must be at most {LARGEST_NUMBER:g} in magnitude (a "
-                                   f"physical value in SI units; inf where a key takes it), "
-                                   f"got {value:g}")
-        if 0.0 < abs(value) < sys.float_info.min:
-            raise self.error(name, f"{which}is a subnormal number ({value:g}): not a physical "
-                                   "value; give 0 or a normal number")
+        problem = physical_problem(value)
+        if problem is not None:
+            raise self.error(name, f"{which}{problem}")
 
     def optional_number(self, name: str, **bounds: Any) -> float | None:
         """A number, or ``None`` if absent."""

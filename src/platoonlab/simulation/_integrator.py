@@ -40,11 +40,7 @@ ring of stored steps, output samples, packets) and sampled by :func:`record_samp
 
 from __future__ import annotations
 
-import signal
-import threading
 from collections import namedtuple
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -53,6 +49,7 @@ import numpy.typing as npt
 from numba import njit
 
 from platoonlab._abi import by_reference, call_rhs, call_vehicle, dereference
+from platoonlab._interrupts import deferred_interrupts
 from platoonlab._jit_cache import compile_notice
 from platoonlab.delays._compiled import delay_value
 from platoonlab.model._history import history_state
@@ -65,6 +62,7 @@ from platoonlab.model._standstill import (
     standstill_event,
     switch_mode,
 )
+from platoonlab.simulation._progress import run_progress
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -1037,40 +1035,6 @@ def grown_ring(run):  # type: ignore[no-untyped-def]
     return run._replace(ring_t=ring_t, ring_h=ring_h, ring_coef=ring_coef)
 
 
-@contextmanager
-def deferred_interrupts() -> Iterator[Callable[[], None]]:
-    """Hold SIGINT while compiled code runs; the yielded ``check()`` delivers a held one.
-
-    A :class:`KeyboardInterrupt` raised while numba's dispatcher converts the arguments or the
-    results of a compiled call can crash the process (SIGSEGV, issue 15). Inside the block a
-    SIGINT is only recorded; ``check()``, called between compiled calls, hands it to the
-    handler that was in force before (by default: :class:`KeyboardInterrupt` raised there, in
-    plain Python). Outside the main thread nothing is changed."""
-    pending: list[int] = []
-
-    def hold(signum: int, _frame: object) -> None:
-        pending.append(signum)
-
-    previous = (signal.getsignal(signal.SIGINT)
-                if threading.current_thread() is threading.main_thread() else None)
-    if previous is None:  # not the main thread, or a handler not installed from Python
-        yield lambda: None
-        return
-
-    def check() -> None:
-        if pending:
-            pending.clear()
-            signal.signal(signal.SIGINT, previous)
-            signal.raise_signal(signal.SIGINT)  # raises here if the previous handler does
-            signal.signal(signal.SIGINT, hold)
-
-    signal.signal(signal.SIGINT, hold)
-    try:
-        yield check
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 LOOP_COMPILE_SECONDS = 28.0
 """CPU seconds a cold compile of the loop takes on the project's machine (measured,
 ``docs/architecture.md``)."""
@@ -1104,6 +1068,7 @@ def integrate(parts, plan):  # type: ignore[no-untyped-def]
     run = parts.run
     chunk = max(1, CHUNK_WORK // run.y.size)
     compile_loop((parts.ops, plan, run, chunk))
+    report = run_progress()
     with deferred_interrupts() as check_interrupt:
         while not run.counts[C_DONE]:
             if run.counts[C_RING_COUNT] == run.ring_t.size:
@@ -1112,6 +1077,8 @@ def integrate(parts, plan):  # type: ignore[no-untyped-def]
                 run = grown_switches(run)
             advance(parts.ops, plan, run, chunk)
             check_interrupt()
+            if report is not None:
+                report(min(1.0, float(run.clock[0]) / plan.t_end) if plan.t_end > 0 else 1.0)
     c = run.counts
     Y, U, ALPHA, SAT, STOP = run.outputs
     ALPHA, SAT = ALPHA[:, :c[C_INPUT_WIDTH]], SAT[:, :c[C_INPUT_WIDTH]]

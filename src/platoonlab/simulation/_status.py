@@ -185,6 +185,23 @@ def _grew_throughout(problem: Problem, run: KernelRun, t_cross: float) -> bool:
     return bool(np.all(np.diff(peaks) > 0))
 
 
+def _beyond_at_end(problem: Problem, run: KernelRun) -> bool:
+    """Whether the run ends with its position or speed error still beyond the blow-up
+    thresholds it crossed (not a transient that came back: a run too short for the
+    end-of-run growth test, 8 s of a 400-car platoon ending at errors of 1e122 m, was
+    "collision")."""
+    from platoonlab.simulation._metrics import _worst_errors
+
+    if run.time.size == 0:
+        return False
+    n = problem.n_vehicles
+    last = run.Y[-1:]
+    position, speed = _worst_errors(spacing_of(problem), last[:, :n], last[:, n:2 * n])
+    limit_position, limit_speed = divergence_thresholds(problem)
+    return bool(position[0] > limit_position or speed[0] > limit_speed
+                or not np.isfinite(position[0] + speed[0]))
+
+
 def classify(problem: Problem, integrate: Callable[[tuple[float, float]], KernelRun]
              ) -> SimulationResult:
     """Run ``integrate`` (thresholds (m, m/s) → :class:`KernelRun`) and decide the status.
@@ -221,11 +238,15 @@ def classify(problem: Problem, integrate: Callable[[tuple[float, float]], Kernel
         return _finish(problem, second, known_stable=True)
     if second.status == KERNEL_OK:
         completed = _finish(problem, second)
-        if completed.status != "diverged":
+        if completed.status == "diverged":
+            why = f"still growing at the end of the run ({completed.divergence_reason})"
+        elif _beyond_at_end(problem, second):
+            why = "still beyond it at the end of the run"
+        else:
             return completed
-        return _finish(problem, first, reason=(  # stopped at the crossing, as diverged runs are
-            f"spacing or speed error beyond the blow-up threshold and still growing at the "
-            f"end of the run ({completed.divergence_reason})"))
+        # stopped at the crossing, as diverged runs are
+        return _finish(problem, first, reason=f"spacing or speed error beyond the blow-up "
+                                              f"threshold and {why}")
     if second.status != KERNEL_BLOWUP:
         return _finish(problem, second, reason=f"{crossed}; then the solver stopped")
     if spectrum is None or spectrum.stable is None:  # no verdict: persistence decides

@@ -116,7 +116,7 @@ class LoopModel:
 def loop_model(scenario: Any, time: float = 0.0) -> LoopModel:
     """The scenario's model prepared for :func:`linear_loop` (see :class:`LoopModel`)."""
     from platoonlab.model import Actuators, Packets
-    from platoonlab.simulation import compile_problem
+    from platoonlab.simulation._problem import compile_problem
 
     n_followers = int(scenario.n_followers)
     if n_followers > LINEARISED_MAX_FOLLOWERS:

@@ -119,11 +119,13 @@ def _check_options(args: argparse.Namespace) -> None:
     """Refuse, naming the option, a ``--step``, ``--traffic`` or ``--seed`` SUMO cannot take
     and a ``--route`` without a network file (it would be ignored)."""
     from platoonlab.scenarios._tables.traffic import MAX_TRAFFIC_FLOW
+    from platoonlab.sumo._cosim import step_problem
     from platoonlab.sumo._errors import SumoError
     from platoonlab.sumo._network import MAX_LANES, NETWORKS
 
-    if not (args.step > 0 and math.isfinite(args.step)):
-        raise SumoError(f"sumo: --step must be a positive number of seconds, got {args.step!r}")
+    problem = step_problem(args.step)
+    if problem is not None:
+        raise SumoError(f"sumo: --step {problem}, got {args.step!r}")
     if args.traffic is not None and not 0 <= args.traffic <= MAX_TRAFFIC_FLOW:
         raise SumoError(f"sumo: --traffic must be in 0..{MAX_TRAFFIC_FLOW:g} vehicles/h/lane, "
                         f"got {args.traffic!r}")

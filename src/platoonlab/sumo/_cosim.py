@@ -61,6 +61,22 @@ FloatArray = npt.NDArray[np.float64]
 
 DEFAULT_STEP = 0.01
 """SUMO step length Δt (s)."""
+MIN_STEP = 0.001
+"""SUMO's smallest step length (s): below it SUMO refuses to start."""
+MAX_STEP = 0.1
+"""Largest step length (s) accepted: the co-simulation advances the platoon once per SUMO
+step, and the seed's platoon (``paper-constant``) already backs a car up at 0.1 s (0.05 s:
+ok; 0.01 s: within 9e-5 m of ``simulate``); a 5 s step ran to NaN metrics."""
+
+
+def step_problem(step: object) -> str | None:
+    """Why ``step`` (s) is no SUMO step length for a co-simulation, or ``None``."""
+    if isinstance(step, bool) or not isinstance(step, int | float) or not math.isfinite(step):
+        return "must be a number of seconds"
+    if not MIN_STEP <= step <= MAX_STEP:
+        return (f"must be in {MIN_STEP:g} … {MAX_STEP:g} s (SUMO's smallest step; the largest "
+                "the platoon is integrated accurately with)")
+    return None
 DEFAULT_LANES = 3
 CONNECT_RETRIES = 20
 """TraCI connection attempts (1 s apart) before SUMO counts as failed to start."""

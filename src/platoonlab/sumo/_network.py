@@ -235,8 +235,9 @@ def plan_layout(problem: Problem, lanes: int = STRAIGHT_LANES) -> Layout:
 def plan_ring(problem: Problem, lanes: int = RING_LANES, length: float = RING_LENGTH) -> Layout:
     """The ring road of ``length`` m and ``lanes`` lanes, with as many laps as the run needs."""
     _check_lanes(lanes, 2, " (the platoon's and one for traffic)")
-    if not (math.isfinite(length) and length >= 200.0):
-        raise SumoError(f"sumo: the ring road must be >= 200 m long (got {length!r})")
+    if not (math.isfinite(length) and 200.0 <= length <= MAX_ROAD_LENGTH):
+        raise SumoError(f"sumo: the ring road must be 200 m … {MAX_ROAD_LENGTH / 1000:.0f} km "
+                        f"long (got {length!r})")
     _check_platoon(problem)
     shift, needed, _travelled = _extent(problem)
     n = problem.n_vehicles

@@ -4,7 +4,6 @@ controller (``native``), on a built-in road or the user's, with traffic around t
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import tempfile
 from collections.abc import Callable, Sequence
@@ -27,6 +26,7 @@ from platoonlab.sumo._cosim import (
     drive_platoon,
     follower_modes,
     start_sumo,
+    step_problem,
     sumo_command,
 )
 from platoonlab.sumo._errors import SumoError
@@ -116,8 +116,9 @@ def run_sumo(scenario: Scenario | str | Path, *, step: float = DEFAULT_STEP, tra
         counterpart), or SUMO failed to start or hung.
     """
     scenario = require_scenario(scenario, "run_sumo")
-    if not (isinstance(step, int | float) and step > 0 and math.isfinite(step)):
-        raise SumoError(f"sumo: step must be > 0 s (got {shorten(repr(step), 40)})")
+    bad_step = step_problem(step)
+    if bad_step is not None:
+        raise SumoError(f"sumo: step {bad_step}, got {shorten(repr(step), 40)}")
     if traffic is not None and not (isinstance(traffic, int | float)
                                     and 0 <= traffic <= MAX_TRAFFIC_FLOW):
         raise SumoError(f"sumo: traffic must be in 0..{MAX_TRAFFIC_FLOW:g} vehicles/h/lane "

@@ -10,9 +10,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from platoonlab.errors import PlatoonlabInputError
+from platoonlab.errors import PlatoonlabInputError, shorten
 from platoonlab.sweep._run import RESULTS
-from platoonlab.sweep._units import SWEEP_KEY, UNITS_KEY, VERSION_KEY
+from platoonlab.sweep._units import PART_KEY, SWEEP_KEY, UNITS_KEY, VERSION_KEY
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -46,17 +46,30 @@ def load_grid(path: str | Path) -> xr.Dataset:
     import pyarrow.parquet as pq
     import xarray as xr
 
-    p = Path(path)
+    from platoonlab._args import require_path
+
+    p = Path(require_path(path, "load_grid", "path"))
     file = p / RESULTS if p.is_dir() else p
     if not file.is_file():
         raise PlatoonlabInputError(f"{file}: no such sweep results file")
-    table = pq.read_table(file)
+    try:
+        table = pq.read_table(file)
+    except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
+        raise PlatoonlabInputError(f"{file}: not a readable Parquet file "
+                                   f"({shorten(str(exc))})") from None
     meta = table.schema.metadata or {}
     if SWEEP_KEY not in meta:
-        raise PlatoonlabInputError(
-            f"{file}: no sweep layout in its metadata (written by an older platoonlab); "
-            "rewrite it with `platoonlab sweep FILE --out DIR --resume`")
-    layout = json.loads(meta[SWEEP_KEY])
+        what = ("a part of a sweep, not its results.parquet" if PART_KEY in meta else
+                "no sweep layout in its metadata: not a platoonlab sweep's results, or written "
+                "by an older platoonlab (`platoonlab sweep FILE --out DIR --resume` rewrites "
+                "it)")
+        raise PlatoonlabInputError(f"{file}: {what}")
+    try:
+        layout = json.loads(meta[SWEEP_KEY])
+    except (ValueError, RecursionError):
+        layout = None
+    if not isinstance(layout, dict) or not {"grid", "random"} <= set(layout):
+        raise PlatoonlabInputError(f"{file}: a damaged sweep layout in its metadata")
     units: dict[str, str] = json.loads(meta.get(UNITS_KEY, b"{}"))
     grid: list[tuple[str, list[Any]]] = [(k, list(v)) for k, v in layout["grid"]]
     drawn: list[str] = list(layout["random"])

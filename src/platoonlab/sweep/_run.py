@@ -72,12 +72,23 @@ class SweepSummary:
                 f"status: {counts}", f"results: {self.results_path}"]
 
 
+WORKERS_PER_CORE = 4
+"""LocalCluster worker processes per core at most: each is a forked copy of this process, and
+past one per core they only share the cores (``--workers 100000`` would fork as many)."""
+
+
 def check_workers(workers: int | None) -> None:
-    """Refuse a number of LocalCluster workers that is not a positive integer."""
+    """Refuse a number of LocalCluster workers that is not a positive integer, or more than
+    :data:`WORKERS_PER_CORE` per core of this machine."""
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 1):
         raise PlatoonlabInputError(f"--workers: must be a positive number of worker "
                                    f"processes, got {shorten(repr(workers))}")
+    most = WORKERS_PER_CORE * (os.cpu_count() or 1)
+    if workers is not None and workers > most:
+        raise PlatoonlabInputError(f"--workers: at most {most} worker processes on this "
+                                   f"machine ({WORKERS_PER_CORE} per core), got {workers}; a "
+                                   "larger cluster is started apart and given as --scheduler")
 
 
 FORK_WORKERS = sys.platform == "linux"

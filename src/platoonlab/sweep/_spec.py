@@ -414,6 +414,12 @@ def _listed_values(r: Reader, key: str) -> tuple[Any, ...]:
             raise r.error(key, "needs at least one value")
         return tuple(raw)
     if isinstance(raw, dict):
+        if not {"start", "stop"} & set(raw) and all(isinstance(v, list | dict)
+                                                    for v in raw.values()):
+            # controller.beta = [...] unquoted: TOML reads a table "controller" of keys
+            inner = next(iter(raw), "KEY")
+            raise r.error(key, f"is a table ({key}.{inner} = …), not values: a dotted "
+                               f"scenario key is written in quotes, \"{key}.{inner}\" = …")
         sub = Reader(r.source, raw, r.key(f'"{key}"'))
         start = sub.number("start")
         stop = sub.number("stop")

@@ -164,7 +164,35 @@ def check_out(spec: SweepSpec, out_dir: Path, resume: bool) -> bool:
         raise PlatoonlabInputError(
             f"{manifest}: --resume with a different sweep: {_differences(spec, old)}; run it "
             "in another --out (or run this sweep without the changes)")
+    _check_results_ours(out_dir / RESULTS, spec)
+    for name in (PARTS, SCRATCH):  # found now, not after the points ran ("free space?")
+        path = out_dir / name
+        if path.is_symlink() or (path.exists() and not path.is_dir()):
+            raise PlatoonlabInputError(
+                f"{path}: not a directory (a sweep keeps its {name} there): it is kept; "
+                "move it away and --resume again")
     return True
+
+
+def _check_results_ours(path: Path, spec: SweepSpec) -> None:
+    """Refuse a ``results.parquet`` that a resume would replace although this sweep did not
+    write it (a user's file of that name, another sweep's, a directory): it is kept."""
+    if not path.exists() and not path.is_symlink():
+        return
+    digest = None
+    if path.is_file() and not path.is_symlink():
+        import pyarrow.parquet as pq
+
+        try:
+            meta = pq.read_schema(path).metadata or {}
+            digest = json.loads(meta[SWEEP_KEY]).get("digest")
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
+            digest = None
+    if digest != spec.digest:
+        raise PlatoonlabInputError(
+            f"{path}: not this sweep's {RESULTS} (a file platoonlab did not write here, or "
+            "another sweep's), which --resume would replace: it is kept; move it away and "
+            "--resume again")
 
 
 def _remove_scratch(out_dir: Path) -> None:

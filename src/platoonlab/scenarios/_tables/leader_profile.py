@@ -19,7 +19,7 @@ import numpy as np
 
 from platoonlab._files import read_input_text
 from platoonlab.errors import ScenarioError, show_value
-from platoonlab.scenarios._reader import Reader
+from platoonlab.scenarios._reader import Reader, physical_problem
 from platoonlab.scenarios._tables._base import as_data, reset_kind, subtable
 
 
@@ -196,6 +196,9 @@ def read_speed_csv(path: Path) -> tuple[tuple[float, ...], tuple[float, ...]]:
                                  ) from None
             if not math.isfinite(value):
                 raise ValueError(f"{path.name} line {line}: {show_value(cell.strip())} is not finite")
+            problem = physical_problem(value)
+            if problem is not None:
+                raise ValueError(f"{path.name} line {line}: {problem}")
             values.append(value)
         t, v = values
         if times and t < times[-1]:
