@@ -193,3 +193,22 @@ def test_a_wildcard_in_out_does_not_reach_another_outputs_leftovers(tmp_path: Pa
     assert dead.exists()
     clean_siblings(tmp_path / "abc")
     assert not dead.exists()
+
+
+def test_a_sweep_interrupted_before_its_first_point_says_so(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """It said "the finished points are kept" when none had finished."""
+    import platoonlab.sweep._run as sweep_run
+
+    def interrupted(*_args: object, **_kwargs: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_run, "simulate_points", interrupted)
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('base = "paper-constant"\n[grid]\n"controller.beta" = [2.0, 3.0]\n'
+                     '"duration" = [5.0]\n')
+    out = tmp_path / "out"
+    assert main(["-q", "sweep", str(sweep), "--out", str(out), "--no-progress"]) == 130
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last == "platoonlab: interrupted; no point had finished; --resume runs them all"

@@ -226,3 +226,15 @@ def test_a_csv_speed_table_is_held_to_the_same_magnitudes_as_a_toml_one(tmp_path
                         f'file = "{name}.csv"\n')
         with pytest.raises(ScenarioError, match=f"leader.profile.file: {name}.csv line 3"):
             load_scenario(path)
+
+
+def test_a_csv_speed_with_digit_grouping_is_not_a_number(tmp_path: Path) -> None:
+    """Python's float() reads "2_0" as 20; a speed table takes plain numbers."""
+    from platoonlab.errors import ScenarioError
+    from platoonlab.scenarios import load_scenario
+
+    (tmp_path / "grouped.csv").write_text("time,speed\n0,20\n5,2_0\n")
+    path = tmp_path / "grouped.toml"
+    path.write_text('name = "grouped"\n[leader.profile]\nkind = "csv"\nfile = "grouped.csv"\n')
+    with pytest.raises(ScenarioError, match="grouped.csv line 3: '?2_0'? is not a number"):
+        load_scenario(path)

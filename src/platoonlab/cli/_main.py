@@ -831,11 +831,26 @@ def _completion_stamp(args: argparse.Namespace) -> tuple[int, int] | None:
     return stat.st_ino, stat.st_mtime_ns
 
 
+def _no_part(args: argparse.Namespace) -> bool:
+    """Whether a sweep's ``--out`` holds no finished part (a run stopped before its first)."""
+    from platoonlab.sweep._run import PARTS
+
+    try:
+        parts = resolve_out(args.out) / PARTS
+        return not any(parts.glob("part-*.parquet"))
+    except (OSError, PlatoonlabInputError, TypeError):
+        return False
+
+
 def _what_is_left(args: argparse.Namespace, before: tuple[int, int] | None,
                   left: str | None) -> str | None:
     """``left`` (what a failed or interrupted command leaves in ``--out``) as it is for this
     run: an ``--out`` that held no earlier output was not written (not "the earlier output is
     intact"); one this run completed before the failure holds its complete output."""
+    if args.command == "sweep" and left is not None and _no_part(args):
+        started = (resolve_out(args.out) / "manifest.json").is_file()
+        return ("no point had finished; --resume runs them all" if started
+                else "no point had finished: nothing was written")
     if left is None or not left.startswith("--out is unchanged"):
         return left
     rest = left.split(";", 1)[1] if ";" in left else ""

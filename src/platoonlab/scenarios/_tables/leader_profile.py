@@ -190,6 +190,8 @@ def read_speed_csv(path: Path) -> tuple[tuple[float, ...], tuple[float, ...]]:
         values = []
         for cell in row:
             try:
+                if "_" in cell:  # float() reads "2_0" as 20
+                    raise ValueError(cell)
                 value = float(cell)
             except ValueError:
                 raise ValueError(f"{path.name} line {line}: {show_value(cell.strip())} is not a number"
