@@ -199,37 +199,42 @@ def _listed(paths: Any) -> set[str] | None:
     return out
 
 
-def read_marker(directory: Path) -> tuple[str | None, set[str] | None]:
-    """The command and the listed files of ``directory``'s run marker (``None`` for what it
-    does not say, or if it is damaged: not JSON, nested too deeply, another shape)."""
+def _marker_data(directory: Path) -> dict[str, Any]:
+    """``directory``'s run marker as read (empty if absent or not a JSON object)."""
     try:
         data = read_input_json(directory / RUN_MARKER, "a run marker")
     except PlatoonlabInputError:
-        return None, None
-    if not isinstance(data, dict):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def read_marker(directory: Path) -> tuple[str | None, set[str] | None]:
+    """The command and the listed files of ``directory``'s run marker (``None`` for what it
+    does not say, or if it is damaged: not JSON, nested too deeply, another shape)."""
+    data = _marker_data(directory)
+    if not data:
         return None, None
     command = data.get("command")
     return (command if isinstance(command, str) else None), _listed(data.get("files"))
 
 
-def changed_entries(directory: Path, limit: int = 4) -> list[str]:
-    """Up to ``limit`` files ``directory``'s run marker lists with a SHA-256 that no longer
-    matches (the user edited or replaced them since; markers without digests: none)."""
-    try:
-        data = read_input_json(directory / RUN_MARKER, "a run marker")
-    except PlatoonlabInputError:
-        return []
-    digests = data.get("sha256") if isinstance(data, dict) else None
+def changed_entries(directory: Path, limit: int | None = 4) -> list[str]:
+    """Up to ``limit`` (``None``: all) files ``directory``'s run marker lists with a SHA-256
+    that no longer matches (the user edited or replaced them since; markers without digests:
+    none)."""
+    data = _marker_data(directory)
+    digests = data.get("sha256")
+    listed = _listed(data.get("files")) or set()
     if not isinstance(digests, dict):
         return []
     out = []
     for rel, digest in sorted(digests.items()):
-        if not isinstance(rel, str) or rel not in (_listed(data.get("files")) or set()):
+        if rel not in listed:
             continue
         path = directory / rel
         if (path.exists() or path.is_symlink()) and _sha256(path) != digest:
             out.append(rel)
-            if len(out) >= limit:
+            if limit is not None and len(out) >= limit:
                 break
     return out
 
@@ -327,7 +332,7 @@ def remove_owned(directory: Path) -> list[str]:
     never reaches outside it.
     """
     _owner, owned = read_marker(directory)
-    owned = (owned or set()) - set(changed_entries(directory, limit=len(owned or ())))
+    owned = (owned or set()) - set(changed_entries(directory, limit=None))
     for rel, is_dir in list(_walk(directory)):
         if not is_dir and (rel in owned or rel == RUN_MARKER):
             with contextlib.suppress(FileNotFoundError):

@@ -19,6 +19,18 @@ from platoonlab._outdir import RUN_MARKER, claim_output
 from platoonlab.cli._main import main
 
 SIMULATE = ["-q", "simulate", "paper-constant"]
+TWO_POINTS = ('base = "paper-constant"\n[grid]\n"controller.beta" = [2.0, 3.0]\n'
+              '"duration" = [5.0]\n')
+"""A sweep of two 5 s points."""
+
+
+def _interrupt(*_args: object, **_kwargs: object) -> None:
+    """A stand-in for a command's work that is interrupted at once."""
+    raise KeyboardInterrupt
+
+
+def _last_line(capsys: pytest.CaptureFixture[str]) -> str:
+    return capsys.readouterr().err.strip().splitlines()[-1]
 
 
 def test_a_symbolic_link_as_the_lock_file_is_not_followed(tmp_path: Path,
@@ -108,8 +120,7 @@ def test_a_resume_keeps_a_results_file_it_did_not_write(tmp_path: Path,
                                                         capsys: pytest.CaptureFixture[str]
                                                         ) -> None:
     sweep = tmp_path / "sweep.toml"
-    sweep.write_text('base = "paper-constant"\n[grid]\n"controller.beta" = [2.0, 3.0]\n'
-                     '"duration" = [5.0]\n')
+    sweep.write_text(TWO_POINTS)
     out = tmp_path / "out"
     run = ["-q", "sweep", str(sweep), "--out", str(out), "--no-progress"]
     assert main(run) == 0
@@ -148,13 +159,10 @@ def test_an_interrupted_first_run_says_out_was_not_written(
     """The message said "the earlier output is intact" when there was none."""
     import platoonlab
 
-    def interrupted(*_args: object, **_kwargs: object) -> None:
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(platoonlab, "simulate", interrupted)
+    monkeypatch.setattr(platoonlab, "simulate", _interrupt)
     out = tmp_path / "new"
     assert main([*SIMULATE, "--out", str(out)]) == 130
-    last = capsys.readouterr().err.strip().splitlines()[-1]
+    last = _last_line(capsys)
     assert last.startswith("platoonlab: interrupted; --out was not written"), last
     assert not out.exists()
 
@@ -201,14 +209,10 @@ def test_a_sweep_interrupted_before_its_first_point_says_so(
     """It said "the finished points are kept" when none had finished."""
     import platoonlab.sweep._run as sweep_run
 
-    def interrupted(*_args: object, **_kwargs: object) -> None:
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(sweep_run, "simulate_points", interrupted)
+    monkeypatch.setattr(sweep_run, "simulate_points", _interrupt)
     sweep = tmp_path / "sweep.toml"
-    sweep.write_text('base = "paper-constant"\n[grid]\n"controller.beta" = [2.0, 3.0]\n'
-                     '"duration" = [5.0]\n')
+    sweep.write_text(TWO_POINTS)
     out = tmp_path / "out"
     assert main(["-q", "sweep", str(sweep), "--out", str(out), "--no-progress"]) == 130
-    last = capsys.readouterr().err.strip().splitlines()[-1]
-    assert last == "platoonlab: interrupted; no point had finished; --resume runs them all"
+    assert _last_line(capsys) == ("platoonlab: interrupted; no point had finished; --resume "
+                                  "runs them all")

@@ -831,15 +831,20 @@ def _completion_stamp(args: argparse.Namespace) -> tuple[int, int] | None:
     return stat.st_ino, stat.st_mtime_ns
 
 
-def _no_part(args: argparse.Namespace) -> bool:
-    """Whether a sweep's ``--out`` holds no finished part (a run stopped before its first)."""
-    from platoonlab.sweep._run import PARTS
+def _sweep_not_started(args: argparse.Namespace) -> str | None:
+    """What a sweep stopped before its first finished part leaves (``None`` if a part was
+    written, or ``--out`` cannot be read)."""
+    from platoonlab.sweep._store import MANIFEST, _part_files
 
     try:
-        parts = resolve_out(args.out) / PARTS
-        return not any(parts.glob("part-*.parquet"))
+        out = resolve_out(args.out)
+        if _part_files(out):
+            return None
+        started = (out / MANIFEST).is_file()
     except (OSError, PlatoonlabInputError, TypeError):
-        return False
+        return None
+    return ("no point had finished; --resume runs them all" if started
+            else "no point had finished: nothing was written")
 
 
 def _what_is_left(args: argparse.Namespace, before: tuple[int, int] | None,
@@ -847,10 +852,8 @@ def _what_is_left(args: argparse.Namespace, before: tuple[int, int] | None,
     """``left`` (what a failed or interrupted command leaves in ``--out``) as it is for this
     run: an ``--out`` that held no earlier output was not written (not "the earlier output is
     intact"); one this run completed before the failure holds its complete output."""
-    if args.command == "sweep" and left is not None and _no_part(args):
-        started = (resolve_out(args.out) / "manifest.json").is_file()
-        return ("no point had finished; --resume runs them all" if started
-                else "no point had finished: nothing was written")
+    if args.command == "sweep" and left is not None:
+        return _sweep_not_started(args) or left
     if left is None or not left.startswith("--out is unchanged"):
         return left
     rest = left.split(";", 1)[1] if ";" in left else ""

@@ -92,6 +92,7 @@ _FONT_RC: dict[str, dict[str, Any]] = {
               "mathtext.fontset": "stix"},
 }
 
+
 def current_font() -> str:
     """The font settings in force (the keys :func:`paper_style`'s ``font`` sets), as text: a
     cache of figures drawn in one font is not reused for another."""

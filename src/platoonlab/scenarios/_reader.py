@@ -21,6 +21,7 @@ LARGEST_NUMBER = 1e12
 time of a platoon comes near it; a larger one overflows float64 in the model's squares and
 the certificates' products). A key that means "no limit" takes ``inf``."""
 
+
 def physical_problem(value: float) -> str | None:
     """Why a finite number is no physical quantity in SI units (a magnitude above
     :data:`LARGEST_NUMBER`, or subnormal), or ``None``."""

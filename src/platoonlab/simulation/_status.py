@@ -48,6 +48,7 @@ from platoonlab.simulation._metrics import (
     KERNEL_OVERFLOW,
     _envelope,
     _window_peaks,
+    _worst_errors,
     divergence_thresholds,
     finalize,
     spacing_of,
@@ -190,8 +191,6 @@ def _beyond_at_end(problem: Problem, run: KernelRun) -> bool:
     thresholds it crossed (not a transient that came back: a run too short for the
     end-of-run growth test, 8 s of a 400-car platoon ending at errors of 1e122 m, was
     "collision")."""
-    from platoonlab.simulation._metrics import _worst_errors
-
     if run.time.size == 0:
         return False
     n = problem.n_vehicles

@@ -20,6 +20,7 @@ did not converge, no verdict is given.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -144,16 +145,28 @@ def spectral_abscissa(H: npt.ArrayLike, kx: float, kv: float, ka: float, tau: fl
                                 "solved")
     found = _roots(Hm, kx, kv, ka, float(tau), states)
     best = max(found, key=lambda r: r.max_real)
-    top = int(np.argmax(best.roots.real))
-    s = complex(best.roots[top])
-    note = ""
-    if not bool(best.converged[top]):
-        note = "the rightmost root did not converge"
-    elif abs(s.real) < ROOT_TOLERANCE:
-        note = f"rightmost root on the imaginary axis (Re s = {s.real:.2g} 1/s)"
-    elif (s.real < 0.0) != _crossings_stable(Hm, kx, kv, ka, float(tau), states):
-        note = "rightmost root and the axis crossings disagree"
+    s, note = _rightmost(best, lambda: _crossings_stable(Hm, kx, kv, ka, float(tau), states))
     return SpectralAbscissa(s.real, abs(s.imag), float(tau), not note, note)
+
+
+def _rightmost(found: CharacteristicRoots, crossings_stable: Callable[[], bool]
+               ) -> tuple[complex, str]:
+    """The rightmost of ``found`` and why its sign is not trusted (empty when it is): it did
+    not converge, lies on the imaginary axis, or disagrees with ``crossings_stable()`` (the
+    verdict of the delays where roots cross the axis)."""
+    top = int(np.argmax(found.roots.real))
+    s = complex(found.roots[top])
+    if not bool(found.converged[top]):
+        return s, "the rightmost root did not converge"
+    if abs(s.real) < ROOT_TOLERANCE:
+        return s, _on_axis(s)
+    if (s.real < 0.0) != crossings_stable():
+        return s, "rightmost root and the axis crossings disagree"
+    return s, ""
+
+
+def _on_axis(s: complex) -> str:
+    return f"rightmost root on the imaginary axis (Re s = {s.real:.2g} 1/s)"
 
 
 def _component_root(comp: object, tau: float) -> tuple[complex, str]:
@@ -165,18 +178,9 @@ def _component_root(comp: object, tau: float) -> tuple[complex, str]:
     if not comp.delayed:  # type: ignore[attr-defined]
         eig = np.linalg.eigvals(A0 + A1)
         s = complex(eig[int(np.argmax(eig.real))])
-        return s, ("" if abs(s.real) >= ROOT_TOLERANCE else
-                   f"rightmost root on the imaginary axis (Re s = {s.real:.2g} 1/s)")
-    found = rightmost_roots(A0, A1, tau, k=2)
-    top = int(np.argmax(found.roots.real))
-    s = complex(found.roots[top])
-    if not bool(found.converged[top]):
-        return s, "the rightmost root did not converge"
-    if abs(s.real) < ROOT_TOLERANCE:
-        return s, f"rightmost root on the imaginary axis (Re s = {s.real:.2g} 1/s)"
-    if (s.real < 0.0) != system_intervals(A0, A1, 2.0 * tau + 1.0).contains(tau):
-        return s, "rightmost root and the axis crossings disagree"
-    return s, ""
+        return s, ("" if abs(s.real) >= ROOT_TOLERANCE else _on_axis(s))
+    return _rightmost(rightmost_roots(A0, A1, tau, k=2),
+                      lambda: system_intervals(A0, A1, 2.0 * tau + 1.0).contains(tau))
 
 
 def loop_abscissa(loop: object, tau: float) -> SpectralAbscissa:

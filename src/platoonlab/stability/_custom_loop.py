@@ -142,11 +142,11 @@ def _jacobian(law: Law, z0: FloatArray, used: FloatArray, times: tuple[float, ..
     units = [np.eye(z0.size)[k] for k in np.flatnonzero(used)] + [used.astype(float)]
     directions = [u * s for u in units for s in PROBE_SCALES]
     scale = 1.0 + abs(f0) + float(np.sum(np.abs(J)))
-    values = {0.0: [law(z0 + d) for d in directions]}
+    at_start = [law(z0 + d) for d in directions]  # t = 0
     misfit = max((abs(f - f0 - float(J @ d)) / scale
-                  for f, d in zip(values[0.0], directions, strict=True)), default=0.0)
+                  for f, d in zip(at_start, directions, strict=True)), default=0.0)
     drift = max((abs(law(z0 + d, t=t) - f) / scale for t in times
-                 for f, d in zip([f0, *values[0.0]], [0.0 * z0, *directions], strict=True)),
+                 for f, d in zip([f0, *at_start], [0.0 * z0, *directions], strict=True)),
                 default=0.0)
     if misfit > AFFINE_TOLERANCE or drift > AFFINE_TOLERANCE:
         J = _central(law, z0, used, _STEP, 0.0)

@@ -77,6 +77,8 @@ def step_problem(step: object) -> str | None:
         return (f"must be in {MIN_STEP:g} … {MAX_STEP:g} s (SUMO's smallest step; the largest "
                 "the platoon is integrated accurately with)")
     return None
+
+
 DEFAULT_LANES = 3
 CONNECT_RETRIES = 20
 """TraCI connection attempts (1 s apart) before SUMO counts as failed to start."""
