@@ -124,11 +124,13 @@ if __name__ == "__main__":
     for sc in sample:
         platoonlab.simulate(sc, output_step=step, method="dopri5-nonlinear")
     nonlinear = time.perf_counter() - t0
+    import threading
+    threads = threading.active_count()  # 1: the sweep's workers are forked
     t0 = time.perf_counter()
     df = run(path, out, progress=False)
     sweep = time.perf_counter() - t0
     print(json.dumps({"n": len(scenarios), "sample": len(sample), "loop": loop, "side": side,
-                      "built": built,
+                      "built": built, "threads_at_sweep": threads,
                       "batch": batch, "nonlinear": nonlinear, "sweep": sweep, "rows": len(df),
                       "statuses": df["status"].value_counts().to_dict()}))
 '''

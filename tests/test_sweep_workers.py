@@ -3,7 +3,11 @@ process, dask's configuration restored afterwards; a bad point still refused up 
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -25,11 +29,12 @@ def _worker_sees_mark() -> bool:
     return getattr(sweep_run, "_test_mark", None) == _MARK
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers fork on Linux only")
-def test_forked_workers_write_the_rows_of_this_process(tmp_path: Path,
+def test_workers_of_a_process_with_threads_are_spawned(tmp_path: Path,
                                                        monkeypatch: pytest.MonkeyPatch) -> None:
-    """Two forked workers (they see what this process held when they started) give the
-    in-process rows bit for bit, and dask's settings are as before once the sweep ends."""
+    """A process that runs another thread (here one holding a lock all along: a fork would
+    copy it locked) spawns its workers: they do not see what this process set before the
+    cluster started. They give the in-process rows bit for bit, and dask's settings are as
+    before once the sweep ends."""
     path = _write(tmp_path, SMALL.format(num=5, batch=2))  # 10 points, 5 tasks
     local, _ = run_with_summary(path, tmp_path / "local", progress=False)
     monkeypatch.setattr(sweep_run, "_test_mark", _MARK, raising=False)
@@ -44,15 +49,114 @@ def test_forked_workers_write_the_rows_of_this_process(tmp_path: Path,
     monkeypatch.setattr(sweep_run, "_run_on_dask", spy)
     before = {k: dask.config.get(k) for k in
               [*sweep_run.LOCAL_CLUSTER_CONFIG, "distributed.worker.multiprocessing-method"]}
-    on_cluster, summary = run_with_summary(path, tmp_path / "dask", workers=2, progress=False)
+    held, done = threading.Lock(), threading.Event()
+    holder = threading.Thread(target=lambda: held.acquire() and done.wait(), daemon=True)
+    holder.start()
+    try:
+        on_cluster, summary = run_with_summary(path, tmp_path / "dask", workers=2,
+                                               progress=False)
+    finally:
+        done.set()
+        holder.join()
     assert summary.engine == "dask"
-    assert len(seen[0]) == 2 and all(seen[0].values())  # both workers forked from here
+    assert len(seen[0]) == 2 and not any(seen[0].values())  # spawned: a fresh interpreter
     assert seen[1] == sweep_run.LOCAL_CLUSTER_CONFIG
     assert {k: dask.config.get(k) for k in before} == before
     pd.testing.assert_frame_equal(local, on_cluster, check_exact=True)
     pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "local" / "results.parquet"),
                                   pd.read_parquet(tmp_path / "dask" / "results.parquet"),
                                   check_exact=True)
+
+
+_FRESH_PROCESS = """
+import json, logging, os, sys, time
+from pathlib import Path
+
+import pandas as pd
+
+from platoonlab.sweep import _run as sweep_run
+from platoonlab.sweep import run_with_summary
+
+HANG = {"workers": False}
+
+
+def _hang_in_a_forked_child():
+    # as a lock held by another thread at the fork would make a forked worker wait
+    if HANG["workers"]:
+        time.sleep(3600)
+
+
+def _worker_sees_mark():
+    return getattr(sweep_run, "_test_mark", None) == "set before the cluster"
+
+
+def main():
+    sweep_run._test_mark = "set before the cluster"
+    sweep_run.WORKER_START_TIMEOUT = 8.0
+    os.register_at_fork(after_in_child=_hang_in_a_forked_child)
+    seen = []
+    on_dask = sweep_run._run_on_dask
+
+    def spy(spec, out, chunks, bar, client):
+        seen.append(client.run(_worker_sees_mark))
+        return on_dask(spec, out, chunks, bar, client)
+
+    sweep_run._run_on_dask = spy
+    start_cluster = sweep_run._local_cluster
+
+    def hanging_start(n, method):
+        HANG["workers"] = os.environ.get("HANG_FORKED_WORKERS") == "1"
+        return start_cluster(n, method)
+
+    sweep_run._local_cluster = hanging_start
+    logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    rows, summary = run_with_summary(sys.argv[1], sys.argv[2], workers=2, progress=False)
+    local = run_with_summary(sys.argv[1], sys.argv[3], engine="process", progress=False)[0]
+    pd.testing.assert_frame_equal(local, rows, check_exact=True)
+    print(json.dumps({"engine": summary.engine, "workers_saw_mark": list(seen[0].values())}))
+
+
+if __name__ == "__main__":
+    main()
+"""
+"""A sweep on 2 workers in a fresh, single-threaded process; with ``HANG_FORKED_WORKERS=1``
+every child forked once the cluster is asked for sleeps for an hour before it does anything
+(spawned ones are not forked copies of this process, and do not run its fork handlers)."""
+
+
+def _fresh_process_sweep(tmp_path: Path, hang: bool) -> tuple[dict[str, Any], str]:
+    script = tmp_path / "fresh.py"
+    script.write_text(_FRESH_PROCESS)
+    path = _write(tmp_path, SMALL.format(num=3, batch=2))
+    env = {**os.environ, "HANG_FORKED_WORKERS": "1" if hang else "0"}
+    proc = subprocess.run([sys.executable, str(script), str(path), str(tmp_path / "dask"),
+                           str(tmp_path / "local")], capture_output=True, text=True,
+                          env=env, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout.splitlines()[-1]), proc.stderr
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers fork on Linux only")
+def test_a_single_threaded_process_forks_its_workers(tmp_path: Path) -> None:
+    """A process that runs one thread when it asks for the cluster (the CLI's) forks its
+    workers: they see what it set before (and start with platoonlab loaded); same rows."""
+    report, stderr = _fresh_process_sweep(tmp_path, hang=False)
+    assert report == {"engine": "dask", "workers_saw_mark": [True, True]}
+    assert "did not start" not in stderr
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers fork on Linux only")
+def test_forked_workers_that_never_start_are_replaced_by_spawned_ones(tmp_path: Path) -> None:
+    """Forked workers that hang (CI of stop 39 waited 900 s for one) are stopped after the
+    start timeout (8 s here) and the sweep runs on spawned workers, with one warning line;
+    the rows are those of the in-process run."""
+    report, stderr = _fresh_process_sweep(tmp_path, hang=True)
+    assert report == {"engine": "dask", "workers_saw_mark": [False, False]}
+    warned = [line for line in stderr.splitlines() if "did not start" in line]
+    assert len(warned) == 1 and warned[0].startswith("sweep: the forked worker processes did "
+                                                     "not start (")
+    assert warned[0].endswith("starting spawned ones")
 
 
 def test_a_bad_point_among_many_is_named_before_anything_runs(tmp_path: Path) -> None:

@@ -15,8 +15,8 @@ workers, the cluster cost 4–15 s to start (worker processes importing platoonl
 the compiled integrator), and two workers overtook one process between about 300 and 1,000
 points of the seed's 60 s runs, depending on the machine's load. The threshold is 500 such
 points (``docs/sweeps.md``, "Engine"). Forked workers
-(:data:`~platoonlab.sweep._run.FORK_WORKERS`) start in about 0.6 s, so on Linux the crossover
-is now lower; the threshold was not tuned again."""
+(:data:`~platoonlab.sweep._run.FORK_WORKERS`, from a process that runs one thread) start in
+about 0.6 s, so there the crossover is lower; the threshold was not tuned again."""
 
 
 def _duration(spec: SweepSpec, point: Point) -> float:

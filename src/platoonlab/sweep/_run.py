@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Callable, Iterator
@@ -73,8 +75,8 @@ class SweepSummary:
 
 
 WORKERS_PER_CORE = 4
-"""LocalCluster worker processes per core at most: each is a forked copy of this process, and
-past one per core they only share the cores (``--workers 100000`` would fork as many)."""
+"""LocalCluster worker processes per core at most: each is a process of its own, and past one
+per core they only share the cores (``--workers 100000`` would start as many)."""
 
 
 def check_workers(workers: int | None) -> None:
@@ -92,12 +94,33 @@ def check_workers(workers: int | None) -> None:
 
 
 FORK_WORKERS = sys.platform == "linux"
-"""Whether a LocalCluster's worker processes are forked from this process (Linux) rather than
+"""Whether a LocalCluster's worker processes may be forked from this process (Linux) rather than
 spawned (dask's default, and elsewhere). A forked worker starts with platoonlab imported and
 the compiled integrator loaded as in this process: on the 2-core machine two workers ran
 their first points about 0.5 s after the cluster was asked for, against 5 s for spawned
 workers (which import platoonlab and load the kernel from numba's cache each), and closed in
-0.05 s instead of 1.5 s (``benchmarks/RESULTS.md``, issue 21)."""
+0.05 s instead of 1.5 s (``benchmarks/RESULTS.md``, issue 21). They are forked only from a
+process that runs no other thread (:func:`_start_method`)."""
+
+WORKER_START_TIMEOUT = 120.0
+"""s: how long a LocalCluster's worker process may take to start and reach the scheduler
+(dask's ``death_timeout``; spawned workers took 5–15 s on the loaded 2-core machine). A cluster
+whose forked workers did not start in that time is closed and started again with spawned
+workers; one whose spawned workers did not start is an error."""
+
+
+def _start_method() -> str:
+    """How the LocalCluster's nannies start their workers: ``"fork"`` on Linux in a process
+    that runs no other thread, ``"spawn"`` otherwise.
+
+    A fork copies only the forking thread: a lock another thread held at that moment stays
+    locked in the child, and a worker that needs it never starts. A process with threads of
+    its own (a notebook's kernel, a test runner, an earlier cluster's helpers) spawns its
+    workers instead: a test worker with several such threads once waited 900 s for a forked
+    worker (CI of stop 39). In the CLI the sweep's process runs one thread when it asks for
+    its cluster, and only dask's own threads when the nannies fork."""
+    return "fork" if FORK_WORKERS and threading.active_count() == 1 else "spawn"
+
 
 LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
     "distributed.worker.profile.enabled": False,
@@ -112,15 +135,13 @@ the 2-core machine, an idle cluster of two workers then costs 0.34 s of CPU per 
 of 1.2 s (which the workers' points would otherwise share the cores with)."""
 
 
-def _worker_start(stack: contextlib.ExitStack) -> None:
-    """Set :data:`LOCAL_CLUSTER_CONFIG` and make the LocalCluster's nannies fork their workers
-    (:data:`FORK_WORKERS`) for as long as ``stack`` is open (a worker lost and restarted is
-    forked too); dask's configuration is restored when it closes."""
+def _worker_start(stack: contextlib.ExitStack, method: str) -> None:
+    """Set :data:`LOCAL_CLUSTER_CONFIG` and the nannies' start method (:func:`_start_method`)
+    for as long as ``stack`` is open (a worker lost and restarted is started the same way);
+    dask's configuration is restored when it closes."""
     import dask
 
-    config = dict(LOCAL_CLUSTER_CONFIG)
-    if FORK_WORKERS:
-        config["distributed.worker.multiprocessing-method"] = "fork"
+    config = {**LOCAL_CLUSTER_CONFIG, "distributed.worker.multiprocessing-method": method}
     stack.enter_context(dask.config.set(config))
     # Python >= 3.12 warns about fork() in a process with threads (the cluster's event loop):
     # the forking thread is the loop's own, which the worker process then runs
@@ -137,7 +158,7 @@ warning into the sweep's output, before the one line of a Ctrl-C."""
 
 def _client(scheduler: str | None, workers: int | None,
             stack: contextlib.ExitStack) -> tuple[Any, Any]:
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     if scheduler:
         address = probe_scheduler(scheduler)
@@ -147,19 +168,68 @@ def _client(scheduler: str | None, workers: int | None,
             raise PlatoonlabInputError(f"--scheduler {shorten(scheduler)}: cannot connect "
                                        f"({shorten(str(exc))})") from None
     n = workers or os.cpu_count() or 1
-    log.debug("sweep: starting a LocalCluster of %d worker process%s", n, "es" if n > 1 else "")
-    # worker processes ignore SIGINT (they inherit it): a Ctrl-C reaches this process only,
-    # which closes the cluster; the workers print no traceback. Their logs are silenced up to
-    # CRITICAL: a worker still integrating when the cluster closes logs a failed heartbeat as
-    # an ERROR with a traceback; a failing task reaches this process as its exception anyway
-    _worker_start(stack)
+    first = _start_method()
+    for method in dict.fromkeys((first, "spawn")):
+        attempt = contextlib.ExitStack()
+        _worker_start(attempt, method)
+        children = set(multiprocessing.active_children())
+        try:
+            cluster = _local_cluster(n, method)
+        except Exception as exc:  # RuntimeError, TimeoutError; a hung start: AssertionError
+            attempt.close()
+            _stop_children_since(children)
+            if method == "spawn":
+                raise RuntimeError(f"sweep: the LocalCluster's {n} worker processes did "
+                                   f"not start ({_why_not_started(exc)})") from exc
+            log.warning("sweep: the forked worker processes did not start (%s); starting "
+                        "spawned ones", _why_not_started(exc))
+            continue
+        stack.enter_context(attempt)
+        return Client(cluster), cluster
+    raise AssertionError("unreachable: the spawn attempt returns or raises")
+
+
+def _why_not_started(exc: BaseException) -> str:
+    """Why a LocalCluster did not start, in a few words: dask reports a worker that never
+    reported as a ``TimeoutError`` under a ``RuntimeError``, or, when it hung before it could
+    report, as an ``AssertionError`` of its nanny's state."""
+    cause: BaseException = exc
+    while cause.__cause__ is not None:
+        cause = cause.__cause__
+    if isinstance(exc, AssertionError) or isinstance(cause, TimeoutError):
+        return f"no worker had reported after {WORKER_START_TIMEOUT:g} s"
+    return shorten(str(exc) or type(exc).__name__)
+
+
+def _stop_children_since(children: set[Any]) -> None:
+    """Stop the worker processes of a cluster that did not start (those of this process's
+    children not in ``children``): dask's nanny does not stop a worker that hangs before it
+    reports (it waits for it to report first)."""
+    for child in set(multiprocessing.active_children()) - children:
+        child.kill()
+        child.join(timeout=5)
+
+
+def _local_cluster(n: int, method: str) -> Any:
+    """A LocalCluster of ``n`` single-threaded worker processes started by ``method``.
+
+    Worker processes ignore SIGINT (they inherit it): a Ctrl-C reaches this process only,
+    which closes the cluster; the workers print no traceback. Their logs are silenced up to
+    CRITICAL: a worker still integrating when the cluster closes logs a failed heartbeat as
+    an ERROR with a traceback; a failing task reaches this process as its exception anyway.
+    A worker that has not reached the scheduler after :data:`WORKER_START_TIMEOUT` is
+    stopped, and the cluster's start fails (``RuntimeError``)."""
+    from dask.distributed import LocalCluster
+
+    log.debug("sweep: starting a LocalCluster of %d %s worker process%s", n,
+              "forked" if method == "fork" else "spawned", "es" if n > 1 else "")
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=SCHEDULER_HTTP, silence_logs=logging.CRITICAL)
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                            dashboard_address=SCHEDULER_HTTP, silence_logs=logging.CRITICAL,
+                            death_timeout=WORKER_START_TIMEOUT)
     finally:
         signal.signal(signal.SIGINT, previous)
-    return Client(cluster), cluster
 
 
 DASK_LOGGERS = ("distributed", "tornado.application", "asyncio")
