@@ -69,7 +69,7 @@ def test_workers_of_a_process_with_threads_are_spawned(tmp_path: Path,
 
 
 _FRESH_PROCESS = """
-import json, logging, os, sys, time
+import json, logging, multiprocessing, os, sys, time
 from pathlib import Path
 
 import pandas as pd
@@ -113,7 +113,9 @@ def main():
     rows, summary = run_with_summary(sys.argv[1], sys.argv[2], workers=2, progress=False)
     local = run_with_summary(sys.argv[1], sys.argv[3], engine="process", progress=False)[0]
     pd.testing.assert_frame_equal(local, rows, check_exact=True)
-    print(json.dumps({"engine": summary.engine, "workers_saw_mark": list(seen[0].values())}))
+    left = [child.name for child in multiprocessing.active_children()]
+    print(json.dumps({"engine": summary.engine, "workers_saw_mark": list(seen[0].values()),
+                      "children_left": left}))
 
 
 if __name__ == "__main__":
@@ -141,7 +143,7 @@ def test_a_single_threaded_process_forks_its_workers(tmp_path: Path) -> None:
     """A process that runs one thread when it asks for the cluster (the CLI's) forks its
     workers: they see what it set before (and start with platoonlab loaded); same rows."""
     report, stderr = _fresh_process_sweep(tmp_path, hang=False)
-    assert report == {"engine": "dask", "workers_saw_mark": [True, True]}
+    assert report == {"engine": "dask", "workers_saw_mark": [True, True], "children_left": []}
     assert "did not start" not in stderr
 
 
@@ -149,10 +151,11 @@ def test_a_single_threaded_process_forks_its_workers(tmp_path: Path) -> None:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers fork on Linux only")
 def test_forked_workers_that_never_start_are_replaced_by_spawned_ones(tmp_path: Path) -> None:
     """Forked workers that hang (CI of stop 39 waited 900 s for one) are stopped after the
-    start timeout (8 s here) and the sweep runs on spawned workers, with one warning line;
+    start timeout (8 s here), and the sweep runs on spawned workers, with one warning line;
     the rows are those of the in-process run."""
     report, stderr = _fresh_process_sweep(tmp_path, hang=True)
-    assert report == {"engine": "dask", "workers_saw_mark": [False, False]}
+    # the hung forked workers were stopped, not left asleep until this process ends
+    assert report == {"engine": "dask", "workers_saw_mark": [False, False], "children_left": []}
     warned = [line for line in stderr.splitlines() if "did not start" in line]
     assert len(warned) == 1 and warned[0].startswith("sweep: the forked worker processes did "
                                                      "not start (")

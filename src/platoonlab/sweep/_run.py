@@ -201,13 +201,18 @@ def _why_not_started(exc: BaseException) -> str:
     return shorten(str(exc) or type(exc).__name__)
 
 
+DASK_WORKER_PROCESS = "Dask Worker process (from Nanny)"
+"""The name dask's nannies give their worker processes (``distributed/nanny.py``)."""
+
+
 def _stop_children_since(children: set[Any]) -> None:
-    """Stop the worker processes of a cluster that did not start (those of this process's
-    children not in ``children``): dask's nanny does not stop a worker that hangs before it
-    reports (it waits for it to report first)."""
+    """Stop the worker processes of a cluster that did not start: this process's children
+    named :data:`DASK_WORKER_PROCESS` that are not in ``children``. dask's nanny does not stop
+    a worker that hangs before it reports (it waits for the report first)."""
     for child in set(multiprocessing.active_children()) - children:
-        child.kill()
-        child.join(timeout=5)
+        if child.name == DASK_WORKER_PROCESS:
+            child.kill()
+            child.join(timeout=5)
 
 
 def _local_cluster(n: int, method: str) -> Any:
