@@ -83,6 +83,7 @@ def test_compare_and_simulate_report_the_certificates_numbers(
     assert "n/a" in line and "not asymptotically stable" in line
 
 
+@pytest.mark.slow  # 23 s: a bisection per grid point and two 60 s runs
 def test_a_design_meets_its_requirements_under_actuator_lag(lagged: platoonlab.Scenario
                                                             ) -> None:
     result = platoonlab.design(lagged, {"controller.beta": (1.0, 6.0)}, grid=8)

@@ -59,7 +59,7 @@ def test_complete_graph_margin_matches_its_modes() -> None:
     assert truth == pytest.approx(2.358013, abs=2e-6)
 
 
-@pytest.mark.parametrize("n", [6, 7])
+@pytest.mark.parametrize("n", [6, pytest.param(7, marks=pytest.mark.slow)])  # 7: 31 s
 def test_bidirectional_leader_margin_is_the_first_loss_of_stability(n: int) -> None:
     H = build("bidirectional-leader", n).H
     got = platoon_margin(H, KX, KV, KA, states="received")
