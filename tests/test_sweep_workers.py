@@ -147,6 +147,46 @@ def test_a_single_threaded_process_forks_its_workers(tmp_path: Path) -> None:
     assert "did not start" not in stderr
 
 
+_TWO_SWEEPS_NO_GUARD = """
+import json, sys
+
+from platoonlab.sweep import _run as sweep_run
+from platoonlab.sweep import run_with_summary
+
+sweep_run._test_mark = "set before the cluster"
+seen = []
+on_dask = sweep_run._run_on_dask
+
+
+def spy(spec, out, chunks, bar, client):
+    marks = client.run(lambda: getattr(sweep_run, "_test_mark", None) == "set before the cluster")
+    seen.append(sorted(marks.values()))
+    return on_dask(spec, out, chunks, bar, client)
+
+
+sweep_run._run_on_dask = spy
+for k in range(2):
+    run_with_summary(sys.argv[1], sys.argv[2] + str(k), workers=2, progress=False)
+print(json.dumps(seen))
+"""
+"""Two sweeps on 2 workers from a script without ``if __name__ == "__main__":`` (a spawned
+worker runs such a script's top level again)."""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers fork on Linux only")
+def test_a_scripts_second_sweep_forks_its_workers_too(tmp_path: Path) -> None:
+    """The threads a first sweep leaves behind (dask's offload pool, tqdm's monitor) are idle:
+    the second sweep of a plain script still forks its workers, so a script without a main
+    guard runs both (spawned workers would run its top level again, and fail)."""
+    script = tmp_path / "two.py"
+    script.write_text(_TWO_SWEEPS_NO_GUARD)
+    path = _write(tmp_path, SMALL.format(num=2, batch=2))
+    proc = subprocess.run([sys.executable, str(script), str(path), str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert json.loads(proc.stdout.splitlines()[-1]) == [[True, True], [True, True]]
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers fork on Linux only")
 def test_forked_workers_that_never_start_are_replaced_by_spawned_ones(tmp_path: Path) -> None:

@@ -109,17 +109,27 @@ whose forked workers did not start in that time is closed and started again with
 workers; one whose spawned workers did not start is an error."""
 
 
+IDLE_HELPER_THREADS = ("Dask-Offload", "tqdm_monitor")
+"""Name prefixes of the threads an earlier sweep of this process leaves behind: dask's offload
+pool (waiting on its queue) and tqdm's monitor (waiting on an event, waking every 10 s). A
+waiting thread holds no lock, so the workers of the next sweep are still forked beside them
+(measured: a script's second sweep found these two, and spawned workers cost it 4–5 s more)."""
+
+
 def _start_method() -> str:
     """How the LocalCluster's nannies start their workers: ``"fork"`` on Linux in a process
-    that runs no other thread, ``"spawn"`` otherwise.
+    that runs no other thread but :data:`IDLE_HELPER_THREADS`, ``"spawn"`` otherwise.
 
     A fork copies only the forking thread: a lock another thread held at that moment stays
     locked in the child, and a worker that needs it never starts. A process with threads of
-    its own (a notebook's kernel, a test runner, an earlier cluster's helpers) spawns its
-    workers instead: a test worker with several such threads once waited 900 s for a forked
-    worker (CI of stop 39). In the CLI the sweep's process runs one thread when it asks for
-    its cluster, and only dask's own threads when the nannies fork."""
-    return "fork" if FORK_WORKERS and threading.active_count() == 1 else "spawn"
+    its own (a notebook's kernel, a test runner, a program's) spawns its workers instead: a
+    test worker with several such threads once waited 900 s for a forked worker (CI of stop
+    39). In the CLI the sweep's process runs one thread when it asks for its cluster, and only
+    dask's own threads when the nannies fork."""
+    here = threading.current_thread()
+    others = [t for t in threading.enumerate() if t is not here]
+    alone = all(t.name.startswith(IDLE_HELPER_THREADS) for t in others)
+    return "fork" if FORK_WORKERS and alone else "spawn"
 
 
 LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
