@@ -74,6 +74,7 @@ def test_an_edited_file_of_an_earlier_output_is_not_replaced(
     assert (other / RUN_MARKER).is_file()
 
 
+@pytest.mark.usefixtures("sigint_default_in_children")  # and here: `make test &` ignores it
 def test_an_interrupt_during_the_final_swap_leaves_a_complete_output(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A SIGINT sent between the two renames is held until both are done: ``--out`` is then
