@@ -158,9 +158,24 @@ seen = []
 on_dask = sweep_run._run_on_dask
 
 
+async def offload_in_worker():
+    import asyncio
+
+    from distributed.utils import offload
+
+    try:
+        return await asyncio.wait_for(offload(lambda: "ok"), 20)
+    except asyncio.TimeoutError:
+        return "offload hung"
+
+
 def spy(spec, out, chunks, bar, client):
+    import dask
+
     marks = client.run(lambda: getattr(sweep_run, "_test_mark", None) == "set before the cluster")
-    seen.append(sorted(marks.values()))
+    seen.append({"forked": sorted(marks.values()),
+                 "offload": sorted(client.run(offload_in_worker).values()),
+                 "restarts": dask.config.get("distributed.worker.multiprocessing-method")})
     return on_dask(spec, out, chunks, bar, client)
 
 
@@ -177,14 +192,17 @@ worker runs such a script's top level again)."""
 def test_a_scripts_second_sweep_forks_its_workers_too(tmp_path: Path) -> None:
     """The threads a first sweep leaves behind (dask's offload pool, tqdm's monitor) are idle:
     the second sweep of a plain script still forks its workers, so a script without a main
-    guard runs both (spawned workers would run its top level again, and fail)."""
+    guard runs both (spawned workers would run its top level again, and fail). A worker forked
+    by the second sweep offloads (dask's pool, whose thread the fork did not copy, is new in
+    the child: the offload hung before), and a worker restarted later would be spawned."""
     script = tmp_path / "two.py"
     script.write_text(_TWO_SWEEPS_NO_GUARD)
     path = _write(tmp_path, SMALL.format(num=2, batch=2))
     proc = subprocess.run([sys.executable, str(script), str(path), str(tmp_path / "out")],
                           capture_output=True, text=True, timeout=300, check=False)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert json.loads(proc.stdout.splitlines()[-1]) == [[True, True], [True, True]]
+    sweep = {"forked": [True, True], "offload": ["ok", "ok"], "restarts": "spawn"}
+    assert json.loads(proc.stdout.splitlines()[-1]) == [sweep, sweep]
 
 
 @pytest.mark.slow
@@ -200,6 +218,84 @@ def test_forked_workers_that_never_start_are_replaced_by_spawned_ones(tmp_path: 
     assert len(warned) == 1 and warned[0].startswith("sweep: the forked worker processes did "
                                                      "not start (")
     assert warned[0].endswith("starting spawned ones")
+
+
+_CLI_HANGING_WORKERS = """
+import os, sys, time
+
+from platoonlab.sweep import _run as sweep_run
+
+HANG = {"workers": False}
+
+
+def _hang_in_a_forked_child():
+    if HANG["workers"]:
+        time.sleep(3600)
+
+
+if __name__ == "__main__":
+    sweep_run.WORKER_START_TIMEOUT = float(os.environ["WORKER_START_TIMEOUT"])
+    os.register_at_fork(after_in_child=_hang_in_a_forked_child)
+    start_cluster = sweep_run._local_cluster
+
+    def hanging_start(n, method):
+        HANG["workers"] = True
+        return start_cluster(n, method)
+
+    sweep_run._local_cluster = hanging_start
+    from platoonlab.cli import main
+
+    sys.exit(main(sys.argv[1:]))
+"""
+"""The CLI, its forked workers hanging (and its spawned ones given ``WORKER_START_TIMEOUT``)."""
+
+
+def _cli_with_hanging_workers(tmp_path: Path, timeout: float) -> subprocess.Popen[str]:
+    script = tmp_path / "cli.py"
+    script.write_text(_CLI_HANGING_WORKERS)
+    path = _write(tmp_path, SMALL.format(num=3, batch=2))
+    return subprocess.Popen([sys.executable, str(script), "sweep", str(path), "--out",
+                             str(tmp_path / "out"), "--workers", "2", "--no-progress"],
+                            env={**os.environ, "WORKER_START_TIMEOUT": str(timeout)},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+@pytest.mark.slow
+@pytest.mark.usefixtures("sigint_default_in_children")
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers fork on Linux only")
+def test_a_ctrl_c_while_forked_workers_hang_ends_the_sweep(tmp_path: Path) -> None:
+    """A Ctrl-C (SIGINT to the process group) 2 s into a start whose forked workers hang is
+    held until the start gives up (8 s), then ends the command: exit 130, one line, no
+    spawned fallback, nothing written. Before, SIGINT was ignored during the start and lost:
+    the sweep ran to its end with exit 0."""
+    import signal
+    import time
+
+    proc = _cli_with_hanging_workers(tmp_path, 8.0)
+    time.sleep(2.0)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr[-2000:]
+    lines = stderr.strip().splitlines()
+    assert lines[-1].startswith("platoonlab: interrupted"), stderr[-2000:]
+    assert "spawned" not in stderr and "Traceback" not in stderr
+    assert not (tmp_path / "out" / "results.parquet").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers fork on Linux only")
+def test_workers_that_never_start_are_one_line_and_exit_2(tmp_path: Path) -> None:
+    """Forked workers that hang and spawned ones given 0.2 s to start: the fallback's warning,
+    then one error line naming the cause, exit 2, no traceback."""
+    proc = _cli_with_hanging_workers(tmp_path, 0.2)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 2, stderr[-2000:]
+    errors = [line for line in stderr.splitlines() if line.startswith("platoonlab: error:")]
+    assert errors == [stderr.strip().splitlines()[-1]]
+    assert errors[0].startswith("platoonlab: error: sweep: the LocalCluster's 2 worker "
+                                "processes did not start (no worker had reported after 0.2 s)")
+    assert "Traceback" not in stderr
 
 
 def test_a_bad_point_among_many_is_named_before_anything_runs(tmp_path: Path) -> None:

@@ -9,8 +9,8 @@ from __future__ import annotations
 import reprlib
 from typing import Any
 
-__all__ = ["ArgumentError", "PlatoonlabInputError", "ScenarioError", "TopologyError", "shorten",
-           "show_value"]
+__all__ = ["ArgumentError", "ClusterStartError", "PlatoonlabInputError", "ScenarioError",
+           "TopologyError", "shorten", "show_value"]
 
 SHOWN_CHARS = 80
 """Characters of a value (or key) an error line shows; longer ones are cut, ending in "…"."""
@@ -64,6 +64,11 @@ class ScenarioError(PlatoonlabInputError):
 
 class TopologyError(PlatoonlabInputError):
     """A communication topology is invalid (e.g. a follower the leader cannot reach)."""
+
+
+class ClusterStartError(RuntimeError):
+    """A sweep's LocalCluster whose worker processes did not start (the CLI: one line on
+    stderr, exit code 2, as a file that cannot be written)."""
 
 
 class ScenarioChangeWarning(UserWarning):

@@ -43,7 +43,7 @@ from platoonlab.cli._console import (
     warnings_as_lines,
 )
 from platoonlab.cli._signals import EXIT_TERMINATED, Termination, terminate_as_interrupt
-from platoonlab.errors import PlatoonlabInputError
+from platoonlab.errors import ClusterStartError, PlatoonlabInputError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -921,6 +921,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except StdoutError as exc:
         print(f"platoonlab: error: {_stdout_failed(args, exc, before)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ClusterStartError as exc:
+        left = _what_is_left(args, before, _WRITE_FAILED.get(args.command))
+        print(f"platoonlab: error: {_one_line(str(exc))}" + (f"; {left}" if left else ""),
+              file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""

@@ -20,8 +20,9 @@ from typing import Any, Literal
 import pandas as pd
 
 from platoonlab._args import got, require_bool, require_path
+from platoonlab._interrupts import deferred_interrupts
 from platoonlab._outdir import output_lock, resolve_out
-from platoonlab.errors import ArgumentError, PlatoonlabInputError, shorten
+from platoonlab.errors import ArgumentError, ClusterStartError, PlatoonlabInputError, shorten
 from platoonlab.scenarios import Scenario
 from platoonlab.sweep._cost import IN_PROCESS_MAX_COST, sweep_cost, todo_cost
 from platoonlab.sweep._scheduler import probe_scheduler
@@ -178,25 +179,70 @@ def _client(scheduler: str | None, workers: int | None,
             raise PlatoonlabInputError(f"--scheduler {shorten(scheduler)}: cannot connect "
                                        f"({shorten(str(exc))})") from None
     n = workers or os.cpu_count() or 1
-    first = _start_method()
-    for method in dict.fromkeys((first, "spawn")):
+    for method in dict.fromkeys((_start_method(), "spawn")):
         attempt = contextlib.ExitStack()
         _worker_start(attempt, method)
         children = set(multiprocessing.active_children())
         try:
             cluster = _local_cluster(n, method)
-        except Exception as exc:  # RuntimeError, TimeoutError; a hung start: AssertionError
+        except BaseException as exc:  # RuntimeError, TimeoutError; hung: AssertionError
             attempt.close()
             _stop_children_since(children)
-            if method == "spawn":
-                raise RuntimeError(f"sweep: the LocalCluster's {n} worker processes did "
-                                   f"not start ({_why_not_started(exc)})") from exc
+            if method == "spawn" or not isinstance(exc, Exception):  # a Ctrl-C: stop
+                if isinstance(exc, Exception):
+                    raise ClusterStartError(_start_failed(n, exc)) from exc
+                raise
             log.warning("sweep: the forked worker processes did not start (%s); starting "
                         "spawned ones", _why_not_started(exc))
             continue
         stack.enter_context(attempt)
+        if method == "fork":  # a worker restarted later: from a process with threads now
+            _restarts_spawned(stack)
         return Client(cluster), cluster
     raise AssertionError("unreachable: the spawn attempt returns or raises")
+
+
+def _start_failed(n: int, exc: BaseException) -> str:
+    """The one line of a cluster whose spawned workers did not start; for a script (its
+    ``__main__`` a file), the reminder that spawned workers run its top level again."""
+    line = f"sweep: the LocalCluster's {n} worker processes did not start ({_why_not_started(exc)})"
+    main = getattr(sys.modules.get("__main__"), "__file__", None)
+    try:
+        guarded = main is None or "__main__" in Path(main).read_text(errors="replace")
+    except OSError:
+        guarded = True
+    if not guarded:
+        line += (f"; spawned workers run the top level of {main} again: keep it under "
+                 "'if __name__ == \"__main__\":'")
+    return line
+
+
+def _restarts_spawned(stack: contextlib.ExitStack) -> None:
+    """A worker the nanny restarts while the sweep runs is spawned: this process now runs the
+    cluster's event loop, its watchers and the parts' writing, and a fork beside them is what
+    :func:`_start_method` rules out."""
+    import dask
+
+    stack.enter_context(dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}))
+
+
+def _fresh_offload_pool() -> None:
+    """In a forked child: a new dask offload pool (``distributed.utils._offload_executor``).
+    The inherited one counts the thread it had started here, which the fork did not copy, so
+    it never starts another, and a message dask offloads (those over 10 MiB: a task whose
+    scenarios carry a long leader profile) would wait forever in a worker forked by a second
+    sweep."""
+    utils = sys.modules.get("distributed.utils")
+    if getattr(utils, "_offload_executor", None) is None:
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    utils._offload_executor = ThreadPoolExecutor(  # type: ignore[union-attr]
+        max_workers=1, thread_name_prefix="Dask-Offload")
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_fresh_offload_pool)
 
 
 def _why_not_started(exc: BaseException) -> str:
@@ -228,23 +274,47 @@ def _stop_children_since(children: set[Any]) -> None:
 def _local_cluster(n: int, method: str) -> Any:
     """A LocalCluster of ``n`` single-threaded worker processes started by ``method``.
 
-    Worker processes ignore SIGINT (they inherit it): a Ctrl-C reaches this process only,
-    which closes the cluster; the workers print no traceback. Their logs are silenced up to
-    CRITICAL: a worker still integrating when the cluster closes logs a failed heartbeat as
-    an ERROR with a traceback; a failing task reaches this process as its exception anyway.
-    A worker that has not reached the scheduler after :data:`WORKER_START_TIMEOUT` is
-    stopped, and the cluster's start fails (``RuntimeError``)."""
+    Worker processes take no SIGINT: a Ctrl-C reaches this process only, which closes the
+    cluster; the workers print no traceback. Spawned ones inherit SIGINT ignored, set here
+    while they start (it survives their ``exec``). While forked ones start, this process holds
+    a SIGINT (:func:`~platoonlab._interrupts.deferred_interrupts`; the children inherit that
+    handler, which only records) and acts on it once the start has ended: a Ctrl-C during a
+    start that hangs for :data:`WORKER_START_TIMEOUT` is not lost. Outside the main thread
+    signals are left as they are. Worker logs are silenced up to CRITICAL: a worker still
+    integrating when the cluster closes logs a failed heartbeat as an ERROR with a traceback;
+    a failing task reaches this process as its exception anyway. A worker that has not
+    reached the scheduler after :data:`WORKER_START_TIMEOUT` is stopped, and the cluster's
+    start fails (``RuntimeError``)."""
     from dask.distributed import LocalCluster
 
     log.debug("sweep: starting a LocalCluster of %d %s worker process%s", n,
               "forked" if method == "fork" else "spawned", "es" if n > 1 else "")
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
+
+    def start() -> Any:
         return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                             dashboard_address=SCHEDULER_HTTP, silence_logs=logging.CRITICAL,
                             death_timeout=WORKER_START_TIMEOUT)
-    finally:
-        signal.signal(signal.SIGINT, previous)
+
+    if threading.current_thread() is not threading.main_thread():
+        return start()
+    if method == "spawn":
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            return start()
+        finally:
+            signal.signal(signal.SIGINT, previous)
+    with deferred_interrupts() as deliver:
+        try:
+            cluster = start()
+        except Exception:
+            deliver()  # a Ctrl-C during a start that failed: interrupted, not a fallback
+            raise
+        try:
+            deliver()
+        except KeyboardInterrupt:
+            cluster.close()
+            raise
+        return cluster
 
 
 DASK_LOGGERS = ("distributed", "tornado.application", "asyncio")
