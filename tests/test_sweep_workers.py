@@ -68,6 +68,28 @@ def test_workers_of_a_process_with_threads_are_spawned(tmp_path: Path,
                                   check_exact=True)
 
 
+def test_a_sweep_run_from_another_thread_starts_its_cluster(tmp_path: Path) -> None:
+    """``sweep.run`` called outside the main thread (a GUI's or a pool's worker thread) runs on
+    its spawned workers and gives the in-process rows; before, setting SIGINT there raised
+    ``ValueError: signal only works in main thread``."""
+    path = _write(tmp_path, SMALL.format(num=2, batch=2))
+    local, _ = run_with_summary(path, tmp_path / "local", progress=False)
+    got: dict[str, Any] = {}
+
+    def job() -> None:
+        try:
+            got["rows"] = run_with_summary(path, tmp_path / "dask", workers=1,
+                                           progress=False)[0]
+        except BaseException as exc:  # reported below, in the test's thread
+            got["error"] = exc
+
+    worker = threading.Thread(target=job)
+    worker.start()
+    worker.join(timeout=300)
+    assert "error" not in got, repr(got.get("error"))
+    pd.testing.assert_frame_equal(local, got["rows"], check_exact=True)
+
+
 _FRESH_PROCESS = """
 import json, logging, multiprocessing, os, sys, time
 from pathlib import Path
