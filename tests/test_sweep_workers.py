@@ -262,6 +262,8 @@ if __name__ == "__main__":
 
     def hanging_start(n, method):
         HANG["workers"] = True
+        with open(os.environ["STARTED_FILE"], "a"):  # the test may send its Ctrl-C now
+            pass
         return start_cluster(n, method)
 
     sweep_run._local_cluster = hanging_start
@@ -278,7 +280,8 @@ def _cli_with_hanging_workers(tmp_path: Path, timeout: float) -> subprocess.Pope
     path = _write(tmp_path, SMALL.format(num=3, batch=2))
     return subprocess.Popen([sys.executable, str(script), "sweep", str(path), "--out",
                              str(tmp_path / "out"), "--workers", "2", "--no-progress"],
-                            env={**os.environ, "WORKER_START_TIMEOUT": str(timeout)},
+                            env={**os.environ, "WORKER_START_TIMEOUT": str(timeout),
+                                 "STARTED_FILE": str(tmp_path / "started")},
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
 
@@ -287,7 +290,7 @@ def _cli_with_hanging_workers(tmp_path: Path, timeout: float) -> subprocess.Pope
 @pytest.mark.usefixtures("sigint_default_in_children")
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers fork on Linux only")
 def test_a_ctrl_c_while_forked_workers_hang_ends_the_sweep(tmp_path: Path) -> None:
-    """A Ctrl-C (SIGINT to the process group) 2 s into a start whose forked workers hang is
+    """A Ctrl-C (SIGINT to the process group) 1 s into a start whose forked workers hang is
     held until the start gives up (8 s), then ends the command: exit 130, one line, no
     spawned fallback, nothing written. Before, SIGINT was ignored during the start and lost:
     the sweep ran to its end with exit 0."""
@@ -295,7 +298,12 @@ def test_a_ctrl_c_while_forked_workers_hang_ends_the_sweep(tmp_path: Path) -> No
     import time
 
     proc = _cli_with_hanging_workers(tmp_path, 8.0)
-    time.sleep(2.0)
+    started = tmp_path / "started"
+    deadline = time.monotonic() + 240  # the imports: seconds on a loaded machine
+    while not started.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert started.exists(), "the cluster's start was never reached"
+    time.sleep(1.0)
     os.killpg(proc.pid, signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr[-2000:]
