@@ -90,14 +90,10 @@ def test_a_sweep_run_from_another_thread_starts_its_cluster(tmp_path: Path) -> N
     pd.testing.assert_frame_equal(local, got["rows"], check_exact=True)
 
 
-_FRESH_PROCESS = """
-import json, logging, multiprocessing, os, sys, time
-from pathlib import Path
-
-import pandas as pd
+_HANG_FORKS = """
+import os, time
 
 from platoonlab.sweep import _run as sweep_run
-from platoonlab.sweep import run_with_summary
 
 HANG = {"workers": False}
 
@@ -108,6 +104,33 @@ def _hang_in_a_forked_child():
         time.sleep(3600)
 
 
+def hang_forks_from_the_cluster_start(hang, started_file=None):
+    # from the cluster's start on (not before: load_sweep's checks fork too), every child
+    # forked sleeps for an hour if `hang`; `started_file` is touched when the start begins
+    os.register_at_fork(after_in_child=_hang_in_a_forked_child)
+    start_cluster = sweep_run._local_cluster
+
+    def hanging_start(n, method):
+        HANG["workers"] = hang
+        if started_file is not None:
+            with open(started_file, "a"):
+                pass
+        return start_cluster(n, method)
+
+    sweep_run._local_cluster = hanging_start
+"""
+"""Script text: forked workers that hang, as :data:`_FRESH_PROCESS` and
+:data:`_CLI_HANGING_WORKERS` use them (spawned ones are not forked copies of the process, and
+do not run its fork handlers)."""
+
+_FRESH_PROCESS = _HANG_FORKS + """
+import json, logging, multiprocessing, sys
+
+import pandas as pd
+
+from platoonlab.sweep import run_with_summary
+
+
 def _worker_sees_mark():
     return getattr(sweep_run, "_test_mark", None) == "set before the cluster"
 
@@ -115,7 +138,7 @@ def _worker_sees_mark():
 def main():
     sweep_run._test_mark = "set before the cluster"
     sweep_run.WORKER_START_TIMEOUT = 8.0
-    os.register_at_fork(after_in_child=_hang_in_a_forked_child)
+    hang_forks_from_the_cluster_start(os.environ.get("HANG_FORKED_WORKERS") == "1")
     seen = []
     on_dask = sweep_run._run_on_dask
 
@@ -124,13 +147,6 @@ def main():
         return on_dask(spec, out, chunks, bar, client)
 
     sweep_run._run_on_dask = spy
-    start_cluster = sweep_run._local_cluster
-
-    def hanging_start(n, method):
-        HANG["workers"] = os.environ.get("HANG_FORKED_WORKERS") == "1"
-        return start_cluster(n, method)
-
-    sweep_run._local_cluster = hanging_start
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     rows, summary = run_with_summary(sys.argv[1], sys.argv[2], workers=2, progress=False)
     local = run_with_summary(sys.argv[1], sys.argv[3], engine="process", progress=False)[0]
@@ -144,8 +160,7 @@ if __name__ == "__main__":
     main()
 """
 """A sweep on 2 workers in a fresh, single-threaded process; with ``HANG_FORKED_WORKERS=1``
-every child forked once the cluster is asked for sleeps for an hour before it does anything
-(spawned ones are not forked copies of this process, and do not run its fork handlers)."""
+every child forked once the cluster is asked for sleeps for an hour before it does anything."""
 
 
 def _fresh_process_sweep(tmp_path: Path, hang: bool) -> tuple[dict[str, Any], str]:
@@ -242,31 +257,13 @@ def test_forked_workers_that_never_start_are_replaced_by_spawned_ones(tmp_path: 
     assert warned[0].endswith("starting spawned ones")
 
 
-_CLI_HANGING_WORKERS = """
-import os, sys, time
-
-from platoonlab.sweep import _run as sweep_run
-
-HANG = {"workers": False}
-
-
-def _hang_in_a_forked_child():
-    if HANG["workers"]:
-        time.sleep(3600)
-
+_CLI_HANGING_WORKERS = _HANG_FORKS + """
+import sys
 
 if __name__ == "__main__":
     sweep_run.WORKER_START_TIMEOUT = float(os.environ["WORKER_START_TIMEOUT"])
-    os.register_at_fork(after_in_child=_hang_in_a_forked_child)
-    start_cluster = sweep_run._local_cluster
-
-    def hanging_start(n, method):
-        HANG["workers"] = True
-        with open(os.environ["STARTED_FILE"], "a"):  # the test may send its Ctrl-C now
-            pass
-        return start_cluster(n, method)
-
-    sweep_run._local_cluster = hanging_start
+    # the file tells the test it may send its Ctrl-C now
+    hang_forks_from_the_cluster_start(True, os.environ["STARTED_FILE"])
     from platoonlab.cli import main
 
     sys.exit(main(sys.argv[1:]))

@@ -900,6 +900,14 @@ def _parse(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> argpa
         raise
 
 
+def _failed(args: argparse.Namespace, before: tuple[int, int] | None, message: str) -> int:
+    """The one error line of a command that failed part way (a file it could not write, a
+    cluster that did not start), with what it leaves in ``--out``; exit code 2."""
+    left = _what_is_left(args, before, _WRITE_FAILED.get(args.command))
+    print(f"platoonlab: error: {message}" + (f"; {left}" if left else ""), file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     parser = build_parser()
@@ -923,16 +931,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"platoonlab: error: {_stdout_failed(args, exc, before)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except ClusterStartError as exc:
-        left = _what_is_left(args, before, _WRITE_FAILED.get(args.command))
-        print(f"platoonlab: error: {_one_line(str(exc))}" + (f"; {left}" if left else ""),
-              file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _failed(args, before, _one_line(str(exc)))
     except OSError as exc:
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
-        left = _what_is_left(args, before, _WRITE_FAILED.get(args.command))
-        print(f"platoonlab: error: cannot write{where}: {_one_line(str(exc.strerror or exc))}"
-              + (f"; {left}" if left else ""), file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _failed(args, before,
+                       f"cannot write{where}: {_one_line(str(exc.strerror or exc))}")
     except KeyboardInterrupt:
         left = (_what_is_left(args, before, _INTERRUPTED.get(args.command, _KEPT))
                 if getattr(args, "out", "") is not None

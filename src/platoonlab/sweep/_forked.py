@@ -27,12 +27,17 @@ from typing import TypeVar
 T = TypeVar("T")
 
 
+def other_threads() -> list[threading.Thread]:
+    """The threads of this process other than the calling one: those a fork from here would
+    not copy (a lock one of them holds stays locked in the child)."""
+    here = threading.current_thread()
+    return [t for t in threading.enumerate() if t is not here]
+
+
 def fork_usable() -> bool:
     """Whether :func:`result_meanwhile` forks: on Linux, with more than one core, in a
-    process running no other thread (a fork copies only the forking thread, and a lock
-    another thread holds would stay locked in the child)."""
-    return (sys.platform == "linux" and (os.cpu_count() or 1) > 1
-            and threading.active_count() == 1)
+    process running no other thread (:func:`other_threads`)."""
+    return sys.platform == "linux" and (os.cpu_count() or 1) > 1 and not other_threads()
 
 
 def result_meanwhile(work: Callable[[], T], meanwhile: Callable[[], object]) -> T:

@@ -25,6 +25,7 @@ from platoonlab._outdir import output_lock, resolve_out
 from platoonlab.errors import ArgumentError, ClusterStartError, PlatoonlabInputError, shorten
 from platoonlab.scenarios import Scenario
 from platoonlab.sweep._cost import IN_PROCESS_MAX_COST, sweep_cost, todo_cost
+from platoonlab.sweep._forked import other_threads
 from platoonlab.sweep._scheduler import probe_scheduler
 from platoonlab.sweep._spec import Point, SweepSpec, load_sweep
 from platoonlab.sweep._store import (
@@ -127,11 +128,12 @@ def _start_method() -> str:
     test worker with several such threads once waited 900 s for a forked worker (CI of stop
     39). In the CLI the sweep's process runs one thread when it asks for its cluster, and only
     dask's own threads when the nannies fork."""
-    here = threading.current_thread()
-    others = [t for t in threading.enumerate() if t is not here]
-    alone = all(t.name.startswith(IDLE_HELPER_THREADS) for t in others)
+    alone = all(t.name.startswith(IDLE_HELPER_THREADS) for t in other_threads())
     return "fork" if FORK_WORKERS and alone else "spawn"
 
+
+START_METHOD_KEY = "distributed.worker.multiprocessing-method"
+"""dask's setting of how a nanny starts its worker process (``"fork"``, ``"spawn"``)."""
 
 LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
     "distributed.worker.profile.enabled": False,
@@ -152,7 +154,7 @@ def _worker_start(stack: contextlib.ExitStack, method: str) -> None:
     dask's configuration is restored when it closes."""
     import dask
 
-    config = {**LOCAL_CLUSTER_CONFIG, "distributed.worker.multiprocessing-method": method}
+    config = {**LOCAL_CLUSTER_CONFIG, START_METHOD_KEY: method}
     stack.enter_context(dask.config.set(config))
     # Python >= 3.12 warns about fork() in a process with threads (the cluster's event loop):
     # the forking thread is the loop's own, which the worker process then runs
@@ -188,10 +190,10 @@ def _client(scheduler: str | None, workers: int | None,
         except BaseException as exc:  # RuntimeError, TimeoutError; hung: AssertionError
             attempt.close()
             _stop_children_since(children)
-            if method == "spawn" or not isinstance(exc, Exception):  # a Ctrl-C: stop
-                if isinstance(exc, Exception):
-                    raise ClusterStartError(_start_failed(n, exc)) from exc
+            if not isinstance(exc, Exception):  # a Ctrl-C: no fallback
                 raise
+            if method == "spawn":
+                raise ClusterStartError(_start_failed(n, exc)) from exc
             log.warning("sweep: the forked worker processes did not start (%s); starting "
                         "spawned ones", _why_not_started(exc))
             continue
@@ -203,8 +205,9 @@ def _client(scheduler: str | None, workers: int | None,
 
 
 def _start_failed(n: int, exc: BaseException) -> str:
-    """The one line of a cluster whose spawned workers did not start; for a script (its
-    ``__main__`` a file), the reminder that spawned workers run its top level again."""
+    """The one line of a cluster whose spawned workers did not start. For a script whose text
+    does not mention ``__main__`` (so it has no ``if __name__ == "__main__":`` guard), it adds
+    that spawned workers run the script's top level again."""
     line = f"sweep: the LocalCluster's {n} worker processes did not start ({_why_not_started(exc)})"
     main = getattr(sys.modules.get("__main__"), "__file__", None)
     try:
@@ -223,7 +226,7 @@ def _restarts_spawned(stack: contextlib.ExitStack) -> None:
     :func:`_start_method` rules out."""
     import dask
 
-    stack.enter_context(dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}))
+    stack.enter_context(dask.config.set({START_METHOD_KEY: "spawn"}))
 
 
 def _fresh_offload_pool() -> None:
